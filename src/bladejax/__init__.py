@@ -1,0 +1,44 @@
+"""bladejax: batched simulation of cracked, mistuned bladed disks (MODEL.md).
+
+float64 is recommended for the physics (`jax.config.update("jax_enable_x64", True)` before any
+computation); the CLI and the tests turn it on, the library does not force it on importers.
+"""
+
+from ._beam import (
+    blade_damping as blade_damping,
+    blade_mass as blade_mass,
+    blade_stiffness as blade_stiffness,
+    centrifugal_factor as centrifugal_factor,
+    mistuned_stiffness as mistuned_stiffness,
+    mistuning_factors as mistuning_factors,
+    rotating_stiffness as rotating_stiffness,
+)
+from ._breathing import (
+    AbstractBreathingLaw as AbstractBreathingLaw,
+    CosineBreathing as CosineBreathing,
+    ResponseBreathing as ResponseBreathing,
+)
+from ._contact import (
+    AbstractShroudLaw as AbstractShroudLaw,
+    JenkinsElement as JenkinsElement,
+    MacroslipFriction as MacroslipFriction,
+    MemorylessFriction as MemorylessFriction,
+    UnilateralSpring as UnilateralSpring,
+)
+from ._crack import (
+    crack_compliance as crack_compliance,
+    crack_flexibility as crack_flexibility,
+    open_crack_stiffness as open_crack_stiffness,
+    tada_factor as tada_factor,
+)
+from ._disk import Crack as Crack, Disk as Disk
+from ._dynamics import (
+    BladedDiskSystem as BladedDiskSystem,
+    assemble as assemble,
+    breathing_stiffness as breathing_stiffness,
+    equations_of_motion as equations_of_motion,
+    forces as forces,
+    power_balance as power_balance,
+)
+
+__version__ = "0.1.0"

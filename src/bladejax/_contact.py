@@ -1,0 +1,125 @@
+"""Contact laws of the blade roots and shrouds (MODEL.md §5).
+
+Each law is a small equinox Module with one method. The exact (non-smooth) law is offered as
+`exact(...)`; the engine integrates `force(...)`, a smooth regularisation whose sharpness is a field.
+As the sharpness grows the regularised law tends to the exact one (tests/test_contact.py).
+"""
+
+import abc
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float
+
+
+class MacroslipFriction(eqx.Module):
+    """Tenon–mortise dry friction, macroslip (Coulomb) law F = μN·sgn(v) (MODEL.md §5).
+
+    Regularised as F = μN·tanh(v / slip_velocity). Below `slip_velocity` the contact acts as a
+    viscous damper of coefficient μN / slip_velocity; that coefficient, over the tenon mass, sets the
+    stiffness of the equations of motion (and so the explicit step size).
+
+    **Arguments:**
+
+    - `slip_velocity`: velocity scale of the regularisation (m/s); sharpness is its inverse.
+    """
+
+    slip_velocity: float = 1e-3
+
+    def force(self, velocity: ArrayLike, limit: ArrayLike) -> Float[Array, "..."]:
+        """Regularised friction force (N) for a sliding `velocity` (m/s) and a limit μN (N)."""
+        return limit * jnp.tanh(velocity / self.slip_velocity)
+
+    def exact(self, velocity: ArrayLike, limit: ArrayLike) -> Float[Array, "..."]:
+        """Exact macroslip force (N): μN·sgn(v)."""
+        return limit * jnp.sign(velocity)
+
+
+class UnilateralSpring(eqx.Module):
+    """Compression-only spring closing a gap: F = k·max(u, 0) (MODEL.md §5, tenon coupling).
+
+    Regularised as F = k·s·log(1 + exp(u/s)) (a softplus of width `smoothing`), which is convex,
+    never negative, and within k·s·log 2 of the exact force everywhere.
+
+    **Arguments:**
+
+    - `smoothing`: width s of the softplus (m); sharpness is its inverse.
+    """
+
+    smoothing: float = 1e-8
+
+    def force(self, penetration: ArrayLike, stiffness: ArrayLike) -> Float[Array, "..."]:
+        """Regularised contact force (N) for a `penetration` u (m) past the gap."""
+        s = self.smoothing
+        return stiffness * s * jnp.logaddexp(jnp.asarray(penetration) / s, 0.0)
+
+    def exact(self, penetration: ArrayLike, stiffness: ArrayLike) -> Float[Array, "..."]:
+        """Exact compression-only force (N)."""
+        return stiffness * jnp.maximum(penetration, 0.0)
+
+
+class AbstractShroudLaw(eqx.Module):
+    """A shroud contact law between neighbouring blades (MODEL.md §5).
+
+    `force(d, d_dot, w, stiffness, limit)` returns the contact force P (N) on the relative
+    displacement d = x_b,i − x_b,i+1 (m) and the rate of the slider state ẇ (m/s). Laws without
+    memory return ẇ = 0 and leave w unused.
+    """
+
+    @abc.abstractmethod
+    def force(self, d, d_dot, w, stiffness, limit):
+        raise NotImplementedError
+
+
+class JenkinsElement(AbstractShroudLaw):
+    """Spring k_s in series with a Coulomb slider of limit μ_s·N_s (NLvib's `elasticDryFriction`).
+
+    P = k_s(d − w). Exact law: the slider sticks (ẇ = 0) while |P| < μN and slips (ẇ = ḋ) at the
+    limit while loading further. Regularised (a Bouc–Wen element with β = γ = ½) as
+
+        ẇ = |P/μN|^n · ḋ   while P·ḋ > 0 (loading),   ẇ = 0 otherwise,
+
+    so the force approaches the limit without crossing it; as the `exponent` n → ∞ it tends to the
+    exact stick–slip law. With a zero limit the slider slides freely and P = 0.
+
+    **Arguments:**
+
+    - `exponent`: sharpness n of the stick-to-slip transition (dimensionless, ≥ 1).
+    """
+
+    exponent: float = 50.0
+
+    def force(self, d, d_dot, w, stiffness, limit):
+        has_friction = limit > 0
+        safe_limit = jnp.where(has_friction, limit, 1.0)
+        p = stiffness * (d - w)
+        ratio = jnp.abs(p / safe_limit)
+        # ½(ḋ + |ḋ|·sgn P) is ḋ when loading (P and ḋ of one sign) and 0 when unloading.
+        loading_rate = 0.5 * (d_dot + jnp.abs(d_dot) * jnp.sign(p))
+        w_dot = jnp.where(has_friction, ratio**self.exponent * loading_rate, d_dot)
+        return jnp.where(has_friction, p, 0.0), w_dot
+
+
+class MemorylessFriction(AbstractShroudLaw):
+    """The paper's memoryless shroud law: F = k_s·d while |k_s·d| < μN, else μN·sgn(ḋ).
+
+    Regularised as a smooth blend, with weight λ = ½(1 − tanh((|k_s d| − μN)/(μN/sharpness))),
+    of the stuck spring force and the slip force μN·tanh(ḋ/slip_velocity). It keeps no slider state.
+
+    **Arguments:**
+
+    - `sharpness`: inverse relative width of the stick/slip blend (dimensionless).
+    - `slip_velocity`: velocity scale of the slip-force sign (m/s).
+    """
+
+    sharpness: float = 50.0
+    slip_velocity: float = 1e-3
+
+    def force(self, d, d_dot, w, stiffness, limit):
+        has_friction = limit > 0
+        safe_limit = jnp.where(has_friction, limit, 1.0)
+        stuck = stiffness * d
+        stick_weight = 0.5 * (1.0 - jnp.tanh(self.sharpness * (jnp.abs(stuck) - limit) / safe_limit))
+        slip = limit * jnp.tanh(d_dot / self.slip_velocity)
+        p = stick_weight * stuck + (1.0 - stick_weight) * slip
+        return jnp.where(has_friction, p, 0.0), jnp.zeros_like(w)

@@ -1,0 +1,186 @@
+"""Equations of motion of the whole bladed disk (MODEL.md §4–6).
+
+The state of a disk of N blades is one array `y` of shape (5, N), rows
+`[x_t, x_b, v_t, v_b, w]`: tenon and trunk displacements (m) relative to the rotating disk, their
+velocities (m/s) and the shroud slider states (m) between blade i and i+1.
+
+`assemble` turns a Disk, a Crack and a mistuning seed into a `BladedDiskSystem`: the per-case
+arrays the right-hand side needs. It is jittable and vmappable in the crack and the seed, which is
+how sweeps build their batch.
+"""
+
+from typing import NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float
+
+from ._beam import blade_damping, blade_mass, mistuned_stiffness
+from ._breathing import AbstractBreathingLaw
+from ._contact import AbstractShroudLaw, MacroslipFriction, UnilateralSpring
+from ._crack import open_crack_stiffness
+from ._disk import Crack, Disk
+
+STATE_ROWS = ("tenon_displacement", "blade_displacement", "tenon_velocity", "blade_velocity",
+              "shroud_slider")
+
+
+class BladedDiskSystem(eqx.Module):
+    """Assembled parameters of one disk case, as the equations of motion use them (SI units)."""
+
+    tenon_mass: Float[Array, ""]
+    tenon_damping: Float[Array, ""]
+    tenon_stiffness: Float[Array, ""]
+    coupling_stiffness: Float[Array, ""]
+    gap: Float[Array, ""]
+    tenon_limit: Float[Array, ""]
+    shroud_stiffness: Float[Array, ""]
+    shroud_limit: Float[Array, ""]
+    blade_mass: Float[Array, ""]
+    blade_damping: Float[Array, ""]
+    blade_stiffness: Float[Array, " blades"]
+    open_stiffness: Float[Array, " blades"]
+    force_amplitude: Float[Array, ""]
+    frequency: Float[Array, ""]
+    cos_phase: Float[Array, " blades"]
+    sin_phase: Float[Array, " blades"]
+    tenon_law: MacroslipFriction = eqx.field(static=True)
+    gap_law: UnilateralSpring = eqx.field(static=True)
+    shroud_law: AbstractShroudLaw = eqx.field(static=True)
+    breathing_law: AbstractBreathingLaw = eqx.field(static=True)
+
+    @property
+    def n_blades(self) -> int:
+        return self.blade_stiffness.shape[-1]
+
+
+def assemble(disk: Disk, crack: Crack | None = None, seed: ArrayLike = 0) -> BladedDiskSystem:
+    """Build the per-case system of a disk with an optional crack and mistuning `seed`.
+
+    Jittable and vmappable over `crack.depth`, `crack.location`, `crack.blade` and `seed`.
+    With `crack=None` every blade is intact (k_c = k_i).
+    """
+    n = disk.n_blades
+    k = mistuned_stiffness(disk, seed)
+    if crack is None:
+        k_open = k
+    else:
+        cracked = jnp.arange(n) == crack.blade
+        k_open = jnp.where(cracked, open_crack_stiffness(disk, crack, k), k)
+    phase = 2.0 * jnp.pi * disk.engine_order * jnp.arange(n) / n
+    f = lambda v: jnp.asarray(v, dtype=k.dtype)  # noqa: E731
+    return BladedDiskSystem(
+        tenon_mass=f(disk.tenon_mass),
+        tenon_damping=f(disk.tenon_damping),
+        tenon_stiffness=f(disk.tenon_stiffness),
+        coupling_stiffness=f(disk.coupling_stiffness),
+        gap=f(disk.gap_left + disk.gap_right),
+        tenon_limit=f(disk.tenon_friction * disk.tenon_normal_load),
+        shroud_stiffness=f(disk.shroud_stiffness),
+        shroud_limit=f(disk.shroud_friction * disk.shroud_normal_load),
+        blade_mass=f(blade_mass(disk)),
+        blade_damping=f(blade_damping(disk)),
+        blade_stiffness=k,
+        open_stiffness=k_open,
+        force_amplitude=f(disk.force_amplitude),
+        frequency=f(disk.excitation_frequency),
+        cos_phase=jnp.cos(phase).astype(k.dtype),
+        sin_phase=jnp.sin(phase).astype(k.dtype),
+        tenon_law=disk.tenon_law,
+        gap_law=disk.gap_law,
+        shroud_law=disk.shroud_law,
+        breathing_law=disk.breathing_law,
+    )
+
+
+class Forces(NamedTuple):
+    """All forces of MODEL.md §6 at one instant (N), each of shape (N,)."""
+
+    airflow: Array  # F_i(t) on trunk i
+    trunk: Array  # k_i(t)(x_b − x_t) + c_b(ẋ_b − ẋ_t): pulls tenon i towards trunk i
+    trunk_stiffness: Array  # k_i(t) (N/m)
+    gap_left: Array  # F_L,i, pushes tenon i in +x
+    gap_right: Array  # F_R,i, pushes tenon i in −x (= F_L,i+1)
+    tenon_friction: Array  # F_t,i, resists tenon sliding
+    tenon_support: Array  # c_t ẋ_t + k_t x_t, from the disk on tenon i
+    shroud: Array  # P_i between trunk i and i+1: −P_i on i, +P_i on i+1
+    slider_rate: Array  # ẇ_i (m/s)
+
+
+def forces(t: ArrayLike, y: Float[Array, "5 blades"], system: BladedDiskSystem) -> Forces:
+    """Evaluate every force of the equations of motion at time `t` (s) and state `y`."""
+    s = system
+    xt, xb, vt, vb, w = y
+    # cos(ωt + φ_i) from one cos and one sin of ωt, not N of them.
+    wt = s.frequency * t
+    cos_wt, sin_wt = jnp.cos(wt), jnp.sin(wt)
+    cos_force = cos_wt * s.cos_phase - sin_wt * s.sin_phase
+    bending = xb - xt
+    k = s.breathing_law.stiffness(cos_force, bending, s.blade_stiffness, s.open_stiffness)
+    trunk = k * bending + s.blade_damping * (vb - vt)
+    gap_left = s.gap_law.force(jnp.roll(xt, 1) - xt - s.gap, s.coupling_stiffness)
+    gap_right = jnp.roll(gap_left, -1)  # F_R,i and F_L,i+1 are one force: action = reaction
+    friction = s.tenon_law.force(vt, s.tenon_limit)
+    d = xb - jnp.roll(xb, -1)
+    d_dot = vb - jnp.roll(vb, -1)
+    shroud, slider_rate = s.shroud_law.force(d, d_dot, w, s.shroud_stiffness, s.shroud_limit)
+    return Forces(
+        airflow=s.force_amplitude * cos_force,
+        trunk=trunk,
+        trunk_stiffness=k,
+        gap_left=gap_left,
+        gap_right=gap_right,
+        tenon_friction=friction,
+        tenon_support=s.tenon_damping * vt + s.tenon_stiffness * xt,
+        shroud=shroud,
+        slider_rate=slider_rate,
+    )
+
+
+def equations_of_motion(t: ArrayLike, y: Float[Array, "5 blades"],
+                        system: BladedDiskSystem) -> Float[Array, "5 blades"]:
+    """Right-hand side dy/dt of the disk (MODEL.md §6); pure, jittable, vmappable.
+
+    Tenon i: m_t ẍ_t = −c_t ẋ_t − k_t x_t + [k_i(t)(x_b − x_t) + c_b(ẋ_b − ẋ_t)] + F_L − F_R − F_t
+    Trunk i: m_b ẍ_b = F_i(t) − [k_i(t)(x_b − x_t) + c_b(ẋ_b − ẋ_t)] − P_i + P_{i−1}
+    """
+    f = forces(t, y, system)
+    tenon_acc = (f.trunk - f.tenon_support + f.gap_left - f.gap_right - f.tenon_friction)
+    blade_acc = f.airflow - f.trunk - f.shroud + jnp.roll(f.shroud, 1)
+    return jnp.stack([y[2], y[3], tenon_acc / system.tenon_mass, blade_acc / system.blade_mass,
+                      f.slider_rate])
+
+
+def power_balance(t: ArrayLike, y: Float[Array, "5 blades"],
+                  system: BladedDiskSystem) -> tuple[Array, Array, Array]:
+    """Instantaneous powers (W), summed over the disk: (airflow input, dissipation, parametric).
+
+    Dissipation: viscous trunk and tenon damping, tenon friction, and the net power P·ḋ taken by
+    the shroud contacts (for the Jenkins element this is slider dissipation P·ẇ plus the rate of
+    its spring energy, which is periodic, so the period integral is the slider dissipation).
+    Parametric: −½·k̇_i(t)·(x_b − x_t)², the work of a time-varying (breathing) stiffness. With
+    E the mechanical energy, dE/dt = input − dissipation + parametric; over a steady period the
+    integral of the right side vanishes (MODEL.md §6, tests/test_energy.py).
+    """
+    f = forces(t, y, system)
+    xt, xb, vt, vb, _ = y
+    rel_v = vb - vt
+    rel_shroud_v = vb - jnp.roll(vb, -1)
+    dissipation = (system.blade_damping * rel_v**2 + system.tenon_damping * vt**2
+                   + f.tenon_friction * vt + f.shroud * (rel_shroud_v))
+    k_dot = jax.jvp(lambda tt: forces(tt, y, system).trunk_stiffness, (t,), (jnp.ones_like(t),))[1]
+    parametric = -0.5 * k_dot * (xb - xt) ** 2
+    return jnp.sum(f.airflow * vb), jnp.sum(dissipation), jnp.sum(parametric)
+
+
+def breathing_stiffness(t: ArrayLike, system: BladedDiskSystem,
+                        y: Float[Array, "5 blades"] | None = None) -> Float[Array, " blades"]:
+    """Stiffness of every trunk k_i(t) at time `t` (s) under the disk's breathing law (N/m).
+
+    The cosine law needs only `t`; the response-driven law reads the bending x_b − x_t from the
+    state `y` (zero state if omitted, i.e. a crack at rest is half open under that law).
+    """
+    if y is None:
+        y = jnp.zeros((5, system.n_blades), dtype=system.blade_stiffness.dtype)
+    return forces(t, y, system).trunk_stiffness
