@@ -42,3 +42,20 @@ from ._dynamics import (
 )
 
 __version__ = "0.1.0"
+from ._features import (
+    Features as Features,
+    amplitude as amplitude,
+    detection_indicator as detection_indicator,
+    harmonics as harmonics,
+    spectrum as spectrum,
+    steadiness as steadiness,
+)
+from ._solve import (
+    STATUS_MESSAGES as STATUS_MESSAGES,
+    Result as Result,
+    SolveOptions as SolveOptions,
+    simulate as simulate,
+)
+from ._batch import run_cases as run_cases
+from ._results import load as load
+from ._sweep import SweepResult as SweepResult, sweep as sweep

@@ -1,0 +1,119 @@
+"""The batch engine: many cases of one disk in chunks of one jitted, vmapped solve.
+
+A case is (crack depth, crack location, mistuning seed, cracked blade). Chunks have a fixed size
+(the last one is padded with copies of its last case, then trimmed) so a sweep compiles once.
+With a `checkpoint_dir`, every finished chunk is written to disk at once; a rerun with the same
+arguments loads those chunks instead of solving them again, so an interrupted sweep loses nothing
+it had computed, and a different chunk size or a resume gives the same numbers.
+"""
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._disk import Crack, Disk
+from ._dynamics import assemble
+from ._features import Features
+from ._solve import SolveOptions, solve_features, zero_state
+
+
+@eqx.filter_jit
+def _chunk_features(disk, depths, locations, seeds, blades, y0, period, options):
+    def one(depth, location, seed, blade):
+        system = assemble(disk, Crack(blade=blade, depth=depth, location=location), seed)
+        return solve_features(system, y0, period, options)
+
+    return jax.vmap(one)(depths, locations, seeds, blades)
+
+
+def _fingerprint(disk: Disk, cases: dict, options: SolveOptions) -> str:
+    """A hash of everything that determines the numbers (not of the chunk size)."""
+    h = hashlib.sha256()
+    h.update(repr(disk).encode())
+    h.update(repr(options).encode())
+    h.update(str(jnp.result_type(float)).encode())
+    for name in sorted(cases):
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(cases[name]).tobytes())
+    return h.hexdigest()
+
+
+def _progress(total: int, enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # progress is a convenience, never a failure
+        return None
+    return tqdm(total=total, unit="case", desc="bladejax", smoothing=0.0)
+
+
+def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOptions,
+              chunk_size: int = 64, progress: bool = True,
+              checkpoint_dir: str | os.PathLike | None = None) -> Features:
+    """Solve a flat list of cases and return their Features with a leading case axis.
+
+    **Arguments:**
+
+    - `depths`, `locations` (m), `seeds`, `blades`: 1-D arrays of one length, one entry a case.
+    - `options`: SolveOptions. `chunk_size`: cases per vmapped solve (bounds memory).
+    - `progress`: show a progress bar (cases done, time left).
+    - `checkpoint_dir`: folder for finished chunks (resumable), or None.
+    """
+    dtype = jnp.result_type(float)
+    cases = {"depth": np.asarray(depths, dtype=float), "location": np.asarray(locations, float),
+             "seed": np.asarray(seeds, dtype=np.int64), "blade": np.asarray(blades, np.int64)}
+    n = len(cases["depth"])
+    if any(len(v) != n for v in cases.values()):
+        raise ValueError("depths, locations, seeds and blades must have one length.")
+    if not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise ValueError(f"chunk_size = {chunk_size!r} is out of range: allowed integers >= 1.")
+    for depth, location, blade in zip(cases["depth"], cases["location"], cases["blade"]):
+        Crack(blade=int(blade), depth=float(depth), location=float(location)).validate(disk)
+    chunk_size = int(min(chunk_size, max(n, 1)))
+
+    store = None
+    if checkpoint_dir is not None:
+        store = Path(checkpoint_dir)
+        store.mkdir(parents=True, exist_ok=True)
+        key = _fingerprint(disk, cases, options)
+        manifest = store / "manifest.json"
+        if manifest.exists() and json.loads(manifest.read_text())["fingerprint"] != key:
+            raise ValueError(f"checkpoint_dir {str(store)!r} holds a different study; use a new "
+                             "folder or delete it.")
+        manifest.write_text(json.dumps({"fingerprint": key, "n_cases": n}))
+
+    y0 = jnp.asarray(zero_state(disk), dtype)
+    period = float(disk.period)
+    bar = _progress(n, progress)
+    pieces = []
+    for start in range(0, n, chunk_size):
+        stop = min(start + chunk_size, n)
+        # Chunks are named by their case range; a resume with another chunk size recomputes.
+        path = None if store is None else store / f"cases_{start:08d}_{stop:08d}.npz"
+        if path is not None and path.exists():
+            with np.load(path) as data:
+                piece = Features(**{k: data[k] for k in Features.__dataclass_fields__})
+        else:
+            idx = np.arange(start, start + chunk_size).clip(max=stop - 1)  # pad with last case
+            out = _chunk_features(
+                disk, jnp.asarray(cases["depth"][idx], dtype),
+                jnp.asarray(cases["location"][idx], dtype), jnp.asarray(cases["seed"][idx]),
+                jnp.asarray(cases["blade"][idx]), y0, period, options)
+            piece = jax.tree.map(lambda a: np.asarray(a)[: stop - start], out)
+            if path is not None:
+                tmp = path.with_suffix(".partial.npz")
+                np.savez(tmp, **{k: getattr(piece, k) for k in Features.__dataclass_fields__})
+                os.replace(tmp, path)  # atomic: a killed run never leaves a half chunk
+        pieces.append(piece)
+        if bar is not None:
+            bar.update(stop - start)
+    if bar is not None:
+        bar.close()
+    return jax.tree.map(lambda *xs: np.concatenate(xs, axis=0), *pieces)

@@ -1,0 +1,177 @@
+"""Time integration of one disk case, and of a batch of them in one vmapped solve.
+
+From rest (or a given state) the equations of motion are integrated through `transient_periods`
+excitation periods; the next `window_periods` are kept on a uniform grid of
+`samples_per_period` samples per period (MODEL.md §7). Failures (max steps, non-finite state) are
+reported per case through `status`, never raised, so one bad case cannot poison a batch.
+"""
+
+import diffrax as dfx
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+from ._disk import Crack, Disk
+from ._dynamics import BladedDiskSystem, assemble, equations_of_motion
+from ._features import Features, window_features
+
+STATUS_MESSAGES = {
+    0: "ok",
+    1: "solver reached max_steps",
+    2: "non-finite state (NaN or inf)",
+    3: "solver failed (step size or other diffrax error)",
+}
+
+
+class SolveOptions(eqx.Module):
+    """Options of the time integration (all static: a change recompiles).
+
+    **Arguments:**
+
+    - `transient_periods`: excitation periods integrated before the window (≥ 0).
+    - `window_periods`: excitation periods in the steady window (≥ 1; even for `steadiness`).
+    - `samples_per_period`: uniform samples per period in the window (≥ 16, so 5x is resolved).
+    - `solver`: a diffrax solver (default Tsit5).
+    - `rtol`, `atol`: tolerances of the adaptive step controller (atol in the state's units,
+      m and m/s).
+    - `max_steps`: step budget per case before status 1.
+    """
+
+    transient_periods: int = eqx.field(default=50, static=True)
+    window_periods: int = eqx.field(default=16, static=True)
+    samples_per_period: int = eqx.field(default=256, static=True)
+    solver: dfx.AbstractSolver = eqx.field(default_factory=dfx.Tsit5, static=True)
+    rtol: float = eqx.field(default=1e-6, static=True)
+    atol: float = eqx.field(default=1e-9, static=True)
+    max_steps: int = eqx.field(default=2_000_000, static=True)
+
+    def __check_init__(self):
+        checks = (("transient_periods", 0), ("window_periods", 1), ("samples_per_period", 16),
+                  ("max_steps", 1))
+        for name, low in checks:
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < low:
+                raise ValueError(f"{name} = {value!r} is out of range: allowed integers >= {low}.")
+        for name in ("rtol", "atol"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} = {value!r} is out of range: allowed (0, inf).")
+
+    def window_times(self, period: float) -> np.ndarray:
+        """Sample times of the steady window (s)."""
+        n = self.window_periods * self.samples_per_period
+        return (self.transient_periods + np.arange(n) / self.samples_per_period) * period
+
+
+def solve_window(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period: float,
+                 options: SolveOptions) -> tuple[Float[Array, "time 2 blades"], Int[Array, ""],
+                                                 Int[Array, ""]]:
+    """Integrate one case and return (window of [x_t, x_b] (m), status, accepted steps).
+
+    Pure and vmappable over `system` and `y0`; `period` (s) and `options` are static.
+    """
+    ts = jnp.asarray(options.window_times(period), dtype=y0.dtype)
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(equations_of_motion), options.solver,
+        t0=0.0, t1=ts[-1], dt0=period / options.samples_per_period, y0=y0, args=system,
+        # Only the displacements are kept: the features need nothing else.
+        saveat=dfx.SaveAt(ts=ts, fn=lambda t, y, args: y[:2]),
+        stepsize_controller=dfx.PIDController(rtol=options.rtol, atol=options.atol),
+        max_steps=options.max_steps, throw=False,
+    )
+    ys = sol.ys
+    finite = jnp.all(jnp.isfinite(ys))
+    status = jnp.where(
+        sol.result == dfx.RESULTS.successful, jnp.where(finite, 0, 2),
+        jnp.where(sol.result == dfx.RESULTS.max_steps_reached, 1, jnp.where(finite, 3, 2)))
+    return ys, status, sol.stats["num_accepted_steps"]
+
+
+def solve_features(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period: float,
+                   options: SolveOptions) -> Features:
+    """Integrate one case and reduce its window to Features (vmappable like `solve_window`)."""
+    ys, status, steps = solve_window(system, y0, period, options)
+    return window_features(ys[:, 1], ys[:, 0], options.window_periods, status, steps)
+
+
+class Result(eqx.Module):
+    """One simulated case: its steady window and features (MODEL.md §7). Lengths in metres.
+
+    `time` (s), shape (M,); `blade_displacement`, `tenon_displacement` (m), shape (M, N);
+    `amplitude`, `harmonics` (N, 5) for 1x…5x, `tenon_amplitude`, `tenon_harmonics`,
+    `spectrum` (N, bins) up to 6x, `steadiness` (-), `status` (0 ok), `num_steps`; and the
+    `disk`, `crack` and mistuning `seed` that produced them.
+    """
+
+    time: Float[Array, " time"]
+    blade_displacement: Float[Array, "time blades"]
+    tenon_displacement: Float[Array, "time blades"]
+    features: Features
+    disk: Disk
+    crack: Crack | None
+    seed: int = eqx.field(static=True)
+    options: SolveOptions = eqx.field(static=True)
+
+    amplitude = property(lambda self: self.features.amplitude)
+    harmonics = property(lambda self: self.features.harmonics)
+    tenon_amplitude = property(lambda self: self.features.tenon_amplitude)
+    tenon_harmonics = property(lambda self: self.features.tenon_harmonics)
+    spectrum = property(lambda self: self.features.spectrum)
+    steadiness = property(lambda self: self.features.steadiness)
+    status = property(lambda self: self.features.status)
+    num_steps = property(lambda self: self.features.num_steps)
+
+    @property
+    def message(self) -> str:
+        """The solver status in words."""
+        return STATUS_MESSAGES[int(self.status)]
+
+
+@eqx.filter_jit
+def _simulate_jit(disk, crack, seed, y0, period, options):
+    system = assemble(disk, crack, seed)
+    ys, status, steps = solve_window(system, y0, period, options)
+    return ys, window_features(ys[:, 1], ys[:, 0], options.window_periods, status, steps)
+
+
+def zero_state(disk: Disk) -> np.ndarray:
+    """The state at rest, shape (5, N) (rows x_t, x_b, v_t, v_b, w)."""
+    return np.zeros((5, disk.n_blades))
+
+
+def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
+             y0: Float[Array, "5 blades"] | None = None, transient_periods: int = 50,
+             window_periods: int = 16, samples_per_period: int = 256,
+             solver: dfx.AbstractSolver | None = None, rtol: float = 1e-6, atol: float = 1e-9,
+             max_steps: int = 2_000_000) -> Result:
+    """Simulate one disk to steady state and extract its features (MODEL.md §6–7).
+
+    **Arguments:**
+
+    - `disk`: the Disk; `crack`: a Crack or None for an intact disk.
+    - `seed`: integer seed of the stiffness mistuning (MODEL.md §2).
+    - `y0`: initial state (5, N) — rows x_t, x_b (m), v_t, v_b (m/s), w (m); rest if None.
+    - `transient_periods`, `window_periods`, `samples_per_period`, `solver`, `rtol`, `atol`,
+      `max_steps`: see `SolveOptions`.
+
+    **Returns:** a `Result`. A failed solve is reported in `Result.status`, not raised.
+    """
+    if crack is not None:
+        crack.validate(disk)
+    options = SolveOptions(transient_periods, window_periods, samples_per_period,
+                           dfx.Tsit5() if solver is None else solver, rtol, atol, max_steps)
+    y0 = zero_state(disk) if y0 is None else np.asarray(y0, dtype=float)
+    if y0.shape != (5, disk.n_blades):
+        raise ValueError(f"y0 has shape {y0.shape}; allowed (5, {disk.n_blades}).")
+    dtype = jnp.result_type(float)
+    # Crack values travel as arrays so that a new depth or location does not recompile.
+    traced_crack = None if crack is None else Crack(
+        blade=jnp.asarray(crack.blade), depth=jnp.asarray(crack.depth, dtype),
+        location=jnp.asarray(crack.location, dtype))
+    ys, features = _simulate_jit(disk, traced_crack, jnp.asarray(seed), jnp.asarray(y0, dtype),
+                                 float(disk.period), options)
+    return Result(time=jnp.asarray(options.window_times(float(disk.period)), dtype),
+                  blade_displacement=ys[:, 1], tenon_displacement=ys[:, 0], features=features,
+                  disk=disk, crack=crack, seed=int(seed), options=options)
