@@ -23,6 +23,9 @@ from ._features import Features
 from ._solve import SolveOptions, solve_features, zero_state
 
 
+MIN_WIDTH = 2
+
+
 @eqx.filter_jit
 def _chunk_features(disk, depths, locations, seeds, blades, y0, period, options):
     def one(depth, location, seed, blade):
@@ -101,7 +104,10 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
             with np.load(path) as data:
                 piece = Features(**{k: data[k] for k in Features.__dataclass_fields__})
         else:
-            idx = np.arange(start, start + chunk_size).clip(max=stop - 1)  # pad with last case
+            # Pad with the last case to the fixed width (compile once). The width is at least
+            # MIN_WIDTH: XLA compiles a batch of one differently (other reduction order in the
+            # step-size controller), and batched results must not depend on the batch.
+            idx = np.arange(start, start + max(chunk_size, MIN_WIDTH)).clip(max=stop - 1)
             out = _chunk_features(
                 disk, jnp.asarray(cases["depth"][idx], dtype),
                 jnp.asarray(cases["location"][idx], dtype), jnp.asarray(cases["seed"][idx]),

@@ -66,7 +66,8 @@ def assemble(disk: Disk, crack: Crack | None = None, seed: ArrayLike = 0) -> Bla
     if crack is None:
         k_open = k
     else:
-        cracked = jnp.arange(n) == crack.blade
+        # depth 0 is the intact blade exactly (1/(1/k) can differ from k in the last bit)
+        cracked = (jnp.arange(n) == crack.blade) & (crack.depth > 0)
         k_open = jnp.where(cracked, open_crack_stiffness(disk, crack, k), k)
     phase = 2.0 * jnp.pi * disk.engine_order * jnp.arange(n) / n
     f = lambda v: jnp.asarray(v, dtype=k.dtype)  # noqa: E731

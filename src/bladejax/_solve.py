@@ -78,7 +78,9 @@ def solve_window(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period:
         t0=0.0, t1=ts[-1], dt0=period / options.samples_per_period, y0=y0, args=system,
         # Only the displacements are kept: the features need nothing else.
         saveat=dfx.SaveAt(ts=ts, fn=lambda t, y, args: y[:2]),
-        stepsize_controller=dfx.PIDController(rtol=options.rtol, atol=options.atol),
+        # dtmin ends a case whose error estimate is NaN (it would shrink the step for ever).
+        stepsize_controller=dfx.PIDController(rtol=options.rtol, atol=options.atol,
+                                              dtmin=1e-9 * period, force_dtmin=False),
         max_steps=options.max_steps, throw=False,
     )
     ys = sol.ys
@@ -131,9 +133,15 @@ class Result(eqx.Module):
 
 @eqx.filter_jit
 def _simulate_jit(disk, crack, seed, y0, period, options):
-    system = assemble(disk, crack, seed)
-    ys, status, steps = solve_window(system, y0, period, options)
-    return ys, window_features(ys[:, 1], ys[:, 0], options.window_periods, status, steps)
+    def one(crack, seed, y0):
+        system = assemble(disk, crack, seed)
+        ys, status, steps = solve_window(system, y0, period, options)
+        return ys, window_features(ys[:, 1], ys[:, 0], options.window_periods, status, steps)
+
+    # Solved as a batch of two copies, the narrowest batch that XLA compiles like any wider one,
+    # so that a case alone gives exactly what it gives inside a sweep (see _batch.MIN_WIDTH).
+    pair = jax.tree.map(lambda a: jnp.stack([a, a]), (crack, seed, y0))
+    return jax.tree.map(lambda a: a[0], jax.vmap(one)(*pair))
 
 
 def zero_state(disk: Disk) -> np.ndarray:

@@ -1,0 +1,155 @@
+"""Figures of the paper's kinds from a SweepResult (matplotlib, saved as PNG).
+
+Blades are labelled 1 … N on the figures, as in the paper; in code they are 0 … N−1.
+"""
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo"):
+        matplotlib.use("Agg")  # files, not windows: works on servers and in CI
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    _pyplot().close(fig)
+    return path
+
+
+def plot_spectra(result, path: str | os.PathLike, *, depth_index: int = -1,
+                 location_index: int = -1, seed_index: int = 0) -> Path:
+    """Spectra of every blade trunk without and with the crack (paper Fig 16–17), one PNG."""
+    plt = _pyplot()
+    idx = (depth_index, location_index, seed_index)
+    n = result.disk.n_blades
+    orders = np.arange(np.asarray(result.spectrum).shape[-1]) / result.options.window_periods
+    cols = 4
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.2 * rows), sharex=True,
+                             squeeze=False)
+    ref = np.asarray(result.reference.spectrum)[seed_index]
+    cracked = np.asarray(result.spectrum)[idx]
+    for b in range(n):
+        ax = axes.flat[b]
+        ax.semilogy(orders[1:], ref[b, 1:] * 1e3, lw=0.9, label="no crack")
+        ax.semilogy(orders[1:], cracked[b, 1:] * 1e3, lw=0.9, label="breathing crack")
+        ax.set_title(f"blade {b + 1}" + (" (cracked)" if b == result.crack_blade else ""),
+                     fontsize=9)
+        ax.set_ylim(1e-6, None)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[n:]:
+        ax.axis("off")
+    for ax in axes[-1]:
+        ax.set_xlabel("frequency / excitation frequency")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("amplitude (mm)")
+    axes.flat[0].legend(fontsize=7)
+    d = result.depths[idx[0]] * 1e3
+    loc = result.locations[idx[1]] * 1e3
+    fig.suptitle(f"Blade trunk spectra, crack a = {d:.2f} mm at l_c = {loc:.0f} mm from the tip, "
+                 f"seed {int(result.seeds[seed_index])}")
+    return _save(fig, path)
+
+
+def plot_amplitudes(result, path: str | os.PathLike, *, depth_index: int = -1,
+                    location_index: int = -1, seed_index: int = 0) -> Path:
+    """Bars per blade: amplitude without/with crack and its change (paper Fig 13–15)."""
+    plt = _pyplot()
+    idx = (depth_index, location_index, seed_index)
+    n = result.disk.n_blades
+    blades = np.arange(1, n + 1)
+    ref = np.asarray(result.reference.amplitude)[seed_index] * 1e3
+    cracked = np.asarray(result.amplitude)[idx] * 1e3
+    delta = result.delta_amplitude[idx] * 1e3
+    d1x = result.delta_harmonics[idx][:, 0] * 1e3
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.6))
+    ax1.bar(blades - 0.2, ref, 0.4, label="no crack")
+    ax1.bar(blades + 0.2, cracked, 0.4, label="breathing crack")
+    ax1.set_ylim(0.9 * min(ref.min(), cracked.min()), 1.05 * max(ref.max(), cracked.max()))
+    ax1.set_ylabel("amplitude (mm)")
+    ax1.legend(fontsize=8)
+    colors = ["C3" if b == result.crack_blade else "C0" for b in range(n)]
+    ax2.bar(blades - 0.2, delta, 0.4, color=colors, label="Δ amplitude")
+    ax2.bar(blades + 0.2, d1x, 0.4, color=colors, alpha=0.5, label="Δ 1x peak")
+    ax2.axhline(0, color="k", lw=0.6)
+    ax2.set_ylabel("change (mm)")
+    ax2.legend(fontsize=8)
+    for ax in (ax1, ax2):
+        ax.set_xlabel("blade")
+        ax.set_xticks(blades)
+        ax.grid(alpha=0.3, axis="y")
+    d = result.depths[idx[0]] * 1e3
+    loc = result.locations[idx[1]] * 1e3
+    fig.suptitle(f"Crack in blade {result.crack_blade + 1}: a = {d:.2f} mm, l_c = {loc:.0f} mm, "
+                 f"seed {int(result.seeds[seed_index])} (red: cracked blade)")
+    return _save(fig, path)
+
+
+def plot_feature_curves(result, path: str | os.PathLike, *, along: str = "depth",
+                        index: int = -1, seed_index: int = 0,
+                        feature: str = "delta_amplitude") -> Path:
+    """A feature of every blade against crack depth or location (paper Fig 12, 14, 15, 18–20).
+
+    `along` is "depth" (at location `index`) or "location" (at depth `index`); `feature` one of
+    "amplitude", "delta_amplitude", "harmonic1".."harmonic5", "delta_harmonic1".."5".
+    """
+    plt = _pyplot()
+    if along not in ("depth", "location"):
+        raise ValueError(f"along = {along!r}: allowed 'depth' or 'location'.")
+    values, label = _feature_values(result, feature)
+    values = values[:, :, seed_index]  # (depth, location, blade)
+    if along == "depth":
+        x, y = result.depths * 1e3, values[:, index]
+        xlabel = f"crack depth a (mm), l_c = {result.locations[index] * 1e3:.0f} mm"
+    else:
+        x, y = result.locations * 1e3, values[index]
+        xlabel = f"crack distance from tip l_c (mm), a = {result.depths[index] * 1e3:.2f} mm"
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for b in range(result.disk.n_blades):
+        cracked = b == result.crack_blade
+        ax.plot(x, y[:, b] * 1e3, "o-" if cracked else ".-", lw=2.2 if cracked else 0.8,
+                color="C3" if cracked else None, label=f"blade {b + 1}" + (" (cracked)" if cracked else ""))
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(label + " (mm)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6, ncol=3)
+    return _save(fig, path)
+
+
+def _feature_values(result, feature: str):
+    if feature == "amplitude":
+        return np.asarray(result.amplitude), "amplitude"
+    if feature == "delta_amplitude":
+        return result.delta_amplitude, "change in amplitude"
+    for prefix, source, label in (("delta_harmonic", result.delta_harmonics, "change in {k}x peak"),
+                                  ("harmonic", np.asarray(result.harmonics), "{k}x peak")):
+        if feature.startswith(prefix) and feature[len(prefix):].isdigit():
+            k = int(feature[len(prefix):])
+            if 1 <= k <= source.shape[-1]:
+                return source[..., k - 1], label.format(k=k)
+    raise ValueError(f"feature = {feature!r}: allowed amplitude, delta_amplitude, harmonic1..5, "
+                     "delta_harmonic1..5.")
+
+
+def plot_sweep(result, folder: str | os.PathLike) -> list[Path]:
+    """The standard set of figures of a sweep, as PNG files in `folder`."""
+    folder = Path(folder)
+    paths = [plot_spectra(result, folder / "spectra.png"),
+             plot_amplitudes(result, folder / "amplitudes.png")]
+    for along, size in (("depth", result.depths.size), ("location", result.locations.size)):
+        if size > 1:
+            for feature in ("amplitude", "delta_amplitude", "delta_harmonic1", "delta_harmonic2"):
+                paths.append(plot_feature_curves(result, folder / f"{feature}_vs_{along}.png",
+                                                 along=along, feature=feature))
+    return paths

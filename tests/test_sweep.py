@@ -1,0 +1,131 @@
+"""The batched solve: batched == one at a time, chunking, resume, per-case failures, files."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import bladejax as bj
+from bladejax import _batch
+
+# Reduced size: the physics is the same, the checks are about the batch machinery.
+SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
+DISK = bj.Disk()
+
+
+def _sweep(**kw):
+    args = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3], progress=False, **SMALL)
+    args.update(kw)
+    return bj.sweep(DISK, **args)
+
+
+@pytest.fixture(scope="module")
+def reference_sweep():
+    return _sweep(chunk_size=4)
+
+
+def test_batched_equals_one_at_a_time(reference_sweep):
+    r = reference_sweep
+    for i, depth in enumerate(r.depths):
+        for k, seed in enumerate(r.seeds):
+            one = bj.simulate(DISK, bj.Crack(blade=0, depth=depth, location=0.065), seed=int(seed),
+                              **SMALL)
+            np.testing.assert_allclose(r.harmonics[i, 0, k], one.harmonics, rtol=1e-12, atol=0)
+            np.testing.assert_allclose(r.amplitude[i, 0, k], one.amplitude, rtol=1e-12, atol=0)
+            assert int(r.num_steps[i, 0, k]) == int(one.num_steps)
+    for k, seed in enumerate(r.seeds):
+        intact = bj.simulate(DISK, None, seed=int(seed), **SMALL)
+        np.testing.assert_allclose(r.reference.harmonics[k], intact.harmonics, rtol=1e-12)
+
+
+def test_chunk_size_does_not_change_results(reference_sweep):
+    other = _sweep(chunk_size=1)
+    for name in ("amplitude", "harmonics", "tenon_harmonics", "spectrum", "num_steps"):
+        np.testing.assert_array_equal(np.asarray(getattr(other, name)),
+                                      np.asarray(getattr(reference_sweep, name)))
+
+
+def test_changes_are_against_the_same_seed(reference_sweep):
+    r = reference_sweep
+    expected = np.asarray(r.amplitude) - np.asarray(r.reference.amplitude)[None, None]
+    np.testing.assert_array_equal(r.delta_amplitude, expected)
+    assert r.delta_harmonics.shape == (2, 1, 2, 12, 5)
+    # a 1.3 mm crack at 65 mm is flagged and located on blade 0 at this size too
+    assert bool(r.detected[1, 0, 0]) and int(r.located_by_1x[1, 0, 0]) == 0
+
+
+def test_interrupted_sweep_resumes_without_recomputing(tmp_path, monkeypatch, reference_sweep):
+    calls = {"n": 0}
+    real = _batch._chunk_features
+
+    def counting(*args):
+        calls["n"] += 1
+        return real(*args)
+
+    def failing_after_two(*args):
+        if calls["n"] == 2:
+            raise KeyboardInterrupt  # the user pressed Ctrl-C during the third chunk
+        return counting(*args)
+
+    monkeypatch.setattr(_batch, "_chunk_features", failing_after_two)
+    with pytest.raises(KeyboardInterrupt):
+        _sweep(chunk_size=2, checkpoint_dir=tmp_path)
+    assert len(list(tmp_path.glob("cases_*.npz"))) == 2
+    monkeypatch.setattr(_batch, "_chunk_features", counting)
+    calls["n"] = 0
+    resumed = _sweep(chunk_size=2, checkpoint_dir=tmp_path)
+    assert calls["n"] == 1  # 6 cases in chunks of 2: only the last chunk was solved again
+    np.testing.assert_array_equal(np.asarray(resumed.harmonics),
+                                  np.asarray(reference_sweep.harmonics))
+    with pytest.raises(ValueError, match="different study"):
+        _sweep(chunk_size=2, checkpoint_dir=tmp_path, seeds=[0, 4])
+
+
+def test_failed_case_is_reported_and_does_not_poison_the_batch():
+    import equinox as eqx
+
+    healthy = jax.vmap(lambda s: bj.assemble(DISK, None, s))(jnp.arange(3))
+    poisoned = eqx.tree_at(lambda s: s.force_amplitude, healthy,
+                           healthy.force_amplitude.at[1].set(jnp.nan))  # case 1 gets a NaN force
+    options = bj.SolveOptions(**SMALL)
+    y0 = jnp.zeros((5, DISK.n_blades))
+    solve = jax.jit(jax.vmap(lambda s: bj._solve.solve_features(s, y0, DISK.period, options)))
+    bad, good = solve(poisoned), solve(healthy)
+    assert [int(v) for v in bad.status] == [0, 2, 0]
+    assert [int(v) for v in good.status] == [0, 0, 0]
+    for i in (0, 2):  # the other cases are exactly what they are without the bad one
+        np.testing.assert_array_equal(bad.harmonics[i], good.harmonics[i])
+        assert int(bad.num_steps[i]) == int(good.num_steps[i])
+
+
+def test_max_steps_failure_is_per_case_and_gives_nan_changes():
+    r = bj.sweep(DISK, depths=[1e-3], locations=[0.05], seeds=[0], progress=False,
+                 max_steps=50, **SMALL)
+    assert int(r.status[0, 0, 0]) == 1 and int(r.reference.status[0]) == 1
+    assert np.all(np.isnan(r.delta_amplitude)) and int(r.located_by_1x[0, 0, 0]) == -1
+    assert "max_steps" in r.summary()
+
+
+def test_save_and_load_round_trip(tmp_path, reference_sweep):
+    path = tmp_path / "sweep.nc"
+    reference_sweep.save(path)
+    loaded = bj.load(path)
+    np.testing.assert_array_equal(loaded.delta_harmonics, reference_sweep.delta_harmonics)
+    np.testing.assert_array_equal(loaded.detected, reference_sweep.detected)
+    assert loaded.disk == reference_sweep.disk
+    ds = loaded.to_xarray()
+    assert ds["amplitude"].attrs["units"] == "m" and ds.attrs["disk.rpm"] == 5000.0
+    assert set(ds["harmonics"].dims) == {"depth", "location", "seed", "blade", "harmonic"}
+
+
+def test_bad_sweep_input_names_the_value():
+    with pytest.raises(ValueError, match=r"Crack.depth = 0.003 m .*\[0, 0.0025\)"):
+        bj.sweep(DISK, depths=[3e-3], locations=[0.05], progress=False, **SMALL)
+    with pytest.raises(ValueError, match=r"Crack.location = 0.2 m .*\[0, 0.095\]"):
+        bj.sweep(DISK, depths=[1e-3], locations=[0.2], progress=False, **SMALL)
+    with pytest.raises(ValueError, match="Crack.blade = 12"):
+        bj.sweep(DISK, depths=[1e-3], locations=[0.05], crack_blade=12, progress=False, **SMALL)
+    with pytest.raises(ValueError, match="window_periods = 0"):
+        bj.simulate(DISK, window_periods=0)
+    with pytest.raises(ValueError, match="chunk_size = 0"):
+        bj.sweep(DISK, depths=[1e-3], locations=[0.05], chunk_size=0, progress=False, **SMALL)
