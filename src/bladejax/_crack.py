@@ -24,7 +24,13 @@ def crack_compliance(disk, depth: ArrayLike) -> Float[Array, ""]:
     c_θ = 72π(1−ν²)/(E·W·H²) · ∫₀^γ s·F(s)² ds with γ = a/H.
     """
     gamma = depth / disk.thickness
-    integral = gauss_legendre(lambda s: s * tada_factor(s) ** 2, 0.0, gamma)
+    # s·F(s)² grows like (1 − s)⁻³ as s → 1. With s = 1 − e^(−u) the integrand becomes
+    # s·F(s)²·e^(−u), smooth in u (≈ e^(2u)), so Gauss–Legendre stays exact for deep cracks too.
+    def in_u(u):
+        s = -jnp.expm1(-u)
+        return s * tada_factor(s) ** 2 * jnp.exp(-u)
+
+    integral = gauss_legendre(in_u, 0.0, -jnp.log1p(-gamma))
     scale = 72.0 * jnp.pi * (1.0 - disk.poisson_ratio**2)
     return scale / (disk.youngs_modulus * disk.width * disk.thickness**2) * integral
 

@@ -31,13 +31,14 @@ def _check(name: str, value, unit: str, *, positive: bool, upper: float | None =
     arr = _concrete(value)
     if arr is None:
         return
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{owner}.{name} = {value!r} must be finite (got NaN or inf); unit {unit}.")
     low = "> 0" if positive else ">= 0"
     if upper is None:
         allowed = f"{'(0' if positive else '[0'}, inf)"
     else:
         allowed = f"{'(0' if positive else '[0'}, {upper:g}{')' if upper_open else ']'}"
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{owner}.{name} = {value!r} {unit} must be finite (got NaN or inf): "
+                         f"allowed {allowed} {unit}.")
     bad_low = np.any(arr <= 0) if positive else np.any(arr < 0)
     bad_high = upper is not None and (np.any(arr >= upper) if upper_open else np.any(arr > upper))
     if bad_low or bad_high:

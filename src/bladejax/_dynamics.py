@@ -160,7 +160,7 @@ def power_balance(t: ArrayLike, y: Float[Array, "5 blades"],
     Dissipation: viscous trunk and tenon damping, tenon friction, and the net power P·ḋ taken by
     the shroud contacts (for the Jenkins element this is slider dissipation P·ẇ plus the rate of
     its spring energy, which is periodic, so the period integral is the slider dissipation).
-    Parametric: −½·k̇_i(t)·(x_b − x_t)², the work of a time-varying (breathing) stiffness. With
+    Parametric: +½·k̇_i(t)·(x_b − x_t)², the power of a time-varying (breathing) stiffness. With
     E the mechanical energy, dE/dt = input − dissipation + parametric; over a steady period the
     integral of the right side vanishes (MODEL.md §6, tests/test_energy.py).
     """
@@ -171,7 +171,7 @@ def power_balance(t: ArrayLike, y: Float[Array, "5 blades"],
     dissipation = (system.blade_damping * rel_v**2 + system.tenon_damping * vt**2
                    + f.tenon_friction * vt + f.shroud * (rel_shroud_v))
     k_dot = jax.jvp(lambda tt: forces(tt, y, system).trunk_stiffness, (t,), (jnp.ones_like(t),))[1]
-    parametric = -0.5 * k_dot * (xb - xt) ** 2
+    parametric = 0.5 * k_dot * (xb - xt) ** 2  # d(½k b²)/dt − k b ḃ
     return jnp.sum(f.airflow * vb), jnp.sum(dissipation), jnp.sum(parametric)
 
 

@@ -1,0 +1,177 @@
+"""Input validation of Disk and Crack (MODEL.md §1, §3; STYLE.md: messages name the value,
+the bound and the unit)."""
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+import bladejax
+
+# Float fields of Disk and whether zero is a meaningful value. Zero is meaningless for the
+# geometry of the trunk, its material, the tenon mass and the speed; zero friction, stiffness of
+# the supports and contacts, gaps, damping, mistuning, force and disk radius are legitimate limits.
+POSITIVE = ("length", "width", "thickness", "rpm", "youngs_modulus", "density", "tenon_mass")
+ZERO_OK = ("disk_radius", "force_amplitude", "damping_ratio", "tenon_damping", "tenon_stiffness",
+           "coupling_stiffness", "tenon_friction", "tenon_normal_load", "shroud_friction",
+           "shroud_normal_load", "shroud_stiffness", "gap_left", "gap_right", "mistuning_std")
+ALL_FLOAT = POSITIVE + ZERO_OK + ("poisson_ratio",)
+
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def _numbers(message):
+    return [float(x) for x in _NUMBER.findall(message)]
+
+
+def _names_number(message, value):
+    if math.isnan(value):
+        return "nan" in message.lower()
+    if math.isinf(value):
+        return "inf" in message.lower() or "∞" in message
+    return any(math.isclose(x, value, rel_tol=1e-6, abs_tol=1e-300) for x in _numbers(message))
+
+
+def _names_interval(message, low, high):
+    """The message writes an interval from `low` to `high` (numbers, or inf)."""
+    high_pattern = r"(?:inf|∞)" if math.isinf(high) else _NUMBER.pattern
+    for match in re.finditer(r"[\[(]\s*(" + _NUMBER.pattern + r")\s*,\s*(" + high_pattern
+                             + r")\s*[\])]", message):
+        lo = float(match.group(1))
+        hi = math.inf if math.isinf(high) else float(match.group(2))
+        if math.isclose(lo, low, abs_tol=1e-300) and math.isclose(hi, high, rel_tol=1e-6):
+            return True
+    return False
+
+
+def _assert_message(excinfo, field, value, low=None, high=None, *, or_high=None):
+    """The message names the field, the value and the interval [low, high] (or [low, or_high])."""
+    message = str(excinfo.value)
+    assert field in message, message
+    assert _names_number(message, value), message
+    if low is not None:
+        assert _names_interval(message, low, high) or (
+            or_high is not None and _names_interval(message, low, or_high)), message
+
+
+@pytest.mark.parametrize("field", ALL_FLOAT)
+def test_negative_values_are_rejected(field):
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.Disk(**{field: -0.7})
+    high = 0.5 if field == "poisson_ratio" else math.inf
+    _assert_message(excinfo, field, -0.7, 0.0, high)
+
+
+@pytest.mark.parametrize("field", POSITIVE)
+def test_zero_is_rejected_where_meaningless(field):
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.Disk(**{field: 0.0})
+    _assert_message(excinfo, field, 0.0, 0.0, math.inf)
+    assert "(0" in str(excinfo.value)  # an open lower bound
+
+
+@pytest.mark.parametrize("field", ZERO_OK + ("poisson_ratio",))
+def test_zero_is_allowed_where_meaningful(field):
+    disk = bladejax.Disk(**{field: 0.0})
+    assert getattr(disk, field) == 0.0
+    # ... and the disk can be assembled into finite arrays.
+    system = bladejax.assemble(disk, bladejax.Crack(), seed=0)
+    assert np.all(np.isfinite(np.asarray(system.open_stiffness)))
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf], ids=["nan", "inf", "-inf"])
+@pytest.mark.parametrize("field", ALL_FLOAT)
+def test_non_finite_values_are_rejected(field, bad):
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.Disk(**{field: bad})
+    _assert_message(excinfo, field, bad)
+
+
+@pytest.mark.parametrize("field", ["length", "gap_left"])
+def test_non_finite_message_names_the_range(field):
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.Disk(**{field: math.nan})
+    _assert_message(excinfo, field, math.nan, 0.0, math.inf)
+
+
+@pytest.mark.parametrize("nu", [0.5, 0.7])
+def test_poisson_ratio_below_one_half(nu):
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.Disk(poisson_ratio=nu)
+    _assert_message(excinfo, "poisson_ratio", nu, 0.0, 0.5)
+    assert bladejax.Disk(poisson_ratio=0.49).poisson_ratio == 0.49
+
+
+@pytest.mark.parametrize("n", [1, 0, -3])
+def test_too_few_blades(n):
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.Disk(n_blades=n)
+    _assert_message(excinfo, "n_blades", float(n), 2.0, math.inf)
+    assert bladejax.Disk(n_blades=2).n_blades == 2
+
+
+def test_integer_fields_must_be_integers():
+    with pytest.raises(ValueError, match="n_blades"):
+        bladejax.Disk(n_blades=12.5)
+    with pytest.raises(ValueError, match="engine_order"):
+        bladejax.Disk(engine_order=0)
+
+
+# --- Crack -----------------------------------------------------------------------------------
+
+DISK = bladejax.Disk()
+
+
+@pytest.mark.parametrize("depth", [-1e-4, 2.5e-3, 3.0e-3, math.nan, math.inf],
+                         ids=["negative", "through", "deeper", "nan", "inf"])
+def test_crack_depth_outside_range(depth):
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.Crack(depth=depth).validate(DISK)
+    if math.isfinite(depth):
+        # A negative depth is caught when the Crack is built, before the disk (and so H) is
+        # known: there the range may read [0, inf).
+        _assert_message(excinfo, "depth", depth, 0.0, DISK.thickness,
+                        or_high=math.inf if depth < 0 else None)
+    else:
+        _assert_message(excinfo, "depth", depth)
+
+
+def test_crack_depth_bound_follows_the_disk():
+    thick = bladejax.Disk(thickness=0.004)
+    bladejax.Crack(depth=3.0e-3).validate(thick)  # fine on a thicker blade
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.Crack(depth=4.2e-3).validate(thick)
+    _assert_message(excinfo, "depth", 4.2e-3, 0.0, 0.004)
+
+
+@pytest.mark.parametrize("location", [-0.01, 0.0951, 0.2], ids=["negative", "past-root", "far"])
+def test_crack_location_outside_range(location):
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.Crack(location=location).validate(DISK)
+    _assert_message(excinfo, "location", location, 0.0, DISK.length,
+                    or_high=math.inf if location < 0 else None)
+
+
+def test_crack_valid_edges():
+    for crack in (bladejax.Crack(depth=0.0), bladejax.Crack(depth=0.999 * DISK.thickness),
+                  bladejax.Crack(location=0.0), bladejax.Crack(location=DISK.length),
+                  bladejax.Crack(blade=DISK.n_blades - 1)):
+        assert crack.validate(DISK) is crack
+
+
+@pytest.mark.parametrize("blade", [-1, 12, 13, 1.5], ids=["negative", "N", "N+1", "fractional"])
+def test_crack_blade_outside_range(blade):
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.Crack(blade=blade).validate(DISK)
+    message = str(excinfo.value)
+    assert "blade" in message and _names_number(message, blade), message
+    # The range [0, N) is named, as [0, N), [0, 12) or [0, 11].
+    assert re.search(r"\[\s*0\s*,\s*(N|12|11)\s*[\])]", message), message
+
+
+def test_crack_blade_bound_follows_the_disk():
+    small = bladejax.Disk(n_blades=4)
+    bladejax.Crack(blade=3).validate(small)
+    with pytest.raises(ValueError, match="blade"):
+        bladejax.Crack(blade=4).validate(small)
