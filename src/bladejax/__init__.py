@@ -59,3 +59,12 @@ from ._solve import (
 from ._batch import run_cases as run_cases
 from ._results import load as load
 from ._sweep import SweepResult as SweepResult, sweep as sweep
+from ._montecarlo import (
+    AbstractSensor as AbstractSensor,
+    ExactSensor as ExactSensor,
+    MonteCarloResult as MonteCarloResult,
+    TipTiming as TipTiming,
+    WhiteNoise as WhiteNoise,
+    load_montecarlo as load_montecarlo,
+    montecarlo as montecarlo,
+)

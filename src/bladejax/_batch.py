@@ -20,26 +20,46 @@ import numpy as np
 from ._disk import Crack, Disk
 from ._dynamics import assemble
 from ._features import Features
-from ._solve import SolveOptions, solve_features, zero_state
+from ._solve import SolveOptions, solve_features, solve_window, zero_state
 
 
 MIN_WIDTH = 2
 
 
 @eqx.filter_jit
-def _chunk_features(disk, depths, locations, seeds, blades, y0, period, options):
-    def one(depth, location, seed, blade):
+def _chunk_features(disk, depths, locations, seeds, blades, y0, period, options,
+                    measurement=None, keys=None):
+    if measurement is None:  # today's path, unchanged (and compiled as before)
+        def one(depth, location, seed, blade):
+            system = assemble(disk, Crack(blade=blade, depth=depth, location=location), seed)
+            return solve_features(system, y0, period, options)
+
+        return jax.vmap(one)(depths, locations, seeds, blades)
+
+    def window(depth, location, seed, blade):
         system = assemble(disk, Crack(blade=blade, depth=depth, location=location), seed)
-        return solve_features(system, y0, period, options)
+        return solve_window(system, y0, period, options)
 
-    return jax.vmap(one)(depths, locations, seeds, blades)
+    def measured(args):
+        ys, status, steps, key = args
+        # The sensor model sees the displacement windows before any feature is taken.
+        return measurement.features(ys[:, 1], ys[:, 0], key, period=period, options=options,
+                                    status=status, num_steps=steps)
+
+    ys, status, steps = jax.vmap(window)(depths, locations, seeds, blades)
+    # One case at a time (a loop, not vmap): the sensor's reductions and least squares then
+    # compile the same for every batch width, so a chunk size never changes the last bits.
+    return jax.lax.map(measured, (ys, status, steps, keys))
 
 
-def _fingerprint(disk: Disk, cases: dict, options: SolveOptions) -> str:
+def _fingerprint(disk: Disk, cases: dict, options: SolveOptions, measurement=None,
+                 measurement_seed: int = 0) -> str:
     """A hash of everything that determines the numbers (not of the chunk size)."""
     h = hashlib.sha256()
     h.update(repr(disk).encode())
     h.update(repr(options).encode())
+    if measurement is not None:  # absent: the same hash as before measurements existed
+        h.update(f"measurement={measurement!r};seed={int(measurement_seed)}".encode())
     h.update(str(jnp.result_type(float)).encode())
     for name in sorted(cases):
         h.update(name.encode())
@@ -59,7 +79,8 @@ def _progress(total: int, enabled: bool):
 
 def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOptions,
               chunk_size: int = 64, progress: bool = True,
-              checkpoint_dir: str | os.PathLike | None = None) -> Features:
+              checkpoint_dir: str | os.PathLike | None = None, measurement=None,
+              measurement_seed: int = 0) -> Features:
     """Solve a flat list of cases and return their Features with a leading case axis.
 
     **Arguments:**
@@ -68,6 +89,13 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     - `options`: SolveOptions. `chunk_size`: cases per vmapped solve (bounds memory).
     - `progress`: show a progress bar (cases done, time left).
     - `checkpoint_dir`: folder for finished chunks (resumable), or None.
+    - `measurement`: None (the features of the exact windows), or a sensor model applied to the
+      windows inside the batched solve, before the features: an equinox Module (static, part of
+      the fingerprint) with a method `features(blade, tenon, key, *, period, options, status,
+      num_steps) -> Features` taking the blade and tenon windows (time, N) (m) and a PRNG key
+      (see `bladejax.WhiteNoise`, `bladejax.TipTiming`). Its leaves may add leading axes.
+    - `measurement_seed`: case i gets the key `fold_in(PRNGKey(measurement_seed), i)`, i its
+      index in the flat case list: a chunk size or a resume does not change the noise.
     """
     dtype = jnp.result_type(float)
     cases = {"depth": np.asarray(depths, dtype=float), "location": np.asarray(locations, float),
@@ -85,7 +113,7 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     if checkpoint_dir is not None:
         store = Path(checkpoint_dir)
         store.mkdir(parents=True, exist_ok=True)
-        key = _fingerprint(disk, cases, options)
+        key = _fingerprint(disk, cases, options, measurement, measurement_seed)
         manifest = store / "manifest.json"
         if manifest.exists() and json.loads(manifest.read_text())["fingerprint"] != key:
             raise ValueError(f"checkpoint_dir {str(store)!r} holds a different study; use a new "
@@ -108,10 +136,15 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
             # MIN_WIDTH: XLA compiles a batch of one differently (other reduction order in the
             # step-size controller), and batched results must not depend on the batch.
             idx = np.arange(start, start + max(chunk_size, MIN_WIDTH)).clip(max=stop - 1)
-            out = _chunk_features(
-                disk, jnp.asarray(cases["depth"][idx], dtype),
-                jnp.asarray(cases["location"][idx], dtype), jnp.asarray(cases["seed"][idx]),
-                jnp.asarray(cases["blade"][idx]), y0, period, options)
+            args = (disk, jnp.asarray(cases["depth"][idx], dtype),
+                    jnp.asarray(cases["location"][idx], dtype), jnp.asarray(cases["seed"][idx]),
+                    jnp.asarray(cases["blade"][idx]), y0, period, options)
+            if measurement is not None:
+                root = jax.random.PRNGKey(int(measurement_seed))
+                keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(
+                    jnp.asarray(idx, dtype=jnp.uint32))
+                args = args + (measurement, keys)
+            out = _chunk_features(*args)
             piece = jax.tree.map(lambda a: np.asarray(a)[: stop - start], out)
             if path is not None:
                 tmp = path.with_suffix(".partial.npz")

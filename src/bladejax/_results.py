@@ -149,13 +149,17 @@ def save_dataset(ds, path: str | os.PathLike) -> Path:
 
 
 def load(path: str | os.PathLike):
-    """Read a results file written by `SweepResult.save` back into a SweepResult."""
+    """Read a results file written by `SweepResult.save` (or `MonteCarloResult.save`) back."""
     import xarray as xr
 
     from ._sweep import SweepResult
 
     path = Path(path)
     ds = xr.open_zarr(path) if path.suffix == ".zarr" else xr.load_dataset(path, engine="netcdf4")
+    if ds.attrs.get("kind") == "bladejax.MonteCarloResult":
+        from ._montecarlo import load_montecarlo
+
+        return load_montecarlo(path)
     if ds.attrs.get("kind") != "bladejax.SweepResult":
         raise ValueError(f"{str(path)!r} is not a bladejax sweep results file.")
     names = Features.__dataclass_fields__
