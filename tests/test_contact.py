@@ -207,3 +207,13 @@ def test_zero_tenon_friction_gives_zero_friction_force():
     system = bladejax.assemble(bladejax.Disk(tenon_friction=0.0), None, seed=0)
     y = jnp.asarray(np.random.default_rng(2).normal(size=(5, 12)) * 1e-2)
     np.testing.assert_array_equal(np.asarray(bladejax.forces(0.0, y, system).tenon_friction), 0.0)
+
+
+def test_sharp_jenkins_element_does_not_stall_the_solver():
+    # Regression: with exponent 200 a trial step overshooting |P| = μN made |P/μN|^n explode
+    # and the step size collapse (status 1 after < 1000 accepted steps).
+    disk = bladejax.Disk(shroud_law=bladejax.JenkinsElement(exponent=200.0))
+    result = bladejax.simulate(disk, None, seed=2, transient_periods=10, window_periods=2,
+                               max_steps=60_000)
+    assert int(result.status) == 0
+    assert int(result.num_steps) < 30_000

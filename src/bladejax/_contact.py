@@ -93,7 +93,10 @@ class JenkinsElement(AbstractShroudLaw):
         has_friction = limit > 0
         safe_limit = jnp.where(has_friction, limit, 1.0)
         p = stiffness * (d - w)
-        ratio = jnp.abs(p / safe_limit)
+        # |P| ≤ μN in the exact law and in the exact solution of this one; a trial step of the
+        # integrator can overshoot, and |P/μN|^n with n ≫ 1 would then explode (a stiff stall).
+        # Capping the ratio at 1 keeps the slip rate at most |ḋ| without changing the law below.
+        ratio = jnp.minimum(jnp.abs(p / safe_limit), 1.0)
         # ½(ḋ + |ḋ|·sgn P) is ḋ when loading (P and ḋ of one sign) and 0 when unloading.
         loading_rate = 0.5 * (d_dot + jnp.abs(d_dot) * jnp.sign(p))
         w_dot = jnp.where(has_friction, ratio**self.exponent * loading_rate, d_dot)

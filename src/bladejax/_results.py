@@ -180,7 +180,7 @@ def load(path: str | os.PathLike):
 
 def summary_table(result) -> str:
     """Per case: depth, location, seed, 2x indicator vs reference, detected, located blades."""
-    lines = [f"{'depth mm':>8} {'loc mm':>7} {'seed':>5} {'2x/1x':>9} {'ref 2x/1x':>9} "
+    lines = [f"{'depth mm':>8} {'loc mm':>7} {'seed':>5} {'2x/1x':>9} {'ref 2x/1x':>10} "
              f"{'detected':>8} {'by amp':>6} {'by 1x':>5} {'status':<6}"]
     ind, ref = result.detection_indicator, result.reference_indicator
     det, la, l1 = result.detected, result.located_by_amplitude, result.located_by_1x
@@ -194,7 +194,7 @@ def summary_table(result) -> str:
                 mark = lambda b: f"{b:d}{'*' if b == blade else ' '}"  # noqa: E731
                 lines.append(
                     f"{d * 1e3:8.2f} {loc * 1e3:7.1f} {int(s):5d} {ind[i, j, k]:9.2e} "
-                    f"{ref[k]:9.2e} {('yes' if det[i, j, k] else 'no'):>8} "
+                    f"{ref[k]:10.2e} {('yes' if det[i, j, k] else 'no'):>8} "
                     f"{mark(int(la[i, j, k])):>6} {mark(int(l1[i, j, k])):>5} "
                     f"{'ok' if st == 0 else STATUS_MESSAGES[st]:<6}")
     lines.append(f"(* = the cracked blade, index {blade}; detection: 2x/1x above "

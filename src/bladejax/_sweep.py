@@ -71,7 +71,8 @@ class SweepResult(eqx.Module):
     @property
     def reference_indicator(self) -> np.ndarray:
         """Largest 2x/1x ratio over the blades of each uncracked reference (-), shape (seed,)."""
-        return np.asarray(detection_indicator(self.reference.harmonics))
+        ok = np.asarray(self.reference.status) == 0
+        return np.where(ok, np.asarray(detection_indicator(self.reference.harmonics)), np.nan)
 
     @property
     def detected(self) -> np.ndarray:
