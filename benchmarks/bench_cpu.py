@@ -1,0 +1,256 @@
+"""CPU benchmark of the standard case of issue 5: bladejax against scipy and a numba loop.
+
+Standard case: default Disk() (12 blades), Crack(blade=0, depth=1.3e-3, location=0.065),
+mistuning seeds 0…B−1, from rest, 50 periods of transient then a 16-period window sampled at
+256 per period; features = FFT amplitudes of every blade's x_b at 1x…5x. Every method solves
+the same regularised model (bladejax.equations_of_motion; _numpy_model.py for scipy/numba) and is
+checked against the cached DOP853 rtol 1e-11 reference (_reference.py) on the seeds that have one:
+each blade's 1x–5x within max(0.1 % of itself, 1e-5 of the blade's 1x).
+
+Methods (rows):
+  tsit5      bladejax: jit(vmap(diffrax Tsit5 + PID)) over cases (_solvers.diffrax_solve)
+  imex       bladejax: jit(vmap(_integrators.integrate)), KenCarp4 IMEX (_solvers.imex_solve)
+  imex-Ndev  the same, the batch split over the N host devices with shard_map (one per core)
+  library    (opt-in) bladejax._solve.solve_window as shipped (Tsit5, rtol 1e-6, I-control;
+             its steps are accepted steps only)
+  numba      numba njit(parallel) Dormand–Prince 5(4) loop, one case per prange iteration
+  numba-1t   the same on one thread
+  rk45, dop853  scipy.integrate.solve_ivp in a Python loop over cases (numpy RHS); timed on
+             --scipy-cases cases and extrapolated per case (its cost is linear in cases)
+
+    python benchmarks/bench_cpu.py                      # batch sizes 1,32,256
+    python benchmarks/bench_cpu.py --batch-sizes 1,32 --methods imex,numba
+    python benchmarks/bench_cpu.py --quick              # tiny smoke run (short horizon)
+
+Times are the minimum over --repeats runs (the machine is shared). Steps are attempted steps
+(accepted + rejected) per case; scipy's are nfev/stages. Memory per case: jax from XLA's
+compiled memory analysis (arguments + outputs + temporaries, / B); numba from the arrays it
+allocates (outputs + per-case work arrays); scipy from tracemalloc's peak for one case.
+"""
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import sys
+import time
+import tracemalloc
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+
+def _parse():
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--batch-sizes", default="1,32,256")
+    p.add_argument("--methods", default="tsit5,imex,imex-ndev,numba,numba-1t,rk45,dop853")
+    p.add_argument("--quick", action="store_true",
+                   help="smoke run: batch 1,2, 2 periods transient + 2 periods window, "
+                        "reference = numba DP5 at rtol 1e-10 (not independent)")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--repeat-budget", type=float, default=240.0,
+                   help="stop repeating a row once its timed runs took this long (s)")
+    p.add_argument("--scipy-cases", type=int, default=2)
+    p.add_argument("--numba-1t-max-batch", type=int, default=32)
+    p.add_argument("--jax-devices", type=int, default=os.cpu_count(),
+                   help="host devices for the imex-Ndev row (sets XLA_FLAGS)")
+    p.add_argument("--json", default=None, help="write the rows to this file")
+    return p.parse_args()
+
+
+ARGS = _parse() if __name__ == "__main__" else None
+if ARGS is not None and ARGS.jax_devices > 1:
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
+                               + f" --xla_force_host_platform_device_count={ARGS.jax_devices}")
+
+import jax  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_platforms", "cpu")
+import jax.numpy as jnp  # noqa: E402
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+
+import bladejax  # noqa: E402
+import _numpy_model as nm  # noqa: E402
+import _reference  # noqa: E402
+import _solvers  # noqa: E402
+from _table import print_table  # noqa: E402
+
+NUMBA_RTOL = 1e-3  # loosest passing (scan_tolerances.py); atol = 1e-3·rtol
+SCIPY_RTOL = {"RK45": 1e-3, "DOP853": 1e-3}
+SCIPY_STAGES = {"RK45": 6, "DOP853": 12}
+
+
+def timed(fn, repeats, budget):
+    """Run fn() until `repeats` runs or `budget` seconds; (min seconds, last result, runs)."""
+    best, spent, runs, out = np.inf, 0.0, 0, None
+    while runs < repeats and (runs == 0 or spent < budget):
+        start = time.perf_counter()
+        out = fn()
+        dt = time.perf_counter() - start
+        best, spent, runs = min(best, dt), spent + dt, runs + 1
+    return best, out, runs
+
+
+def accuracy(feats, seeds, refs):
+    """(PASS/FAIL/n-a, worst error/allowed) over the cases that have a reference."""
+    if not refs:
+        return "n/a", float("nan")
+    res = [nm.check_features(feats[i], refs[s]) for i, s in enumerate(seeds) if s in refs]
+    if not res:
+        return "n/a", float("nan")
+    return ("PASS" if all(r[0] for r in res) else "FAIL"), max(r[1] for r in res)
+
+
+def jax_memory(compiled, batch):
+    ma = compiled.memory_analysis()
+    if ma is None:
+        return float("nan")
+    total = ma.argument_size_in_bytes + ma.output_size_in_bytes + ma.temp_size_in_bytes
+    return total / batch
+
+
+def main():
+    args = ARGS
+    disk = bladejax.Disk()
+    if args.quick:
+        batch_sizes = [1, 2]
+        n_tr, n_win = 2, 2
+        args.repeats = min(args.repeats, 2)
+        args.scipy_cases = 1
+    else:
+        batch_sizes = [int(b) for b in args.batch_sizes.split(",")]
+        n_tr, n_win = nm.N_TRANSIENT, nm.N_WINDOW
+    methods = args.methods.split(",")
+    ts_np = nm.standard_times(disk.period, n_tr, n_win)
+    ts = jnp.asarray(ts_np)
+    bmax = max(batch_sizes)
+    system_all, rows_all = nm.cases(np.arange(bmax), disk)
+
+    # References: cached DOP853 (standard case), or numba at rtol 1e-10 for --quick.
+    if args.quick:
+        _, rf, *_ = nm.solve_numba(rows_all[:2], ts_np, rtol=1e-10, atol=1e-13, n_window=n_win)
+        refs = {0: rf[0], 1: rf[1]}
+        ref_label = "numba DP5 rtol 1e-10 (quick mode; not independent)"
+    else:
+        cached = [s for s in _reference.cached_seeds(upto=bmax)]
+        refs = dict(zip(cached, _reference.load(cached, compute=False))) if cached else {}
+        ref_label = (f"scipy DOP853 rtol {_reference.RTOL:g} atol {_reference.ATOL:g}, "
+                     f"seeds {cached}")
+
+    print("bladejax CPU benchmark", datetime.datetime.now().isoformat(timespec="seconds"))
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
+          f"jax {jax.__version__} devices {len(jax.devices())}, numba {numba.__version__} "
+          f"threads {numba.config.NUMBA_NUM_THREADS}")
+    print(f"case: {n_tr} periods transient + {n_win} window, {ts_np.size} samples; "
+          f"reference: {ref_label}")
+    print("tolerances: tsit5 rtol %g; imex transient %g / window %g; numba rtol %g; "
+          "scipy rtol %s (atol = 1e-3·rtol)" % (
+              _solvers.TSIT5_RTOL, _solvers.IMEX_TRANSIENT_RTOL, _solvers.IMEX_WINDOW_RTOL,
+              NUMBA_RTOL, SCIPY_RTOL), flush=True)
+
+    rows = []  # dicts: method, batch, s_case, steps, us_step, compile, acc, worst, mem, note
+
+    def add(**row):
+        rows.append(row)
+        print(f"  {row['method']:10s} B={row['batch']:<5d} {row['s_case']:10.4f} s/case  "
+              f"{row['steps']:9.0f} steps  {row['us_step']:7.2f} us/case-step  "
+              f"compile {row['compile']:6.1f} s  {row['acc']} (worst {row['worst']:.3g})  "
+              f"mem {row['mem'] / 1e6:7.3f} MB/case  {row.get('note', '')}", flush=True)
+
+    # ---------------------------------------------------------------- numba
+    if "numba" in methods or "numba-1t" in methods:
+        start = time.perf_counter()
+        nm.solve_numba(rows_all[:1], ts_np[:4] * 1e-3 + 1e-7)
+        numba_compile = time.perf_counter() - start
+        n = disk.n_blades
+        for b in batch_sizes:
+            rb = rows_all[:b]
+            variants = [("numba", numba.config.NUMBA_NUM_THREADS)] if "numba" in methods else []
+            if "numba-1t" in methods and b <= args.numba_1t_max_batch:
+                variants.append(("numba-1t", 1))
+            for name, threads in variants:
+                numba.set_num_threads(threads)
+                best, out, runs = timed(
+                    lambda: nm.solve_numba(rb, ts_np, rtol=NUMBA_RTOL,
+                                           atol=NUMBA_RTOL * _solvers.ATOL_PER_RTOL,
+                                           n_window=n_win), args.repeats, args.repeat_budget)
+                _, feats, acc_, rej, status = out
+                steps = float(np.mean(acc_ + rej))
+                verdict, worst = accuracy(feats, range(b), refs)
+                mem = ts_np.size * n * 8 + 3 * 8 + 10 * 5 * n * 8 + 5 * n * 8
+                add(method=name, batch=b, s_case=best / b, steps=steps,
+                    us_step=best / b / steps * 1e6, compile=numba_compile, acc=verdict,
+                    worst=worst, mem=mem, note=f"{threads} thread(s), {runs} runs"
+                    + ("" if not np.any(status) else f", status {np.unique(status)}"))
+            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+
+    # ---------------------------------------------------------------- bladejax (jax)
+    jax_rows = [("tsit5", _solvers.diffrax_solve, _solvers.Tsit5Options()),
+                ("imex", _solvers.imex_solve, _solvers.ImexOptions()),
+                ("library", _solvers.library_solve, _solvers.LibraryOptions())]
+    ndev = len(jax.devices())
+    for b in batch_sizes:
+        sysb = jax.tree.map(lambda a: a[:b], system_all)
+        todo = [(m, s, o, None) for m, s, o in jax_rows if m in methods]
+        if "imex-ndev" in methods and ndev > 1 and b % ndev == 0:
+            todo.append((f"imex-{ndev}dev", _solvers.imex_solve, _solvers.ImexOptions(),
+                         jax.devices()))
+        for name, solve, options, devices in todo:
+            if devices is None:
+                fn = _solvers.batched(solve, ts, options, n_window=n_win)
+            else:
+                fn = _solvers.sharded(solve, ts, options, devices, n_window=n_win)
+            start = time.perf_counter()
+            compiled = fn.lower(sysb).compile()
+            compile_s = time.perf_counter() - start
+            best, out, runs = timed(lambda: jax.block_until_ready(compiled(sysb)),
+                                    args.repeats, args.repeat_budget)
+            feats, steps, status = (np.asarray(x) for x in out)
+            verdict, worst = accuracy(feats, range(b), refs)
+            mem = jax_memory(compiled, b if devices is None else b // len(devices))
+            add(method=name, batch=b, s_case=best / b, steps=float(steps.mean()),
+                us_step=best / b / steps.mean() * 1e6, compile=compile_s, acc=verdict,
+                worst=worst, mem=mem, note=f"{runs} runs"
+                + ("" if not np.any(status) else f", status!=0 in {int(np.sum(status > 0))}"))
+
+    # ---------------------------------------------------------------- scipy
+    for method in ("RK45", "DOP853"):
+        if method.lower() not in methods:
+            continue
+        k = min(args.scipy_cases, bmax)
+        rtol = SCIPY_RTOL[method]
+        per_case, steps, feats = [], [], []
+        for c in range(k):
+            start = time.perf_counter()
+            xb, nfev, _ = nm.solve_scipy(rows_all[c], ts_np, method, rtol,
+                                         rtol * _solvers.ATOL_PER_RTOL)
+            per_case.append(time.perf_counter() - start)
+            steps.append(nfev / SCIPY_STAGES[method])
+            feats.append(nm.features_from_xb(xb, n_win))
+        verdict, worst = accuracy(feats, range(k), refs)
+        # Memory: tracemalloc peak of one case (same save times, a 1-period horizon).
+        tracemalloc.start()
+        nm.solve_scipy(rows_all[0], np.linspace(0, disk.period, ts_np.size), method, rtol,
+                       rtol * _solvers.ATOL_PER_RTOL)
+        mem = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        s_case = float(np.mean(per_case))
+        for b in batch_sizes:
+            add(method=method.lower(), batch=b, s_case=s_case, steps=float(np.mean(steps)),
+                us_step=s_case / np.mean(steps) * 1e6, compile=0.0, acc=verdict, worst=worst,
+                mem=mem, note=(f"timed on {k} case(s), 1 run each; per-case time "
+                               f"extrapolated to B={b}" if b > k else f"{k} case(s), 1 run"))
+
+    print_table(rows)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(dict(rows=rows, argv=sys.argv, date=datetime.datetime.now().isoformat(),
+                           reference=ref_label), fh, indent=1, default=float)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,460 @@
+"""A per-case IMEX integrator for the disk's equations of motion (MODEL.md §5–6).
+
+The explicit step of the disk is limited by stability, not accuracy: the regularised tenon friction
+μN·tanh(v/v_s) acts, while a tenon sticks, as a viscous damper of rate μN/(v_s·m_t) ≈ 3.7e5 1/s,
+and the regularised Jenkins slider ẇ = |P/P_l|^n·ḋ relaxes at a rate n·k_s·|ḋ|/P_l ≈ 4e4 1/s while
+it slips. An explicit Runge–Kutta method must take steps below ≈ 3/rate. Both stiff terms are
+*diagonal*: the friction rate of tenon i depends on v_t,i only, the slider rate of shroud i on w_i
+(given the displacements and velocities, which the explicit part already knows). So an additive
+Runge–Kutta (IMEX) method treats them implicitly at the cost of a scalar Newton solve per tenon and
+per shroud and per stage, and the step is set by the accuracy of the smooth dynamics.
+
+The method is Kennedy & Carpenter's ARK4(3)6L[2]SA ("KenCarp4", Appl. Numer. Math. 44 (2003)
+139–181; the same tableau as `diffrax.KenCarp4`): an explicit RK for the non-stiff forces, an
+L-stable, stiffly accurate ESDIRK for the stiff ones, an embedded 3rd-order error estimate and PI
+step-size control. Output at `save_ts` is by cubic Hermite interpolation over each step.
+
+`integrate` is pure, jittable and vmappable over `system`, `y0` and the times.
+"""
+
+from typing import NamedTuple
+
+import equinox.internal as eqxi
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float, Int
+
+from ._contact import JenkinsElement
+from ._dynamics import BladedDiskSystem, forces
+
+XT, XB, VT, VB, W = range(5)  # rows of the state (see _dynamics.STATE_ROWS)
+
+
+class ARKTableau(NamedTuple):
+    """An additive Runge–Kutta pair: explicit `a_explicit`, ESDIRK `a_implicit` (diagonal γ,
+    first stage explicit), common weights `b`, error weights `b_error` (b − b̂), nodes `c`;
+    `order` of the solution, the embedded one being `order − 1`. Entries are Python floats."""
+
+    a_explicit: tuple
+    a_implicit: tuple
+    b: tuple
+    b_error: tuple
+    c: tuple
+    gamma: float
+    order: int
+
+
+def _tableau(a_explicit, a_implicit, b, b_hat, c, gamma, order):
+    s = len(b)
+
+    def square(rows):
+        a = np.zeros((s, s))
+        for i, row in enumerate(rows, start=1):
+            a[i, :len(row)] = row
+        return a
+
+    ae, ai = square(a_explicit), square(a_implicit)
+    ai[np.arange(1, s), np.arange(1, s)] = gamma
+    b, b_hat = np.asarray(b, float), np.asarray(b_hat, float)
+    tup = lambda x: tuple(map(tuple, x)) if np.ndim(x) == 2 else tuple(x)  # noqa: E731
+    return ARKTableau(tup(ae), tup(ai), tup(b), tup(b - b_hat), tup(np.concatenate([[0.0], c])),
+                      float(gamma), order)
+
+
+_G3 = 1767732205903 / 4055673282236
+_B3 = [1471266399579 / 7840856788654, -4482444167858 / 7529755066697,
+       11266239266428 / 11593286722821, _G3]
+#: Kennedy & Carpenter ARK3(2)4L[2]SA (diffrax.KenCarp3): 4 stages, order 3(2).
+KENCARP3 = _tableau(
+    a_explicit=[[2 * _G3],
+                [5535828885825 / 10492691773637, 788022342437 / 10882634858940],
+                [6485989280629 / 16251701735622, -4246266847089 / 9704473918619,
+                 10755448449292 / 10357097424841]],
+    a_implicit=[[_G3], [2746238789719 / 10658868560708, -640167445237 / 6845629431997],
+                _B3[:-1]],
+    b=_B3,
+    b_hat=[2756255671327 / 12835298489170, -10771552573575 / 22201958757719,
+           9247589265047 / 10645013368117, 2193209047091 / 5459859503100],
+    c=[2 * _G3, 3 / 5, 1.0], gamma=_G3, order=3)
+
+_B4 = [82889 / 524892, 0, 15625 / 83664, 69875 / 102672, -2260 / 8211, 0.25]
+#: Kennedy & Carpenter ARK4(3)6L[2]SA (diffrax.KenCarp4): 6 stages, order 4(3). The default.
+KENCARP4 = _tableau(
+    a_explicit=[[0.5], [13861 / 62500, 6889 / 62500],
+                [-116923316275 / 2393684061468, -2731218467317 / 15368042101831,
+                 9408046702089 / 11113171139209],
+                [-451086348788 / 2902428689909, -2682348792572 / 7519795681897,
+                 12662868775082 / 11960479115383, 3355817975965 / 11060851509271],
+                [647845179188 / 3216320057751, 73281519250 / 8382639484533,
+                 552539513391 / 3454668386233, 3354512671639 / 8306763924573, 4040 / 17871]],
+    a_implicit=[[0.25], [8611 / 62500, -1743 / 31250],
+                [5012029 / 34652500, -654441 / 2922500, 174375 / 388108],
+                [15267082809 / 155376265600, -71443401 / 120774400, 730878875 / 902184768,
+                 2285395 / 8070912],
+                _B4[:-1]],
+    b=_B4,
+    b_hat=[4586570599 / 29645900160, 0, 178811875 / 945068544, 814220225 / 1159782912,
+           -3700637 / 11593932, 61727 / 225920],
+    c=[0.5, 83 / 250, 31 / 50, 17 / 20, 1.0], gamma=0.25, order=4)
+
+_B5 = [-872700587467 / 9133579230613, 0, 0, 22348218063261 / 9555858737531,
+       -1143369518992 / 8141816002931, -39379526789629 / 19018526304540,
+       32727382324388 / 42900044865799, 41 / 200]
+#: Kennedy & Carpenter ARK5(4)8L[2]SA (diffrax.KenCarp5): 8 stages, order 5(4).
+KENCARP5 = _tableau(
+    a_explicit=[[41 / 100], [367902744464 / 2072280473677, 677623207551 / 8224143866563],
+                [1268023523408 / 10340822734521, 0, 1029933939417 / 13636558850479],
+                [14463281900351 / 6315353703477, 0, 66114435211212 / 5879490589093,
+                 -54053170152839 / 4284798021562],
+                [14090043504691 / 34967701212078, 0, 15191511035443 / 11219624916014,
+                 -18461159152457 / 12425892160975, -281667163811 / 9011619295870],
+                [19230459214898 / 13134317526959, 0, 21275331358303 / 2942455364971,
+                 -38145345988419 / 4862620318723, -1 / 8, -1 / 8],
+                [-19977161125411 / 11928030595625, 0, -40795976796054 / 6384907823539,
+                 177454434618887 / 12078138498510, 782672205425 / 8267701900261,
+                 -69563011059811 / 9646580694205, 7356628210526 / 4942186776405]],
+    a_implicit=[[41 / 200], [41 / 400, -567603406766 / 11931857230679],
+                [683785636431 / 9252920307686, 0, -110385047103 / 1367015193373],
+                [3016520224154 / 10081342136671, 0, 30586259806659 / 12414158314087,
+                 -22760509404356 / 11113319521817],
+                [218866479029 / 1489978393911, 0, 638256894668 / 5436446318841,
+                 -1179710474555 / 5321154724896, -60928119172 / 8023461067671],
+                [1020004230633 / 5715676835656, 0, 25762820946817 / 25263940353407,
+                 -2161375909145 / 9755907335909, -211217309593 / 5846859502534,
+                 -4269925059573 / 7827059040719],
+                _B5[:-1]],
+    b=_B5,
+    b_hat=[-975461918565 / 9796059967033, 0, 0, 78070527104295 / 32432590147079,
+           -548382580838 / 3424219808633, -33438840321285 / 15594753105479,
+           3629800801594 / 4656183773603, 4035322873751 / 18575991585200],
+    c=[41 / 100, 2935347310677 / 11292855782101, 1426016391358 / 7196633302097, 92 / 100,
+       24 / 100, 3 / 5, 1.0], gamma=41 / 200, order=5)
+
+
+# ----------------------------------------------------------------------------------------------
+# The split right-hand side: f = f_E + f_I, f_I nonzero only in the rows v_t (friction) and w.
+
+
+def explicit_rhs(t, y, system: BladedDiskSystem, implicit_slider: bool = True):
+    """Non-stiff part f_E of `equations_of_motion`: everything but the tenon friction (and the
+    slider rate, if `implicit_slider`). f_E + f_I equals `equations_of_motion` (tested)."""
+    f = forces(t, y, system)  # the friction and slider rate it computes are dead code under jit
+    tenon_acc = (f.trunk - f.tenon_support + f.gap_left - f.gap_right) / system.tenon_mass
+    blade_acc = (f.airflow - f.trunk - f.shroud + jnp.roll(f.shroud, 1)) / system.blade_mass
+    w_rate = jnp.zeros_like(y[W]) if implicit_slider else _slider_rate(y, y[W], system)
+    return jnp.stack([y[VT], y[VB], tenon_acc, blade_acc, w_rate])
+
+
+def _friction_rate(v, system):
+    """Tenon acceleration due to friction alone, −F_t(v)/m_t (m/s²)."""
+    return -system.tenon_law.force(v, system.tenon_limit) / system.tenon_mass
+
+
+def _shroud_kinematics(y):
+    return y[XB] - jnp.roll(y[XB], -1), y[VB] - jnp.roll(y[VB], -1)
+
+
+def _slider_rate_jvp(d, d_dot, w, system):
+    """Slider rate ẇ(d, ḋ, w) of the shroud law and its derivative ∂ẇ/∂w (diagonal).
+
+    For a Jenkins element with a whole-number exponent n the power is taken by repeated
+    multiplication (`lax.integer_pow`) instead of exp(n·log), and the derivative in closed form;
+    the value is `JenkinsElement.force`'s to rounding (tests/test_integrators.py). Other laws go
+    through `jax.jvp` of their `force`.
+    """
+    law = system.shroud_law
+    ks, limit = system.shroud_stiffness, system.shroud_limit
+    if type(law) is JenkinsElement and float(law.exponent).is_integer() and law.exponent >= 1:
+        n = int(law.exponent)
+        has_friction = limit > 0
+        safe_limit = jnp.where(has_friction, limit, 1.0)
+        p = ks * (d - w)
+        sign_p = jnp.sign(p)
+        raw = jnp.abs(p / safe_limit)
+        ratio = jnp.minimum(raw, 1.0)  # as JenkinsElement: |P/μN| capped at 1
+        loading_rate = 0.5 * (d_dot + jnp.abs(d_dot) * sign_p)
+        ratio_n1 = jax.lax.integer_pow(ratio, n - 1)
+        rate = jnp.where(has_friction, ratio_n1 * ratio * loading_rate, d_dot)
+        slope = jnp.where(raw < 1.0, -n * ratio_n1 * (ks / safe_limit) * sign_p, 0.0)
+        drate = jnp.where(has_friction, slope * loading_rate, 0.0)
+        return rate, drate
+
+    def rate_of(ww):
+        return law.force(d, d_dot, ww, ks, limit)[1]
+
+    return jax.jvp(rate_of, (w,), (jnp.ones_like(w),))
+
+
+def _slider_rate(y, w, system):
+    d, d_dot = _shroud_kinematics(y)
+    return _slider_rate_jvp(d, d_dot, w, system)[0]
+
+
+def implicit_rhs(t, y, system: BladedDiskSystem, implicit_slider: bool = True):
+    """Stiff part f_I: −F_t(v_t)/m_t in the v_t row and, if `implicit_slider`, ẇ in the w row."""
+    del t
+    zero = jnp.zeros_like(y[XT])
+    w_rate = _slider_rate(y, y[W], system) if implicit_slider else zero
+    return jnp.stack([zero, zero, _friction_rate(y[VT], system), zero, w_rate])
+
+
+def _newton_friction(base, guess, hg, system, iterations):
+    """Solve v = base + hg·(−F_t(v)/m_t) per tenon: safeguarded Newton in the bracket that the
+    friction bound |F_t| ≤ μN gives. Returns (v, size of the last Newton correction)."""
+    a = hg / system.tenon_mass
+    limit = system.tenon_limit
+    lo, hi = base - a * limit, base + a * limit
+    v = jnp.clip(guess, lo, hi)
+    step = jnp.zeros_like(v)
+    for _ in range(iterations):
+        force, dforce = jax.jvp(lambda x: system.tenon_law.force(x, limit), (v,),
+                                (jnp.ones_like(v),))
+        g = v - base + a * force
+        lo = jnp.where(g < 0, v, lo)
+        hi = jnp.where(g > 0, v, hi)
+        v_newton = v - g / (1.0 + a * dforce)
+        v_new = jnp.where((v_newton >= lo) & (v_newton <= hi), v_newton, 0.5 * (lo + hi))
+        step = v_new - v
+        v = v_new
+    return v, step
+
+
+def _newton_slider(y, base, guess, hg, system, iterations):
+    """Solve w = base + hg·ẇ(d, ḋ, w) per shroud contact, d and ḋ from the stage `y` (Newton;
+    for the Jenkins element g(w) is increasing and concave, so Newton converges monotonically
+    after its first step). Returns (w, size of the last Newton correction)."""
+    d, d_dot = _shroud_kinematics(y)
+    w = guess
+    step = jnp.zeros_like(w)
+    for _ in range(iterations):
+        r, dr = _slider_rate_jvp(d, d_dot, w, system)
+        g = w - base - hg * r
+        den = 1.0 - hg * dr
+        step = -g / jnp.where(jnp.abs(den) > 1e-12, den, 1.0)
+        w = w + step
+    return w, step
+
+
+# ----------------------------------------------------------------------------------------------
+
+
+class Solution(NamedTuple):
+    """Output of `integrate_stats`: `integrate`'s four results plus the accepted/rejected split."""
+
+    ys: Array
+    y_final: Array
+    num_steps: Array
+    status: Array
+    num_accepted: Array
+    num_rejected: Array
+
+
+def _rms(x):
+    """Root mean square of a (rows, N) array by explicit elementwise adds in a fixed order, so
+    that the value does not depend on how XLA lays out a batch (vmap == one case at a time)."""
+    sq = x * x
+    acc = sq[0]
+    for r in range(1, sq.shape[0]):
+        acc = acc + sq[r]
+    while acc.shape[0] > 1:
+        half = acc.shape[0] // 2
+        folded = acc[:half] + acc[half:2 * half]
+        acc = folded if acc.shape[0] % 2 == 0 else jnp.concatenate([folded, acc[2 * half:]])
+    return jnp.sqrt(acc[0] / x.size)
+
+
+def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, atol,
+                    max_steps, dt0=None, dtmax=None, tableau: ARKTableau = KENCARP4,
+                    implicit_slider: bool = True, newton_iterations: int = 4,
+                    save_rows=None, saves_per_step: int = 2, pcoeff: float = 0.4, icoeff: float = 0.3,
+                    safety: float = 0.9, factormin: float = 0.2,
+                    factormax: float = 10.0) -> Solution:
+    """`integrate` with its statistics (see there); returns a `Solution`."""
+    y0 = jnp.asarray(y0)
+    dtype = y0.dtype
+    t0 = jnp.asarray(t0, dtype)
+    t_end = jnp.asarray(t_end, dtype)
+    save_ts = jnp.asarray(save_ts, dtype)
+    rows = tuple(range(y0.shape[0])) if save_rows is None else tuple(save_rows)
+    rows_idx = np.asarray(rows)
+    n_save = save_ts.shape[0]
+    atol = jnp.broadcast_to(jnp.asarray(atol, dtype), y0.shape)
+    rtol = jnp.broadcast_to(jnp.asarray(rtol, dtype), y0.shape)
+    tab = tableau
+    s = len(tab.b)
+    ae, ai = np.asarray(tab.a_explicit), np.asarray(tab.a_implicit)
+    b, be, c = np.asarray(tab.b), np.asarray(tab.b_error), np.asarray(tab.c)
+    k_exp = tab.order  # local error of the embedded (order − 1) solution ~ h^order
+    beta1, beta2 = (pcoeff + icoeff) / k_exp, pcoeff / k_exp
+
+    fe = lambda t, y: explicit_rhs(t, y, system, implicit_slider)  # noqa: E731
+    # Only the stiff rows of f_I are carried (the others are zero): v_t, and w if implicit.
+    stiff = (VT, W) if implicit_slider else (VT,)
+    fi = lambda y: implicit_rhs(None, y, system, implicit_slider)[np.asarray(stiff)]  # noqa: E731
+
+    def add_rows(a, rows_val):  # a (5, N) + the stiff rows
+        for r, row in enumerate(stiff):
+            a = a.at[row].add(rows_val[r])
+        return a
+
+    def scale(ya, yb):
+        return atol + rtol * jnp.maximum(jnp.abs(ya), jnp.abs(yb))
+
+    fe0, fi0 = fe(t0, y0), fi(y0)
+    if dt0 is None:
+        # Hairer, Nørsett & Wanner's starting step (Solving ODEs I, II.4), one extra evaluation.
+        f0 = add_rows(fe0, fi0)
+        sc = scale(y0, y0)
+        d0, d1 = _rms(y0 / sc), _rms(f0 / sc)
+        h0 = jnp.where((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / d1)
+        y1 = y0 + h0 * f0
+        f1 = add_rows(fe(t0 + h0, y1), fi(y1))
+        d2 = _rms((f1 - f0) / sc) / h0
+        h1 = jnp.where(jnp.maximum(d1, d2) <= 1e-15, jnp.maximum(1e-6, h0 * 1e-3),
+                       (0.01 / jnp.maximum(d1, d2)) ** (1.0 / (tab.order)))
+        dt0 = jnp.minimum(100 * h0, h1)
+    dt0 = jnp.asarray(dt0, dtype)
+    dt0 = jnp.minimum(jnp.where(jnp.isfinite(dt0) & (dt0 > 0), dt0, 1e-6), t_end - t0)
+    hmax = (t_end - t0) if dtmax is None else jnp.asarray(dtmax, dtype)
+
+    # Save points at or before t0 take y0; `idx` is the first save point still to come.
+    before = save_ts <= t0
+    ys = jnp.where(before[:, None, None], y0[rows_idx][None], jnp.zeros((), dtype))
+    ys = jnp.broadcast_to(ys, (n_save, len(rows)) + y0.shape[1:])
+    idx0 = jnp.sum(before).astype(jnp.int32)
+    K = saves_per_step
+
+    def step(carry):
+        (t, h, y, fe_n, fi_n, err_prev, idx, ys, n_steps, n_acc, status) = carry
+        # At most K save points per step: t + h ≤ save_ts[idx + K − 1].
+        cap_idx = idx + K - 1
+        cap = save_ts[jnp.minimum(cap_idx, n_save - 1)] - t
+        h_proposed = h
+        h = jnp.where(cap_idx < n_save, jnp.minimum(h, cap), h)
+        last = t + h >= t_end
+        h = jnp.where(last, t_end - t, h)
+        hg = h * tab.gamma
+        ke, ki = [fe_n], [fi_n]
+        newton_err = jnp.zeros((), dtype)
+        for i in range(1, s):
+            base = y  # the explicit rows of the stage
+            base_s = y[np.asarray(stiff)]  # the known part of the stiff rows
+            for j in range(i):
+                if ae[i, j] != 0.0:
+                    base = base + (h * ae[i, j]) * ke[j]
+                    base_s = base_s + (h * ae[i, j]) * ke[j][np.asarray(stiff)]
+                if ai[i, j] != 0.0:
+                    base_s = base_s + (h * ai[i, j]) * ki[j]
+            guess = base_s + hg * ki[i - 1]
+            v, dv = _newton_friction(base_s[0], guess[0], hg, system, newton_iterations)
+            stage = base.at[VT].set(v)
+            newton_err = jnp.maximum(newton_err, jnp.max(
+                jnp.abs(dv) / (atol[VT] + rtol[VT] * jnp.abs(v))))
+            solved = [v]
+            if implicit_slider:
+                w, dw = _newton_slider(stage, base_s[1], guess[1], hg, system, newton_iterations)
+                stage = stage.at[W].set(w)
+                newton_err = jnp.maximum(newton_err, jnp.max(
+                    jnp.abs(dw) / (atol[W] + rtol[W] * jnp.abs(w))))
+                solved.append(w)
+            ki.append((jnp.stack(solved) - base_s) / hg)  # = f_I(stage) at the solution
+            ke.append(fe(t + c[i] * h, stage))
+        y_new, y_err = y, jnp.zeros_like(y)
+        y_new_s, y_err_s = jnp.zeros_like(ki[0]), jnp.zeros_like(ki[0])
+        for j in range(s):
+            if b[j] != 0.0:
+                y_new = y_new + (h * b[j]) * ke[j]
+                y_new_s = y_new_s + (h * b[j]) * ki[j]
+            if be[j] != 0.0:
+                y_err = y_err + (h * be[j]) * ke[j]
+                y_err_s = y_err_s + (h * be[j]) * ki[j]
+        y_new = add_rows(y_new, y_new_s)
+        y_err = add_rows(y_err, y_err_s)
+        err = _rms(y_err / scale(y, y_new))
+        finite = jnp.isfinite(err) & jnp.all(jnp.isfinite(y_new)) & jnp.isfinite(newton_err)
+        accept = finite & (err <= 1.0) & (newton_err <= 1.0)
+        t_new = jnp.where(last, t_end, t + h)
+        fe_new, fi_new = fe(t_new, y_new), fi(y_new)
+
+        # PI control (Gustafsson; as diffrax.PIDController): h·safety·err^−β1·err_prev^β2.
+        safe_err = jnp.where(finite, jnp.maximum(err, newton_err), jnp.inf)
+        inv = 1.0 / jnp.maximum(safe_err, 1e-10)
+        factor_ok = safety * inv**beta1 * err_prev**beta2
+        factor_rej = safety * inv ** (1.0 / k_exp)
+        factor = jnp.where(accept, factor_ok, jnp.minimum(factor_rej, 0.9))
+        factor = jnp.where(finite, jnp.clip(factor, factormin, factormax), factormin)
+        # After a step shortened to land on a save point, do not shrink below the proposal.
+        h_next = jnp.where(accept & (h < h_proposed), jnp.maximum(h * factor, h_proposed),
+                           h * factor)
+        h_next = jnp.minimum(h_next, hmax)
+
+        # Cubic Hermite output for the save points in (t, t_new].
+        f_a = add_rows(fe_n, fi_n)[rows_idx]
+        f_b = add_rows(fe_new, fi_new)[rows_idx]
+        y_a, y_b = y[rows_idx], y_new[rows_idx]
+
+        for k in range(K):
+            j = idx + k
+            due = accept & (j < n_save) & (save_ts[jnp.minimum(j, n_save - 1)] <= t_new)
+            th = (save_ts[jnp.minimum(j, n_save - 1)] - t) / h
+            th2, th3 = th * th, th * th * th
+            val = ((2 * th3 - 3 * th2 + 1) * y_a + (th3 - 2 * th2 + th) * h * f_a
+                   + (3 * th2 - 2 * th3) * y_b + (th3 - th2) * h * f_b)
+            ys = ys.at[jnp.minimum(j, n_save - 1)].set(val, pred=due)
+            idx = idx + due.astype(idx.dtype)
+
+        h_tiny = (h <= 1e-14 * jnp.maximum(jnp.abs(t), 1.0)) | ~jnp.isfinite(h)
+        status = jnp.where(~finite & h_tiny, 2, status)
+        sel = lambda a_new, a_old: jnp.where(accept, a_new, a_old)  # noqa: E731
+        return (sel(t_new, t), h_next, sel(y_new, y), sel(fe_new, fe_n), sel(fi_new, fi_n),
+                sel(jnp.maximum(safe_err, 1e-4), err_prev), idx, ys, n_steps + 1,
+                n_acc + accept.astype(n_acc.dtype), status)
+
+    def cond(carry):
+        t, n_steps, status = carry[0], carry[8], carry[10]
+        return (t < t_end) & (n_steps < max_steps) & (status == 0)
+
+    carry = (t0, dt0, y0, fe0, fi0, jnp.ones((), dtype), idx0, ys, jnp.asarray(0),
+             jnp.asarray(0), jnp.asarray(0))
+    # equinox's while loop makes the writes to `ys` in place, also under vmap (a plain
+    # lax.while_loop copies the whole output buffer on every step once batched).
+    (t, _, y, _, _, _, _, ys, n_steps, n_acc, status) = eqxi.while_loop(
+        cond, step, carry, buffers=lambda carry: carry[7], kind="lax")
+    status = jnp.where((status == 0) & (t < t_end), 1, status)
+    return Solution(ys, y, n_steps, status, n_acc, n_steps - n_acc)
+
+
+def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: ArrayLike,
+              t_end: ArrayLike, save_ts: Float[ArrayLike, " M"], *, rtol: ArrayLike,
+              atol: ArrayLike, max_steps: int, **options
+              ) -> tuple[Float[Array, "M 5 blades"], Float[Array, "5 blades"], Int[Array, ""],
+                         Int[Array, ""]]:
+    """Integrate one disk case from `y0` at `t0` to `t_end` with an adaptive IMEX Runge–Kutta
+    method (MODEL.md §6); jittable and vmappable (over `system`, `y0` and the times).
+
+    The stiff tenon friction (and Jenkins slider) terms are implicit, scalar per tenon/shroud;
+    everything else is explicit (see the module docstring). Save points must be sorted, within
+    [t0, t_end].
+
+    **Arguments:**
+
+    - `system`: the case, from `bladejax.assemble`.
+    - `y0`: initial state (5, N), rows x_t, x_b, v_t, v_b, w (m, m, m/s, m/s, m).
+    - `t0`, `t_end`: start and end time (s).
+    - `save_ts`: times (s) at which to return the state, shape (M,).
+    - `rtol`, `atol`: tolerances of the error test, RMS over all 5N components of
+      err/(atol + rtol·max(|y_n|, |y_n+1|)); `atol` may be an array broadcasting to (5, N).
+    - `max_steps`: most steps (accepted plus rejected) before giving up.
+    - `**options`: `tableau` (KENCARP4 default, KENCARP3, KENCARP5), `implicit_slider` (True),
+      `newton_iterations` (4), `save_rows` (rows of the state to save; default all five, e.g.
+      `(1,)` for x_b alone, which makes `ys` (M, 1, N)), `dt0`, `dtmax`, and the PI controller's
+      `pcoeff` (0.4), `icoeff` (0.3), `safety`, `factormin`, `factormax`.
+
+    **Returns:** `(ys, y_final, num_steps, status)`: the state at `save_ts` (M, 5, N); the state
+    at the end (5, N); the number of steps taken (accepted plus rejected, as diffrax's
+    `num_steps`); a status code, 0 success, 1 `max_steps` reached, 2 non-finite values.
+    """
+    sol = integrate_stats(system, y0, t0, t_end, save_ts, rtol=rtol, atol=atol,
+                          max_steps=max_steps, **options)
+    return sol.ys, sol.y_final, sol.num_steps, sol.status

@@ -1,0 +1,181 @@
+"""The IMEX integrator `bladejax._integrators.integrate` (KenCarp4, implicit tenon friction).
+
+Checked against an independent tight diffrax solve of `bladejax.equations_of_motion` on the
+standard case of issue 5 (the features within max(0.1 %, 1e-5 of 1x)), for its split of the
+right-hand side, its tableaux (diffrax's), its status codes and under vmap.
+"""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import bladejax
+from bladejax import _integrators as integrators
+
+jax.config.update("jax_enable_x64", True)
+
+DISK = bladejax.Disk()
+CRACK = bladejax.Crack(blade=0, depth=1.3e-3, location=0.065)
+T = DISK.period
+N = DISK.n_blades
+
+
+def _system(seed=0):
+    return bladejax.assemble(DISK, CRACK, seed)
+
+
+def _systems(seeds):
+    return jax.vmap(lambda s: bladejax.assemble(DISK, CRACK, s))(jnp.asarray(seeds))
+
+
+def _zero():
+    return jnp.zeros((5, N))
+
+
+def _features(xb, n_window):
+    spec = np.abs(np.fft.rfft(np.asarray(xb), axis=0)) * 2.0 / xb.shape[0]
+    return spec[np.arange(1, 6) * n_window].T  # (N, 5): 1x…5x
+
+
+def _random_state(seed):
+    rng = np.random.default_rng(seed)
+    scale = np.array([[2e-5], [1.5e-3], [4e-2], [1.0], [5e-4]])
+    return jnp.asarray(rng.normal(size=(5, N)) * scale)
+
+
+@pytest.mark.parametrize("implicit_slider", [True, False])
+def test_split_adds_up_to_equations_of_motion(implicit_slider):
+    system = _system()
+    for k in range(4):
+        y = _random_state(k)
+        full = bladejax.equations_of_motion(0.37 * k, y, system)
+        split = (integrators.explicit_rhs(0.37 * k, y, system, implicit_slider)
+                 + integrators.implicit_rhs(0.37 * k, y, system, implicit_slider))
+        np.testing.assert_allclose(split, full, rtol=1e-12, atol=1e-12 * float(jnp.max(
+            jnp.abs(full))))
+        stiff = integrators.implicit_rhs(0.0, y, system, implicit_slider)
+        assert np.all(np.asarray(stiff)[[0, 1, 3]] == 0.0)  # only v_t (and w) rows are stiff
+
+
+def test_jenkins_fast_path_matches_the_law():
+    system = _system()
+    law = system.shroud_law
+    for k in range(4):
+        y = _random_state(10 + k)
+        d = y[1] - jnp.roll(y[1], -1)
+        d_dot = y[3] - jnp.roll(y[3], -1)
+        rate, drate = integrators._slider_rate_jvp(d, d_dot, y[4], system)
+        ref, dref = jax.jvp(lambda w: law.force(d, d_dot, w, system.shroud_stiffness,
+                                                system.shroud_limit)[1], (y[4],),
+                            (jnp.ones_like(y[4]),))
+        np.testing.assert_allclose(rate, ref, rtol=1e-13, atol=1e-300)
+        np.testing.assert_allclose(drate, dref, rtol=1e-13, atol=1e-300)
+
+
+@pytest.mark.parametrize("name", ["KENCARP3", "KENCARP4", "KENCARP5"])
+def test_tableaux_are_diffrax_kencarp(name):
+    ours = getattr(integrators, name)
+    explicit, implicit = getattr(diffrax, name.title().replace("carp", "Carp")).tableau.tableaus
+    s = len(ours.b)
+    ae, ai = np.asarray(ours.a_explicit), np.asarray(ours.a_implicit)
+    for i in range(1, s):
+        np.testing.assert_allclose(ae[i, :i], explicit.a_lower[i - 1], rtol=1e-15)
+        np.testing.assert_allclose(ai[i, :i], implicit.a_lower[i - 1], rtol=1e-15)
+        assert ai[i, i] == implicit.a_diagonal[i]
+    np.testing.assert_allclose(ours.b, explicit.b_sol, rtol=1e-15)
+    np.testing.assert_allclose(ours.b_error, explicit.b_error, rtol=1e-15, atol=1e-17)
+    np.testing.assert_allclose(ours.c[1:], explicit.c, rtol=1e-15)
+    # Order conditions up to 2 for both parts, coupled: Σb = 1, Σb·c = ½.
+    for a in (ae, ai):
+        np.testing.assert_allclose(a.sum(axis=1), ours.c, atol=1e-14)
+    np.testing.assert_allclose(np.sum(ours.b), 1.0, atol=1e-14)
+    np.testing.assert_allclose(np.dot(ours.b, ours.c), 0.5, atol=1e-14)
+
+
+def test_standard_case_features_match_tight_diffrax():
+    """Standard case (seed 0): 50 periods from rest, 16-period window at 256 samples/period."""
+    system = _system(0)
+    ts = jnp.asarray((50 + np.arange(16 * 256) / 256) * T)
+
+    @jax.jit
+    def reference(system):
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(lambda t, y, args: bladejax.equations_of_motion(t, y, args)),
+            diffrax.Tsit5(), 0.0, ts[-1], 1e-6, _zero(), args=system,
+            saveat=diffrax.SaveAt(ts=ts, fn=lambda t, y, args: y[1]),
+            stepsize_controller=diffrax.PIDController(rtol=1e-8, atol=1e-11, pcoeff=0.4,
+                                                      icoeff=0.3),
+            max_steps=1_000_000)
+        return sol.ys
+
+    @jax.jit
+    def imex(system):
+        # Transient at a loose tolerance (implicit slider), window at the features' tolerance.
+        _, y1, n1, s1 = integrators.integrate(system, _zero(), 0.0, ts[0], ts[:1], rtol=3e-2,
+                                              atol=3e-5, max_steps=200_000, save_rows=(1,))
+        ys, _, n2, s2 = integrators.integrate(system, y1, ts[0], ts[-1], ts, rtol=1e-3,
+                                              atol=1e-6, max_steps=200_000, save_rows=(1,),
+                                              implicit_slider=False)
+        return ys[:, 0], n1 + n2, jnp.maximum(s1, s2)
+
+    ref = _features(reference(system), 16)
+    xb, steps, status = imex(system)
+    assert int(status) == 0
+    assert int(steps) < 40_000  # explicit Tsit5 needs ≈ 85k (stability-limited)
+    got = _features(xb, 16)
+    allowed = np.maximum(1e-3 * ref, 1e-5 * ref[:, :1])
+    assert np.all(np.abs(got - ref) <= allowed), np.max(np.abs(got - ref) / allowed)
+
+
+def _short(system, y0, **kw):
+    ts = jnp.asarray((2 + np.arange(64) / 32) * T)
+    return integrators.integrate(system, y0, 0.0, ts[-1], ts, rtol=2e-3, atol=2e-6,
+                                 max_steps=50_000, **kw)
+
+
+def test_vmap_equals_one_case_at_a_time():
+    """Each case of a batch comes out as when it is solved alone by the same compiled program
+    (a batch holding only that case), to 1e-12: the lanes do not interact.
+
+    A program compiled for another batch shape (or unbatched) is not bit-identical: XLA fuses it
+    differently (FMA contraction, x/c as x·(1/c)), and the stiff stick-slip transient amplifies
+    last-bit differences into step-size decisions. diffrax.Tsit5 on this model behaves the same
+    (≈ 1e-5 m between batch shapes on this short transient), so those agree only to the solver
+    tolerance, checked last.
+    """
+    seeds = [0, 3, 7, 11]
+    systems = _systems(seeds)
+    run = jax.jit(jax.vmap(lambda s: _short(s, _zero())))
+    batched = run(systems)
+    for i in range(len(seeds)):
+        alone = run(jax.tree.map(lambda a: jnp.repeat(a[i:i + 1], len(seeds), axis=0), systems))
+        for got, want in zip(batched, alone):
+            np.testing.assert_allclose(got[i], want[0], rtol=1e-12, atol=1e-300)
+    rev = run(jax.tree.map(lambda a: a[::-1], systems))  # reversed order: no cross-talk
+    for got, want in zip(rev, batched):
+        np.testing.assert_allclose(got[::-1], want, rtol=1e-12, atol=1e-300)
+    assert np.all(np.asarray(batched[3]) == 0)
+    ys, y_final, steps, status = jax.jit(lambda s: _short(s, _zero()))(_system(seeds[0]))
+    assert int(status) == 0
+    xb_scale = float(jnp.max(jnp.abs(batched[0][0, :, 1])))
+    np.testing.assert_allclose(ys[:, 1], batched[0][0, :, 1], atol=1e-3 * xb_scale)
+
+
+def test_saves_and_status_codes():
+    system = _system(0)
+    t_end = 0.5 * T
+    ts = jnp.asarray([0.0, 0.1 * T, t_end])
+    y0 = _random_state(5) * 0.1
+    ys, y_final, steps, status = jax.jit(lambda s: integrators.integrate(
+        s, y0, 0.0, t_end, ts, rtol=1e-4, atol=1e-7, max_steps=100_000))(system)
+    assert int(status) == 0 and ys.shape == (3, 5, N)
+    np.testing.assert_array_equal(ys[0], y0)  # the save point at t0 is the initial state
+    np.testing.assert_allclose(ys[-1], y_final, rtol=1e-14, atol=1e-18)
+    _, _, steps, status = integrators.integrate(system, y0, 0.0, t_end, ts, rtol=1e-4,
+                                                atol=1e-7, max_steps=10)
+    assert int(status) == 1 and int(steps) == 10
+    _, _, _, status = integrators.integrate(system, y0.at[1, 3].set(jnp.nan), 0.0, t_end, ts,
+                                            rtol=1e-4, atol=1e-7, max_steps=1000)
+    assert int(status) == 2
