@@ -164,3 +164,23 @@ def print_findings(findings: dict) -> None:
     for k, v in findings.items():
         if np.ndim(v) < 2:
             print(f"{k}: {v}")
+
+
+def run_grid_figure(name: str, doc: str, results_file: str, findings, plot, argv=None) -> dict:
+    """The main() of a figure script that reads the shared Fig 12–20 grid: solve (or load) the
+    grid, save it as `results_file`, compute `findings(result, di, li)`, draw `plot(result, di,
+    li, out, docs)`, and write findings.json."""
+    args = parser(name, doc.splitlines()[0]).parse_args(argv)
+    result, wall = grid_sweep(args.quick, args.cache, progress=not args.no_progress)
+    t0 = time.perf_counter()
+    di = index_of(result.depths, KEY_DEPTH)
+    li = index_of(result.locations, KEY_LOCATION)
+    args.out.mkdir(parents=True, exist_ok=True)
+    result.save(args.out / results_file)
+    out = findings(result, di, li)
+    out["figures"] = [str(p) for p in plot(result, di, li, args.out, args.docs)]
+    out["sweep_wall_s"] = wall
+    out["post_s"] = time.perf_counter() - t0
+    write_json(out, args.out / "findings.json")
+    print_findings(out)
+    return out

@@ -125,20 +125,7 @@ def plot(result, di, li, out: Path, docs=None) -> list[Path]:
 
 
 def main(argv=None) -> dict:
-    args = C.parser("fig16_17", __doc__.splitlines()[0]).parse_args(argv)
-    result, wall = C.grid_sweep(args.quick, args.cache, progress=not args.no_progress)
-    t0 = time.perf_counter()
-    di = C.index_of(result.depths, C.KEY_DEPTH)
-    li = C.index_of(result.locations, C.KEY_LOCATION)
-    args.out.mkdir(parents=True, exist_ok=True)
-    result.save(args.out / "spectra.nc")
-    out = findings(result, di, li)
-    out["figures"] = [str(p) for p in plot(result, di, li, args.out, args.docs)]
-    out["sweep_wall_s"] = wall
-    out["post_s"] = time.perf_counter() - t0
-    C.write_json(out, args.out / "findings.json")
-    C.print_findings(out)
-    return out
+    return C.run_grid_figure("fig16_17", __doc__, "spectra.nc", findings, plot, argv)
 
 
 if __name__ == "__main__":
