@@ -2,8 +2,9 @@
 
 Both implement exactly `bladejax.equations_of_motion` with the default laws (MODEL.md §6):
 state (5, N) rows x_t, x_b, v_t, v_b, w; tenon friction μN·tanh(v/v_s); gap softplus
-k_g·s·logaddexp(u/s, 0); Jenkins shroud slider ẇ = min(|P/P_l|, 1)^n·½(ḋ + |ḋ|·sgn P), P = k_s(d − w);
-cosine breathing k(t) = k_i − ½(k_i − k_c)(1 − cos(ωt + φ_i)).
+k_g·s·logaddexp(u/s, 0); Jenkins shroud slider ẇ = min(|P/P_l|, 1)^n·½(ḋ + |ḋ|·sgn P),
+P = k_s(d − w) (the cap at 1 as in JenkinsElement since commit 8957ff1); cosine breathing
+k(t) = k_i − ½(k_i − k_c)(1 − cos(ωt + φ_i)).
 
 Per-case parameters come from `bladejax.assemble` (so every baseline integrates the very same
 numbers) and are packed into one float64 row per case (`pack`), which the numba kernel reads.

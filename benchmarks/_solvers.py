@@ -122,7 +122,8 @@ def _one(solve, ts, options, n_window, keep_xb=False):
 
 
 def batched(solve, ts, options, keep_xb=False, n_window=N_WINDOW):
-    """jit(vmap(solve)) over a batched system: (features (B,N,5), steps (B,), status (B,)[, x_b])."""
+    """jit(vmap(solve)) over a batched system: (features (B,N,5), steps (B,), status (B,)
+    [, x_b])."""
     return jax.jit(jax.vmap(_one(solve, ts, options, n_window, keep_xb)))
 
 

@@ -80,7 +80,7 @@ import _solvers  # noqa: E402
 from _table import print_table  # noqa: E402
 
 NUMBA_RTOL = 1e-3  # loosest passing (scan_tolerances.py); atol = 1e-3·rtol
-SCIPY_RTOL = {"RK45": 1e-3, "DOP853": 1e-3}
+SCIPY_RTOL = {"RK45": 1e-3, "DOP853": 1e-2}  # loosest passing (scan_tolerances.py)
 SCIPY_STAGES = {"RK45": 6, "DOP853": 12}
 
 
@@ -189,15 +189,19 @@ def main():
             numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
 
     # ---------------------------------------------------------------- bladejax (jax)
+    # --quick: a 2-period "transient" has not decayed, so its errors reach the window; the IMEX
+    # transient leg then runs at the window's tolerance instead of the loose one.
+    imex_options = (_solvers.ImexOptions(transient_rtol=_solvers.IMEX_WINDOW_RTOL)
+                    if args.quick else _solvers.ImexOptions())
     jax_rows = [("tsit5", _solvers.diffrax_solve, _solvers.Tsit5Options()),
-                ("imex", _solvers.imex_solve, _solvers.ImexOptions()),
+                ("imex", _solvers.imex_solve, imex_options),
                 ("library", _solvers.library_solve, _solvers.LibraryOptions())]
     ndev = len(jax.devices())
     for b in batch_sizes:
         sysb = jax.tree.map(lambda a: a[:b], system_all)
         todo = [(m, s, o, None) for m, s, o in jax_rows if m in methods]
         if "imex-ndev" in methods and ndev > 1 and b % ndev == 0:
-            todo.append((f"imex-{ndev}dev", _solvers.imex_solve, _solvers.ImexOptions(),
+            todo.append((f"imex-{ndev}dev", _solvers.imex_solve, imex_options,
                          jax.devices()))
         for name, solve, options, devices in todo:
             if devices is None:

@@ -1,9 +1,9 @@
 """GPU benchmark of the standard case of issue 5 (one prepared script; also runs on a CPU).
 
 Times bladejax on large batches (default 1k, 10k, 100k cases), chunked to bound memory: every
-chunk is one jit(vmap(solve)) call over --chunk cases (the last chunk is padded to the same
-size, so there is one compilation per method and chunk size). Prints cases per second and the table of
-bench_cpu.py. The numba DP5 loop (all CPU threads of the host) is timed on --numba-cases cases
+chunk is one jit(vmap(solve)) call over min(--chunk, B) cases (the last chunk is padded to the
+same size, so there is one compilation per method and chunk size). Prints cases per second and
+the table of bench_cpu.py. The numba DP5 loop (all CPU threads of the host) is timed on --numba-cases cases
 and its per-case time is extrapolated, as the CPU baseline of the ratios.
 
     python benchmarks/gpu.py                                  # on the GPU machine
@@ -126,6 +126,8 @@ def main():
 
     for name in [m for m in methods if m in METHODS]:
         solve, options = METHODS[name]
+        if args.quick and name == "imex":  # an undecayed 2-period transient: one tolerance
+            options = _solvers.ImexOptions(transient_rtol=_solvers.IMEX_WINDOW_RTOL)
         fn = _solvers.batched(solve, ts, options, n_window=n_win)
         compiled_by_size = {}
 

@@ -3,16 +3,23 @@
 The explicit step of the disk is limited by stability, not accuracy: the regularised tenon friction
 μN·tanh(v/v_s) acts, while a tenon sticks, as a viscous damper of rate μN/(v_s·m_t) ≈ 3.7e5 1/s,
 and the regularised Jenkins slider ẇ = |P/P_l|^n·ḋ relaxes at a rate n·k_s·|ḋ|/P_l ≈ 4e4 1/s while
-it slips. An explicit Runge–Kutta method must take steps below ≈ 3/rate. Both stiff terms are
-*diagonal*: the friction rate of tenon i depends on v_t,i only, the slider rate of shroud i on w_i
+it slips. An explicit Runge–Kutta method must take steps below ≈ 3/rate (Tsit5: ≈ 85k steps for
+the 66 periods of the standard case, at any rtol from 1e-3 to 1e-5). Both stiff terms are
+*diagonal*: the friction of tenon i depends on v_t,i only, the slider rate of shroud i on w_i
 (given the displacements and velocities, which the explicit part already knows). So an additive
-Runge–Kutta (IMEX) method treats them implicitly at the cost of a scalar Newton solve per tenon and
-per shroud and per stage, and the step is set by the accuracy of the smooth dynamics.
+Runge–Kutta (IMEX) method treats them implicitly at the cost of a scalar Newton solve per tenon
+(and per shroud) and per stage; the step is then set by accuracy.
 
 The method is Kennedy & Carpenter's ARK4(3)6L[2]SA ("KenCarp4", Appl. Numer. Math. 44 (2003)
-139–181; the same tableau as `diffrax.KenCarp4`): an explicit RK for the non-stiff forces, an
-L-stable, stiffly accurate ESDIRK for the stiff ones, an embedded 3rd-order error estimate and PI
-step-size control. Output at `save_ts` is by cubic Hermite interpolation over each step.
+139–181; the tableau of `diffrax.KenCarp4`): an explicit RK for the non-stiff forces, an L-stable,
+stiffly accurate ESDIRK for the stiff ones, an embedded 3rd-order error estimate and PI step-size
+control. The friction Newton is safeguarded by the bracket that |F_t| ≤ μN gives. Output at
+`save_ts` is by cubic Hermite interpolation over each step (at most `saves_per_step` save points
+per step), written in place also under vmap (equinox's buffered while loop).
+
+Use: for steady-state features, integrate the transient at a loose tolerance with the implicit
+slider (rtol 3e-2), then the window at the features' tolerance with the explicit slider
+(rtol 1e-3); ≈ 18k steps instead of ≈ 85k (benchmarks/RESULTS.md).
 
 `integrate` is pure, jittable and vmappable over `system`, `y0` and the times.
 """
@@ -251,8 +258,8 @@ class Solution(NamedTuple):
 
 
 def _rms(x):
-    """Root mean square of a (rows, N) array by explicit elementwise adds in a fixed order, so
-    that the value does not depend on how XLA lays out a batch (vmap == one case at a time)."""
+    """Root mean square of a (rows, N) array, by elementwise adds in a fixed order (the order of
+    a reduction may depend on how XLA lays out the batch)."""
     sq = x * x
     acc = sq[0]
     for r in range(1, sq.shape[0]):
@@ -267,8 +274,8 @@ def _rms(x):
 def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, atol,
                     max_steps, dt0=None, dtmax=None, tableau: ARKTableau = KENCARP4,
                     implicit_slider: bool = True, newton_iterations: int = 4,
-                    save_rows=None, saves_per_step: int = 2, pcoeff: float = 0.4, icoeff: float = 0.3,
-                    safety: float = 0.9, factormin: float = 0.2,
+                    save_rows=None, saves_per_step: int = 2, pcoeff: float = 0.4,
+                    icoeff: float = 0.3, safety: float = 0.9, factormin: float = 0.2,
                     factormax: float = 10.0) -> Solution:
     """`integrate` with its statistics (see there); returns a `Solution`."""
     y0 = jnp.asarray(y0)
@@ -312,7 +319,7 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
         f1 = add_rows(fe(t0 + h0, y1), fi(y1))
         d2 = _rms((f1 - f0) / sc) / h0
         h1 = jnp.where(jnp.maximum(d1, d2) <= 1e-15, jnp.maximum(1e-6, h0 * 1e-3),
-                       (0.01 / jnp.maximum(d1, d2)) ** (1.0 / (tab.order)))
+                       (0.01 / jnp.maximum(d1, d2)) ** (1.0 / (tab.order + 1)))
         dt0 = jnp.minimum(100 * h0, h1)
     dt0 = jnp.asarray(dt0, dtype)
     dt0 = jnp.minimum(jnp.where(jnp.isfinite(dt0) & (dt0 > 0), dt0, 1e-6), t_end - t0)
@@ -448,8 +455,10 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
     - `max_steps`: most steps (accepted plus rejected) before giving up.
     - `**options`: `tableau` (KENCARP4 default, KENCARP3, KENCARP5), `implicit_slider` (True),
       `newton_iterations` (4), `save_rows` (rows of the state to save; default all five, e.g.
-      `(1,)` for x_b alone, which makes `ys` (M, 1, N)), `dt0`, `dtmax`, and the PI controller's
-      `pcoeff` (0.4), `icoeff` (0.3), `safety`, `factormin`, `factormax`.
+      `(1,)` for x_b alone, which makes `ys` (M, 1, N)), `saves_per_step` (2; steps are cut
+      to end on a save point rather than pass more), `dt0` (default: Hairer's starting step),
+      `dtmax`, and the PI controller's `pcoeff` (0.4), `icoeff` (0.3), `safety` (0.9),
+      `factormin` (0.2), `factormax` (10).
 
     **Returns:** `(ys, y_final, num_steps, status)`: the state at `save_ts` (M, 5, N); the state
     at the end (5, N); the number of steps taken (accepted plus rejected, as diffrax's
