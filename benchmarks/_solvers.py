@@ -1,8 +1,9 @@
 """The bladejax solves that the benchmarks time (one case each; batched with `batched`).
 
-`diffrax_solve` is the single place to swap for `bladejax.sweep` once it exists: it takes one
-assembled system and the save times and returns x_b at the save times, the number of steps and a
-status code. `imex_solve` does the same with `bladejax._integrators.integrate` (the IMEX lever).
+Each takes one assembled system and the save times and returns x_b at the save times, the number
+of steps and a status code: `diffrax_solve` (plain diffrax Tsit5, the alternative), `imex_solve`
+(the library's IMEX two-leg solve, x_b only) and `library_solve` (`solve_window` as `sweep`
+calls it, with the shipped defaults).
 """
 
 import dataclasses
@@ -13,14 +14,13 @@ import jax.numpy as jnp
 import numpy as np
 
 import bladejax
-from bladejax import _integrators
 
 from _numpy_model import HARMONICS, N_WINDOW
 
 # Tolerances (rtol; atol = 1e-3·rtol, i.e. rtol relative to a 1 mm displacement) found by
 # scan_tolerances.py to be the loosest meeting the accuracy check of issue 5 (RESULTS.md).
 TSIT5_RTOL = 1e-4
-IMEX_TRANSIENT_RTOL = 3e-2
+IMEX_TRANSIENT_RTOL = 1e-2
 IMEX_WINDOW_RTOL = 1e-3
 ATOL_PER_RTOL = 1e-3
 
@@ -55,53 +55,51 @@ class ImexOptions:
     transient_rtol: float = IMEX_TRANSIENT_RTOL  # up to the first save point
     window_rtol: float = IMEX_WINDOW_RTOL  # over the window of save points
     max_steps: int = 500_000
-    transient_newton_iterations: int = 4
-    window_newton_iterations: int = 3  # as accurate as 4 in the window, with the same steps
-    # The Jenkins slider is stiff (≈ 4e4 1/s while slipping): implicit in the transient, where
-    # the loose tolerance gives long steps; explicit in the window, whose steps are short enough.
-    transient_implicit_slider: bool = True
-    window_implicit_slider: bool = False
+    newton_iterations: int = 3
+    implicit_slider: bool = False
 
 
 def imex_solve(system, ts, options=ImexOptions()):
-    """One case from rest with `_integrators.integrate` (KenCarp4 IMEX), in two legs: the
-    transient to ts[0] at a loose tolerance (its errors decay; only the steady state is
-    measured), then the window at the tolerance the features need. (x_b (M, N), steps, status)."""
+    """One case from rest with the library's IMEX steady-state solve (`bladejax.IMEX.steady_window`,
+    KenCarp4), saving x_b only: (x_b (M, N), attempted steps, status)."""
     y0 = jnp.zeros((5, system.n_blades), system.blade_stiffness.dtype)
-    kw = dict(max_steps=options.max_steps, save_rows=(1,))
-    r1, r2 = options.transient_rtol, options.window_rtol
-    _, y1, n1, s1 = _integrators.integrate(
-        system, y0, 0.0, ts[0], ts[:1], rtol=r1, atol=r1 * ATOL_PER_RTOL,
-        implicit_slider=options.transient_implicit_slider,
-        newton_iterations=options.transient_newton_iterations, **kw)
-    ys, _, n2, s2 = _integrators.integrate(
-        system, y1, ts[0], ts[-1], ts, rtol=r2, atol=r2 * ATOL_PER_RTOL,
-        implicit_slider=options.window_implicit_slider,
-        newton_iterations=options.window_newton_iterations, **kw)
-    return ys[:, 0], n1 + n2, jnp.maximum(s1, s2)
+    imex = bladejax.IMEX(transient_rtol=options.transient_rtol,
+                         newton_iterations=options.newton_iterations,
+                         implicit_slider=options.implicit_slider)
+    out = imex.steady_window(system, y0, ts, rtol=options.window_rtol,
+                             atol=options.window_rtol * ATOL_PER_RTOL,
+                             max_steps=options.max_steps, save_rows=(1,))
+    return out.ys[:, 0], out.num_steps, out.status
 
 
 @dataclasses.dataclass(frozen=True)
 class LibraryOptions:
-    rtol: float = 1e-6  # bladejax.SolveOptions defaults
-    atol: float = 1e-9
+    solver: object = None  # bladejax.SolveOptions defaults: IMEX, rtol 1e-3, atol 1e-6
+    rtol: float | None = None
+    atol: float | None = None
+
+
+def solve_options(ts, options=LibraryOptions()):
+    """The bladejax.SolveOptions of the standard case's save times `ts` (concrete)."""
+    from bladejax import SolveOptions
+
+    period = bladejax.Disk().period
+    ts = np.asarray(jax.device_get(ts))
+    spp = int(round(period / (ts[1] - ts[0])))
+    return SolveOptions(transient_periods=int(round(ts[0] / period)),
+                        window_periods=int(round(len(ts) / spp)), samples_per_period=spp,
+                        solver=options.solver, rtol=options.rtol, atol=options.atol)
 
 
 def library_solve(system, ts, options=LibraryOptions()):
-    """One case with the library's own solve (`bladejax._solve.solve_window`, diffrax Tsit5 with
-    the shipped defaults), for comparison: (x_b (M, N), accepted steps, status)."""
-    from bladejax._solve import SolveOptions, solve_window
+    """One case with the library's own solve as shipped (`bladejax._solve.solve_window`, which
+    keeps x_t and x_b): (x_b (M, N), accepted steps, status)."""
+    from bladejax._solve import solve_window
 
-    period = bladejax.Disk().period
-    ts = np.asarray(jax.device_get(ts)) if not isinstance(ts, jax.core.Tracer) else None
-    if ts is None:
+    if isinstance(ts, jax.core.Tracer):
         raise ValueError("library_solve needs concrete save times (closed over, not traced)")
-    spp = int(round(period / (ts[1] - ts[0])))
-    opts = SolveOptions(transient_periods=int(round(ts[0] / period)),
-                        window_periods=int(round(len(ts) / spp)), samples_per_period=spp,
-                        rtol=options.rtol, atol=options.atol)
     y0 = jnp.zeros((5, system.n_blades), system.blade_stiffness.dtype)
-    ys, status, steps = solve_window(system, y0, period, opts)
+    ys, status, steps = solve_window(system, y0, bladejax.Disk().period, solve_options(ts, options))
     return ys[:, 1], steps, status
 
 

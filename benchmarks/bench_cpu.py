@@ -8,11 +8,14 @@ checked against the cached DOP853 rtol 1e-11 reference (_reference.py) on the se
 each blade's 1x–5x within max(0.1 % of itself, 1e-5 of the blade's 1x).
 
 Methods (rows):
-  tsit5      bladejax: jit(vmap(diffrax Tsit5 + PID)) over cases (_solvers.diffrax_solve)
-  imex       bladejax: jit(vmap(_integrators.integrate)), KenCarp4 IMEX (_solvers.imex_solve)
+  bladejax   the library as a user calls it: bladejax.run_cases (the engine of bladejax.sweep)
+             on the B cases in one chunk, default SolveOptions (IMEX), split over all host
+             devices (--jax-devices, one per core); its steps are accepted steps
+  library    bladejax._solve.solve_window as shipped, jit(vmap) on one device (x_t and x_b
+             saved; accepted steps)
+  imex       bladejax.IMEX.steady_window saving x_b only, jit(vmap) on one device
   imex-Ndev  the same, the batch split over the N host devices with shard_map (one per core)
-  library    (opt-in) bladejax._solve.solve_window as shipped (Tsit5, rtol 1e-6, I-control;
-             its steps are accepted steps only)
+  tsit5      plain diffrax: jit(vmap(diffrax Tsit5 + PID)) over cases (_solvers.diffrax_solve)
   numba      numba njit(parallel) Dormand–Prince 5(4) loop, one case per prange iteration
   numba-1t   the same on one thread
   rk45, dop853  scipy.integrate.solve_ivp in a Python loop over cases (numpy RHS); timed on
@@ -45,7 +48,8 @@ def _parse():
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--batch-sizes", default="1,32,256")
-    p.add_argument("--methods", default="tsit5,imex,imex-ndev,numba,numba-1t,rk45,dop853")
+    p.add_argument("--methods",
+                   default="bladejax,library,imex,imex-ndev,tsit5,numba,numba-1t,rk45,dop853")
     p.add_argument("--quick", action="store_true",
                    help="smoke run: batch 1,2, 2 periods transient + 2 periods window, "
                         "reference = numba DP5 at rtol 1e-10 (not independent)")
@@ -220,6 +224,32 @@ def main():
                 us_step=best / b / steps.mean() * 1e6, compile=compile_s, acc=verdict,
                 worst=worst, mem=mem, note=f"{runs} runs"
                 + ("" if not np.any(status) else f", status!=0 in {int(np.sum(status > 0))}"))
+
+    # ---------------------------------------------------------------- bladejax.run_cases
+    if "bladejax" in methods:
+        options = _solvers.solve_options(ts)
+        ndev = len(jax.local_devices())
+        for b in batch_sizes:
+            cases = dict(depths=np.full(b, 1.3e-3), locations=np.full(b, 0.065),
+                         seeds=np.arange(b), blades=np.zeros(b, int))
+
+            def run():
+                return bladejax.run_cases(disk, options=options, chunk_size=b, progress=False,
+                                          **cases)
+
+            start = time.perf_counter()
+            run()  # compiles
+            first = time.perf_counter() - start
+            best, out, runs = timed(run, args.repeats, args.repeat_budget)
+            feats = np.asarray(out.harmonics)
+            steps = np.asarray(out.num_steps, float)
+            verdict, worst = accuracy(feats, range(b), refs)
+            add(method="bladejax", batch=b, s_case=best / b, steps=float(steps.mean()),
+                us_step=best / b / steps.mean() * 1e6, compile=first - best, acc=verdict,
+                worst=worst, mem=float("nan"),
+                note=f"run_cases on {ndev} device(s), {runs} runs; compile = first call − best"
+                + ("" if not np.any(out.status) else
+                   f", status!=0 in {int(np.sum(np.asarray(out.status) > 0))}"))
 
     # ---------------------------------------------------------------- scipy
     for method in ("RK45", "DOP853"):

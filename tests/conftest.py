@@ -1,5 +1,21 @@
-"""Test configuration: the physics is checked in float64."""
+"""Test configuration: the physics is checked in float64; compiled programs are shared.
+
+The IMEX solve takes 10–20 s to compile on a 2-core CPU, and many tests (and the command-line
+runs they start as subprocesses) compile the same programs, so the session shares one
+persistent jax compilation cache, in a fresh temporary folder (nothing outlives the run).
+"""
+
+import os
+import tempfile
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
+
+_CACHE = tempfile.mkdtemp(prefix="bladejax-test-jax-cache-")
+os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE  # for the subprocesses
+os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
+os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"
+jax.config.update("jax_compilation_cache_dir", _CACHE)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
+jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)

@@ -58,6 +58,7 @@ def test_sweep_config(tmp_path):
     (["run", "--depths-mm", "3.0"], "Crack.depth = 0.003 m is out of range: allowed [0, 0.0025)"),
     (["run", "--locations-mm", "120"], "Crack.location = 0.12 m is out of range"),
     (["run", "--crack-blade", "12"], "Crack.blade = 12 is out of range"),
+    (["run", "--solver", "Bogus"], "solver = 'Bogus' is not allowed"),
 ])
 def test_bad_input_exits_2_naming_the_value(args, message):
     proc = _bladejax(*args, *SMALL)

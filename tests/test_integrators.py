@@ -94,6 +94,7 @@ def test_tableaux_are_diffrax_kencarp(name):
     np.testing.assert_allclose(np.dot(ours.b, ours.c), 0.5, atol=1e-14)
 
 
+@pytest.mark.slow  # the full standard case; the default run checks a reduced one (test_accuracy)
 def test_standard_case_features_match_tight_diffrax():
     """Standard case (seed 0): 50 periods from rest, 16-period window at 256 samples/period."""
     system = _system(0)
@@ -112,18 +113,15 @@ def test_standard_case_features_match_tight_diffrax():
 
     @jax.jit
     def imex(system):
-        # Transient at a loose tolerance (implicit slider), window at the features' tolerance.
-        _, y1, n1, s1 = integrators.integrate(system, _zero(), 0.0, ts[0], ts[:1], rtol=3e-2,
-                                              atol=3e-5, max_steps=200_000, save_rows=(1,))
-        ys, _, n2, s2 = integrators.integrate(system, y1, ts[0], ts[-1], ts, rtol=1e-3,
-                                              atol=1e-6, max_steps=200_000, save_rows=(1,),
-                                              implicit_slider=False)
-        return ys[:, 0], n1 + n2, jnp.maximum(s1, s2)
+        # The library's default solve: transient at rtol 1e-2, window at 1e-3 (bladejax.IMEX).
+        out = bladejax.IMEX().steady_window(system, _zero(), ts, rtol=1e-3, atol=1e-6,
+                                            max_steps=200_000)
+        return out.ys[:, 1], out.num_steps, out.status
 
     ref = _features(reference(system), 16)
     xb, steps, status = imex(system)
     assert int(status) == 0
-    assert int(steps) < 40_000  # explicit Tsit5 needs ≈ 85k (stability-limited)
+    assert int(steps) < 25_000  # explicit Tsit5 needs ≈ 85k (stability-limited)
     got = _features(xb, 16)
     allowed = np.maximum(1e-3 * ref, 1e-5 * ref[:, :1])
     assert np.all(np.abs(got - ref) <= allowed), np.max(np.abs(got - ref) / allowed)
@@ -135,6 +133,7 @@ def _short(system, y0, **kw):
                                  max_steps=50_000, **kw)
 
 
+@pytest.mark.slow  # the library-level checks are in test_sweep.py
 def test_vmap_equals_one_case_at_a_time():
     """Each case of a batch comes out as when it is solved alone by the same compiled program
     (a batch holding only that case), to 1e-12: the lanes do not interact.
@@ -163,6 +162,7 @@ def test_vmap_equals_one_case_at_a_time():
     np.testing.assert_allclose(ys[:, 1], batched[0][0, :, 1], atol=1e-3 * xb_scale)
 
 
+@pytest.mark.slow  # the library-level checks are in test_sweep.py
 def test_saves_and_status_codes():
     system = _system(0)
     t_end = 0.5 * T
@@ -179,3 +179,68 @@ def test_saves_and_status_codes():
     _, _, _, status = integrators.integrate(system, y0.at[1, 3].set(jnp.nan), 0.0, t_end, ts,
                                             rtol=1e-4, atol=1e-7, max_steps=1000)
     assert int(status) == 2
+
+
+def test_steady_window_switches_tolerance_at_the_window():
+    ts = jnp.asarray((2 + np.arange(64) / 32) * T)
+    solve = jax.jit(lambda system, y0, max_steps, transient_rtol: bladejax.IMEX(
+        transient_rtol=transient_rtol).steady_window(system, y0, ts, rtol=1e-3, atol=1e-6,
+                                                     max_steps=max_steps),
+        static_argnums=3)
+    loose = solve(_system(0), _zero(), 100_000, 3e-2)
+    tight = solve(_system(0), _zero(), 100_000, 1e-3)
+    assert int(loose.status) == 0 and loose.ys.shape == (64, 2, N)
+    assert np.all(np.isfinite(loose.ys))
+    assert int(loose.num_accepted) < int(tight.num_accepted)  # a cheaper transient
+    short = solve(_system(0), _zero(), int(loose.num_steps) // 2, 3e-2)
+    assert int(short.status) == 1 and int(short.num_steps) == int(loose.num_steps) // 2
+    bad = solve(_system(0), _zero().at[1, 3].set(jnp.nan), 100_000, 3e-2)
+    assert int(bad.status) == 2
+
+
+def test_no_transient_starts_the_window_at_y0():
+    ts = jnp.asarray(np.arange(32) / 32 * T)
+    y0 = _random_state(4)
+    out = bladejax.IMEX().steady_window(_system(0), y0, ts, rtol=1e-3, atol=1e-6,
+                                        max_steps=100_000)
+    assert int(out.status) == 0
+    np.testing.assert_array_equal(np.asarray(out.ys[0]), np.asarray(y0[:2]))
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    (dict(transient_rtol=0.0), r"transient_rtol = 0.0 is out of range: allowed \(0, 1\)"),
+    (dict(transient_rtol=float("nan")), "transient_rtol = nan"),
+    (dict(newton_iterations=0), "newton_iterations = 0 is out of range"),
+])
+def test_bad_imex_settings_name_the_value(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        bladejax.IMEX(**kwargs)
+
+
+def test_solve_options_defaults_follow_the_solver():
+    imex = bladejax.SolveOptions()
+    assert isinstance(imex.solver, bladejax.IMEX) and (imex.rtol, imex.atol) == (1e-3, 1e-6)
+    tsit5 = bladejax.SolveOptions(solver=diffrax.Tsit5())
+    assert (tsit5.rtol, tsit5.atol) == (1e-6, 1e-9)
+    assert bladejax.SolveOptions(rtol=1e-4).rtol == 1e-4
+    with pytest.raises(ValueError, match="solver = 'rk4' is not allowed"):
+        bladejax.SolveOptions(solver="rk4")
+    with pytest.raises(ValueError, match="solver = 'Bogus' is not allowed"):
+        bladejax._solve.solver_named("Bogus")
+    with pytest.raises(ValueError, match="rtol = -1.0 is out of range"):
+        bladejax.SolveOptions(rtol=-1.0)
+
+
+@pytest.mark.parametrize("options", [
+    bladejax.SolveOptions(),
+    bladejax.SolveOptions(solver=bladejax.IMEX(transient_rtol=3e-2, implicit_slider=True,
+                                               newton_iterations=4), rtol=2e-4),
+    bladejax.SolveOptions(7, 2, 32, diffrax.Dopri8(), 1e-9, 1e-12, 1000),
+])
+def test_solve_options_round_trip_through_attributes(options):
+    attrs = options.attributes()
+    assert all(isinstance(v, (int, float, str)) for v in attrs.values())  # netCDF-able
+    # as read back from a netCDF file: numpy scalars
+    again = bladejax.SolveOptions.from_attributes({k: np.asarray(v)[()] if not isinstance(v, str)
+                                                   else v for k, v in attrs.items()})
+    assert again == options

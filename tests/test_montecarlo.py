@@ -124,7 +124,10 @@ samples_per_period = 32
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "bladejax.cli", "montecarlo", str(config), "--out", str(out),
            "--no-progress"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # One device, as the in-process run it is compared with bit for bit (the command line
+    # would otherwise split the chunks over the cores; see bladejax._batch).
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=1")
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     try:
         deadline = time.monotonic() + 120
         while not list(ckpt.glob("cases_*[0-9].npz")):

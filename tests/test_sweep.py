@@ -1,5 +1,9 @@
 """The batched solve: batched == one at a time, chunking, resume, per-case failures, files."""
 
+import os
+import subprocess
+import sys
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -129,3 +133,35 @@ def test_bad_sweep_input_names_the_value():
         bj.simulate(DISK, window_periods=0)
     with pytest.raises(ValueError, match="chunk_size = 0"):
         bj.sweep(DISK, depths=[1e-3], locations=[0.05], chunk_size=0, progress=False, **SMALL)
+
+
+def test_chunks_split_over_two_host_devices(tmp_path, reference_sweep):
+    # Two CPU host devices: each chunk is split evenly over them (jax.shard_map). XLA_FLAGS must
+    # be set before jax starts, hence a fresh interpreter.
+    script = (
+        "import jax, numpy as np, bladejax as bj\n"
+        "jax.config.update('jax_enable_x64', True)\n"
+        "assert len(jax.local_devices()) == 2\n"
+        "out = {}\n"
+        "for chunk in (2, 4):\n"
+        "    r = bj.sweep(bj.Disk(), depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3],"
+        f" progress=False, chunk_size=chunk, **{SMALL!r})\n"
+        "    out[f'h{chunk}'] = r.harmonics; out[f'r{chunk}'] = r.reference.harmonics\n"
+        "    out[f's{chunk}'] = r.num_steps\n"
+        f"np.savez({str(tmp_path / 'two.npz')!r}, **out)\n")
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    with np.load(tmp_path / "two.npz") as two:
+        # The chunk size does not change the numbers on two devices either.
+        for k in ("h", "r", "s"):
+            np.testing.assert_array_equal(two[k + "2"], two[k + "4"])
+        # XLA compiles the 2-device program differently from the 1-device one (other
+        # rounding, so other step sequences): the features agree to the solver tolerance. At
+        # this reduced size (6 periods of transient) that is ~1e-5 of the 1x amplitude; a case
+        # put in the wrong place would be off by O(1).
+        for got, want in ((two["h4"], reference_sweep.harmonics),
+                          (two["r4"], reference_sweep.reference.harmonics)):
+            want = np.asarray(want)
+            assert np.max(np.abs(got - want) / want[..., :1]) < 1e-4

@@ -50,6 +50,7 @@ from ._features import (
     spectrum as spectrum,
     steadiness as steadiness,
 )
+from ._integrators import IMEX as IMEX
 from ._solve import (
     STATUS_MESSAGES as STATUS_MESSAGES,
     Result as Result,

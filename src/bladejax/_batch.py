@@ -5,6 +5,14 @@ A case is (crack depth, crack location, mistuning seed, cracked blade). Chunks h
 With a `checkpoint_dir`, every finished chunk is written to disk at once; a rerun with the same
 arguments loads those chunks instead of solving them again, so an interrupted sweep loses nothing
 it had computed, and a different chunk size or a resume gives the same numbers.
+
+With several local devices (GPUs, or CPU cores exposed as host devices by
+`XLA_FLAGS=--xla_force_host_platform_device_count=N`, which the command line sets) each chunk is
+split evenly over them (`jax.shard_map`): each device runs the same vmapped solve on its share.
+XLA compiles that program differently from the one-device program, so the numbers then agree
+with a one-device run (and with `simulate`) to the solver's tolerance, not to the last bit; for
+a given number of devices they still do not depend on the chunk size. The number of devices is
+part of a checkpoint's fingerprint.
 """
 
 import hashlib
@@ -26,36 +34,87 @@ from ._solve import SolveOptions, solve_features, solve_window, zero_state
 MIN_WIDTH = 2
 
 
-@eqx.filter_jit
 def _chunk_features(disk, depths, locations, seeds, blades, y0, period, options,
-                    measurement=None, keys=None):
-    if measurement is None:  # today's path, unchanged (and compiled as before)
+                    measurement=None, keys=None, devices=None):
+    """The features of a chunk of cases; the solves split over `devices` (a tuple) if more
+    than one."""
+    if devices is None or len(devices) == 1:
+        return _vmapped_features(disk, depths, locations, seeds, blades, y0, period, options,
+                                 measurement, keys)
+    if measurement is None:
+        return _sharded(disk, depths, locations, seeds, blades, y0, period, options,
+                        tuple(devices), windows=False)
+    # With a sensor model only the solves are split; the sensor then runs on one device as in
+    # a one-device run (XLA's multi-device CPU program of the tip-timing least squares hangs).
+    ys, status, steps = _sharded(disk, depths, locations, seeds, blades, y0, period, options,
+                                 tuple(devices), windows=True)
+    return _measured_features(*jax.device_put((ys, status, steps, keys), devices[0]),
+                              measurement, period, options)
+
+
+def _case_system(disk, depth, location, seed, blade):
+    return assemble(disk, Crack(blade=blade, depth=depth, location=location), seed)
+
+
+@eqx.filter_jit
+def _sharded(disk, depths, locations, seeds, blades, y0, period, options, devices, windows):
+    """Features (or, if `windows`, the windows, status and steps) of the cases, the batch split
+    evenly over `devices` by shard_map: each device runs the vmapped solve on its share."""
+    from jax.sharding import Mesh, PartitionSpec
+
+    def local(depths, locations, seeds, blades, y0):
         def one(depth, location, seed, blade):
-            system = assemble(disk, Crack(blade=blade, depth=depth, location=location), seed)
+            system = _case_system(disk, depth, location, seed, blade)
+            solve = solve_window if windows else solve_features
+            return solve(system, y0, period, options)
+
+        return jax.vmap(one)(depths, locations, seeds, blades)
+
+    per_case = PartitionSpec("cases")
+    return jax.shard_map(local, mesh=Mesh(np.asarray(devices), ("cases",)),
+                         in_specs=(per_case,) * 4 + (PartitionSpec(),), out_specs=per_case,
+                         check_vma=False)(depths, locations, seeds, blades, y0)
+
+
+@eqx.filter_jit
+def _vmapped_features(disk, depths, locations, seeds, blades, y0, period, options, measurement,
+                      keys):
+    if measurement is None:
+        def one(depth, location, seed, blade):
+            system = _case_system(disk, depth, location, seed, blade)
             return solve_features(system, y0, period, options)
 
         return jax.vmap(one)(depths, locations, seeds, blades)
 
     def window(depth, location, seed, blade):
-        system = assemble(disk, Crack(blade=blade, depth=depth, location=location), seed)
-        return solve_window(system, y0, period, options)
+        return solve_window(_case_system(disk, depth, location, seed, blade), y0, period,
+                            options)
 
+    ys, status, steps = jax.vmap(window)(depths, locations, seeds, blades)
+    return _measure(ys, status, steps, keys, measurement, period, options)
+
+
+def _measure(ys, status, steps, keys, measurement, period, options):
     def measured(args):
         ys, status, steps, key = args
         # The sensor model sees the displacement windows before any feature is taken.
         return measurement.features(ys[:, 1], ys[:, 0], key, period=period, options=options,
                                     status=status, num_steps=steps)
 
-    ys, status, steps = jax.vmap(window)(depths, locations, seeds, blades)
     # One case at a time (a loop, not vmap): the sensor's reductions and least squares then
     # compile the same for every batch width, so a chunk size never changes the last bits.
     return jax.lax.map(measured, (ys, status, steps, keys))
 
 
+_measured_features = eqx.filter_jit(_measure)
+
+
 def _fingerprint(disk: Disk, cases: dict, options: SolveOptions, measurement=None,
-                 measurement_seed: int = 0) -> str:
+                 measurement_seed: int = 0, n_devices: int = 1) -> str:
     """A hash of everything that determines the numbers (not of the chunk size)."""
     h = hashlib.sha256()
+    if n_devices > 1:  # one device: the same hash as before multi-device runs existed
+        h.update(f"devices={n_devices}".encode())
     h.update(repr(disk).encode())
     h.update(repr(options).encode())
     if measurement is not None:  # absent: the same hash as before measurements existed
@@ -86,7 +145,8 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     **Arguments:**
 
     - `depths`, `locations` (m), `seeds`, `blades`: 1-D arrays of one length, one entry a case.
-    - `options`: SolveOptions. `chunk_size`: cases per vmapped solve (bounds memory).
+    - `options`: SolveOptions. `chunk_size`: cases per vmapped solve (bounds memory); with
+      several devices, best a multiple of their number (a chunk is padded to one).
     - `progress`: show a progress bar (cases done, time left).
     - `checkpoint_dir`: folder for finished chunks (resumable), or None.
     - `measurement`: None (the features of the exact windows), or a sensor model applied to the
@@ -113,13 +173,18 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     if checkpoint_dir is not None:
         store = Path(checkpoint_dir)
         store.mkdir(parents=True, exist_ok=True)
-        key = _fingerprint(disk, cases, options, measurement, measurement_seed)
+        key = _fingerprint(disk, cases, options, measurement, measurement_seed,
+                           len(jax.local_devices()))
         manifest = store / "manifest.json"
         if manifest.exists() and json.loads(manifest.read_text())["fingerprint"] != key:
             raise ValueError(f"checkpoint_dir {str(store)!r} holds a different study; use a new "
                              "folder or delete it.")
         manifest.write_text(json.dumps({"fingerprint": key, "n_cases": n}))
 
+    devices = tuple(jax.local_devices())
+    # Every device gets the same share of at least MIN_WIDTH cases (padding the chunk if needed).
+    width = max(chunk_size, MIN_WIDTH * len(devices))
+    width = -(-width // len(devices)) * len(devices)
     y0 = jnp.asarray(zero_state(disk), dtype)
     period = float(disk.period)
     bar = _progress(n, progress)
@@ -135,7 +200,7 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
             # Pad with the last case to the fixed width (compile once). The width is at least
             # MIN_WIDTH: XLA compiles a batch of one differently (other reduction order in the
             # step-size controller), and batched results must not depend on the batch.
-            idx = np.arange(start, start + max(chunk_size, MIN_WIDTH)).clip(max=stop - 1)
+            idx = np.arange(start, start + width).clip(max=stop - 1)
             args = (disk, jnp.asarray(cases["depth"][idx], dtype),
                     jnp.asarray(cases["location"][idx], dtype), jnp.asarray(cases["seed"][idx]),
                     jnp.asarray(cases["blade"][idx]), y0, period, options)
@@ -143,8 +208,9 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
                 root = jax.random.PRNGKey(int(measurement_seed))
                 keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(
                     jnp.asarray(idx, dtype=jnp.uint32))
-                args = args + (measurement, keys)
-            out = _chunk_features(*args)
+            else:
+                keys = None
+            out = _chunk_features(*args, measurement, keys, devices)
             piece = jax.tree.map(lambda a: np.asarray(a)[: stop - start], out)
             if path is not None:
                 tmp = path.with_suffix(".partial.npz")

@@ -17,15 +17,16 @@ control. The friction Newton is safeguarded by the bracket that |F_t| ≤ μN gi
 `save_ts` is by cubic Hermite interpolation over each step (at most `saves_per_step` save points
 per step), written in place also under vmap (equinox's buffered while loop).
 
-Use: for steady-state features, integrate the transient at a loose tolerance with the implicit
-slider (rtol 3e-2), then the window at the features' tolerance with the explicit slider
-(rtol 1e-3); ≈ 18k steps instead of ≈ 85k (benchmarks/RESULTS.md).
+Use (`IMEX.steady_window`, the library's default solve): for steady-state features, integrate
+the transient at a loose tolerance (rtol 1e-2) and the window at the features' tolerance (rtol
+1e-3) in one loop; ≈ 20k steps instead of Tsit5's ≈ 85k (benchmarks/RESULTS.md).
 
 `integrate` is pure, jittable and vmappable over `system`, `y0` and the times.
 """
 
 from typing import NamedTuple
 
+import equinox as eqx
 import equinox.internal as eqxi
 import jax
 import jax.numpy as jnp
@@ -276,7 +277,8 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
                     implicit_slider: bool = True, newton_iterations: int = 4,
                     save_rows=None, saves_per_step: int = 2, pcoeff: float = 0.4,
                     icoeff: float = 0.3, safety: float = 0.9, factormin: float = 0.2,
-                    factormax: float = 10.0) -> Solution:
+                    factormax: float = 10.0, transient_end=None, transient_rtol=None,
+                    transient_atol=None) -> Solution:
     """`integrate` with its statistics (see there); returns a `Solution`."""
     y0 = jnp.asarray(y0)
     dtype = y0.dtype
@@ -286,8 +288,16 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
     rows = tuple(range(y0.shape[0])) if save_rows is None else tuple(save_rows)
     rows_idx = np.asarray(rows)
     n_save = save_ts.shape[0]
-    atol = jnp.broadcast_to(jnp.asarray(atol, dtype), y0.shape)
-    rtol = jnp.broadcast_to(jnp.asarray(rtol, dtype), y0.shape)
+    # Tolerances: (rtol_t, atol_t) before `transient_end`, (rtol_w, atol_w) from then on.
+    atol_w = jnp.broadcast_to(jnp.asarray(atol, dtype), y0.shape)
+    rtol_w = jnp.broadcast_to(jnp.asarray(rtol, dtype), y0.shape)
+    if transient_end is None:
+        transient_end, transient_rtol, transient_atol = t0, rtol, atol
+    t_switch = jnp.asarray(transient_end, dtype)
+    atol_t = jnp.broadcast_to(jnp.asarray(transient_atol, dtype), y0.shape)
+    rtol_t = jnp.broadcast_to(jnp.asarray(transient_rtol, dtype), y0.shape)
+    atol = jnp.where(t0 < t_switch, atol_t, atol_w)
+    rtol = jnp.where(t0 < t_switch, rtol_t, rtol_w)
     tab = tableau
     s = len(tab.b)
     ae, ai = np.asarray(tab.a_explicit), np.asarray(tab.a_implicit)
@@ -305,7 +315,7 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
             a = a.at[row].add(rows_val[r])
         return a
 
-    def scale(ya, yb):
+    def scale(ya, yb, atol=atol, rtol=rtol):
         return atol + rtol * jnp.maximum(jnp.abs(ya), jnp.abs(yb))
 
     fe0, fi0 = fe(t0, y0), fi(y0)
@@ -339,6 +349,11 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
         cap = save_ts[jnp.minimum(cap_idx, n_save - 1)] - t
         h_proposed = h
         h = jnp.where(cap_idx < n_save, jnp.minimum(h, cap), h)
+        in_transient = t < t_switch
+        atol = jnp.where(in_transient, atol_t, atol_w)
+        rtol = jnp.where(in_transient, rtol_t, rtol_w)
+        land = in_transient & (t + h >= t_switch)
+        h = jnp.where(land, t_switch - t, h)
         last = t + h >= t_end
         h = jnp.where(last, t_end - t, h)
         hg = h * tab.gamma
@@ -378,10 +393,10 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
                 y_err_s = y_err_s + (h * be[j]) * ki[j]
         y_new = add_rows(y_new, y_new_s)
         y_err = add_rows(y_err, y_err_s)
-        err = _rms(y_err / scale(y, y_new))
+        err = _rms(y_err / scale(y, y_new, atol, rtol))
         finite = jnp.isfinite(err) & jnp.all(jnp.isfinite(y_new)) & jnp.isfinite(newton_err)
         accept = finite & (err <= 1.0) & (newton_err <= 1.0)
-        t_new = jnp.where(last, t_end, t + h)
+        t_new = jnp.where(last, t_end, jnp.where(land, t_switch, t + h))
         fe_new, fi_new = fe(t_new, y_new), fi(y_new)
 
         # PI control (Gustafsson; as diffrax.PIDController): h·safety·err^−β1·err_prev^β2.
@@ -458,7 +473,9 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
       `(1,)` for x_b alone, which makes `ys` (M, 1, N)), `saves_per_step` (2; steps are cut
       to end on a save point rather than pass more), `dt0` (default: Hairer's starting step),
       `dtmax`, and the PI controller's `pcoeff` (0.4), `icoeff` (0.3), `safety` (0.9),
-      `factormin` (0.2), `factormax` (10).
+      `factormin` (0.2), `factormax` (10); `transient_end` (s), `transient_rtol`,
+      `transient_atol`: other tolerances before `transient_end`, where a step then ends
+      exactly (default: none).
 
     **Returns:** `(ys, y_final, num_steps, status)`: the state at `save_ts` (M, 5, N); the state
     at the end (5, N); the number of steps taken (accepted plus rejected, as diffrax's
@@ -467,3 +484,60 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
     sol = integrate_stats(system, y0, t0, t_end, save_ts, rtol=rtol, atol=atol,
                           max_steps=max_steps, **options)
     return sol.ys, sol.y_final, sol.num_steps, sol.status
+
+
+class SteadyWindow(NamedTuple):
+    """Output of `IMEX.steady_window`: states at the save times (M, rows, N), status (0 ok,
+    1 max_steps, 2 non-finite), accepted steps, attempted steps (accepted + rejected)."""
+
+    ys: Array
+    status: Array
+    num_accepted: Array
+    num_steps: Array
+
+
+class IMEX(eqx.Module):
+    """The KenCarp4 IMEX integrator of this module as a `SolveOptions.solver` (the default).
+
+    A steady-state solve is one adaptive integration whose tolerance changes at the start of
+    the window: the transient runs at the loose `transient_rtol` (its errors decay with the
+    transient; only the state it arrives at matters), a step ends exactly at the window's
+    start, and the window runs at `SolveOptions.rtol`/`atol`. The transient's atol is
+    `SolveOptions.atol` scaled by `transient_rtol / rtol`. Measured on the standard case:
+    about 4× fewer steps than Tsit5, features within 0.1 % of an rtol-1e-11 DOP853 solve
+    (benchmarks/RESULTS.md).
+
+    **Arguments** (all static):
+
+    - `transient_rtol`: relative tolerance of the transient, in (0, 1).
+    - `newton_iterations`: Newton iterations per implicit stage (≥ 1); a step whose last
+      correction exceeds the tolerance is rejected, so too few cost steps, not accuracy.
+    - `implicit_slider`: treat the shroud slider rate implicitly too (the tenon friction
+      always is).
+    """
+
+    transient_rtol: float = eqx.field(default=1e-2, static=True)
+    newton_iterations: int = eqx.field(default=3, static=True)
+    implicit_slider: bool = eqx.field(default=False, static=True)
+
+    def __check_init__(self):
+        r = self.transient_rtol
+        if not (isinstance(r, (float, int, np.floating, np.integer)) and np.isfinite(r)
+                and 0 < r < 1):
+            raise ValueError(f"transient_rtol = {r!r} is out of range: allowed (0, 1).")
+        value = self.newton_iterations
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+            raise ValueError(f"newton_iterations = {value!r} is out of range: allowed "
+                             "integers >= 1.")
+
+    def steady_window(self, system: BladedDiskSystem, y0, save_ts, *, rtol, atol, max_steps,
+                      save_rows=(0, 1)) -> SteadyWindow:
+        """Integrate from `y0` at t = 0 through the transient to `save_ts[0]` and over the
+        window to `save_ts[-1]`, saving the state rows `save_rows` at `save_ts`."""
+        save_ts = jnp.asarray(save_ts, jnp.asarray(y0).dtype)
+        sol = integrate_stats(
+            system, y0, 0.0, save_ts[-1], save_ts, rtol=rtol, atol=atol, max_steps=max_steps,
+            implicit_slider=self.implicit_slider, newton_iterations=self.newton_iterations,
+            save_rows=save_rows, transient_end=save_ts[0], transient_rtol=self.transient_rtol,
+            transient_atol=atol * (self.transient_rtol / rtol))
+        return SteadyWindow(sol.ys, sol.status, sol.num_accepted, sol.num_steps)

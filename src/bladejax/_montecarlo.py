@@ -63,7 +63,7 @@ from ._measurement import (
     tip_timing_samples,
 )
 from ._pod import AbstractPODLink, LogLogisticLink, LogNormalLink, fit_pod
-from ._solve import SolveOptions
+from ._solve import SolveOptions, solver_named
 
 _FIELDS = tuple(Features.__dataclass_fields__)
 CRITERIA = ("population", "per_disk")
@@ -691,7 +691,7 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_
                chunk_size: int = 64, progress: bool = True,
                checkpoint_dir: str | os.PathLike | None = None, transient_periods: int = 50,
                window_periods: int = 16, samples_per_period: int = 256, solver=None,
-               rtol: float = 1e-6, atol: float = 1e-9,
+               rtol: float | None = None, atol: float | None = None,
                max_steps: int = 2_000_000) -> MonteCarloResult:
     """A Monte Carlo mistuning study of crack detection, localisation and POD.
 
@@ -720,7 +720,6 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_
 
     **Returns:** a `MonteCarloResult`. Failed solves are reported (status), never raised.
     """
-    import diffrax as dfx
 
     depths = np.atleast_1d(np.asarray(depths, dtype=float))
     locations = np.atleast_1d(np.asarray(locations, dtype=float))
@@ -749,8 +748,8 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_
             np.asarray(threshold, dtype=float), (len(sensors),)))
         if not all(np.isfinite(threshold)):
             raise ValueError(f"threshold = {threshold!r} must be finite.")
-    options = SolveOptions(transient_periods, window_periods, samples_per_period,
-                           dfx.Tsit5() if solver is None else solver, rtol, atol, max_steps)
+    options = SolveOptions(transient_periods, window_periods, samples_per_period, solver, rtol,
+                           atol, max_steps)
     for sensor in sensors:
         sensor.check(disk, options)
 
@@ -810,7 +809,7 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_
 def _to_xarray(res: MonteCarloResult):
     import xarray as xr
 
-    from ._results import _options_attributes, disk_attributes, features_dataset
+    from ._results import disk_attributes, features_dataset
 
     wp = res.options.window_periods
     n_r = res.n_realisations
@@ -894,7 +893,7 @@ def _to_xarray(res: MonteCarloResult):
     ds["depth"].attrs.update(units="m", long_name="crack depth a")
     ds["location"].attrs.update(units="m", long_name="crack distance from blade tip l_c")
     ds.attrs.update(disk_attributes(res.disk))
-    ds.attrs.update({f"options.{k}": v for k, v in _options_attributes(res.options).items()})
+    ds.attrs.update({f"options.{k}": v for k, v in res.options.attributes().items()})
     ds.attrs.update({
         "kind": "bladejax.MonteCarloResult", "model": "bladejax MODEL.md",
         "sensors": json.dumps([sensor_to_dict(s) for s in res.sensors]),
@@ -910,7 +909,6 @@ def _to_xarray(res: MonteCarloResult):
 def load_montecarlo(path: str | os.PathLike) -> MonteCarloResult:
     """Read a file written by `MonteCarloResult.save` back into a MonteCarloResult (the
     statistics are recomputed from the stored raw features)."""
-    import diffrax as dfx
     import xarray as xr
 
     from ._results import disk_from_attributes
@@ -924,9 +922,7 @@ def load_montecarlo(path: str | os.PathLike) -> MonteCarloResult:
         return Features(**{k: ds[prefix + k].values for k in _FIELDS})
 
     opt = {k[len("options."):]: v for k, v in ds.attrs.items() if k.startswith("options.")}
-    options = SolveOptions(int(opt["transient_periods"]), int(opt["window_periods"]),
-                           int(opt["samples_per_period"]), getattr(dfx, str(opt["solver"]))(),
-                           float(opt["rtol"]), float(opt["atol"]), int(opt["max_steps"]))
+    options = SolveOptions.from_attributes(opt)
     threshold = json.loads(ds.attrs["threshold"])
     return MonteCarloResult(
         depths=ds["depth"].values, locations=ds["location"].values, seeds=ds["seed"].values,
@@ -1135,8 +1131,8 @@ def plot_montecarlo(res: MonteCarloResult, folder: str | os.PathLike, *,
 _STUDY_KEYS = {"depths", "locations", "n_seeds", "base_seed", "crack_blade", "random_blade",
                "blade_seed", "n_healthy", "noise_seed", "false_alarm_target", "threshold",
                "detection_factor", "pod_link", "chunk_size", "checkpoint_dir"}
-_SOLVE_KEYS = {"transient_periods", "window_periods", "samples_per_period", "rtol", "atol",
-               "max_steps"}
+_SOLVE_KEYS = {"transient_periods", "window_periods", "samples_per_period", "solver", "rtol",
+               "atol", "max_steps"}
 
 
 def add_cli_parser(sub) -> None:
@@ -1177,6 +1173,8 @@ def config_kwargs(config: dict, source: str = "config") -> tuple[Disk, dict]:
     if set(solve) - _SOLVE_KEYS:
         raise ValueError(f"{source}: [solve] has unknown keys {sorted(set(solve) - _SOLVE_KEYS)};"
                          f" allowed {sorted(_SOLVE_KEYS)}.")
+    if "solver" in solve:
+        solve["solver"] = solver_named(str(solve["solver"]))
     sensors = config.get("sensors")
     if sensors is not None:
         if not isinstance(sensors, list) or not sensors:

@@ -70,14 +70,6 @@ def disk_from_attributes(attrs: dict) -> Disk:
     return Disk(**kwargs)
 
 
-def _options_attributes(options: SolveOptions) -> dict:
-    return {"transient_periods": options.transient_periods,
-            "window_periods": options.window_periods,
-            "samples_per_period": options.samples_per_period,
-            "solver": type(options.solver).__name__, "rtol": options.rtol, "atol": options.atol,
-            "max_steps": options.max_steps}
-
-
 def features_dataset(features: Features, dims: tuple[str, ...], coords: dict, window_periods: int):
     """Features with leading `dims` as an xarray Dataset (blade, harmonic, order labelled)."""
     import xarray as xr
@@ -128,7 +120,7 @@ def sweep_to_xarray(result):
     ds["location"].attrs.update(units="m", long_name="crack distance from blade tip l_c")
     ds["order"].attrs.update(units="1", long_name="frequency / excitation frequency")
     ds.attrs.update(disk_attributes(result.disk))
-    ds.attrs.update({f"options.{k}": v for k, v in _options_attributes(result.options).items()})
+    ds.attrs.update({f"options.{k}": v for k, v in result.options.attributes().items()})
     ds.attrs.update({"crack_blade": result.crack_blade,
                      "detection_factor": result.detection_factor,
                      "kind": "bladejax.SweepResult", "model": "bladejax MODEL.md"})
@@ -165,12 +157,9 @@ def load(path: str | os.PathLike):
     names = Features.__dataclass_fields__
     cracked = Features(**{k: ds[k].values for k in names})
     reference = Features(**{k: ds[f"reference_{k}"].values for k in names})
-    import diffrax as dfx
 
     opt = {k[len("options."):]: v for k, v in ds.attrs.items() if k.startswith("options.")}
-    options = SolveOptions(int(opt["transient_periods"]), int(opt["window_periods"]),
-                           int(opt["samples_per_period"]), getattr(dfx, str(opt["solver"]))(),
-                           float(opt["rtol"]), float(opt["atol"]), int(opt["max_steps"]))
+    options = SolveOptions.from_attributes(opt)
     return SweepResult(depths=ds["depth"].values, locations=ds["location"].values,
                        seeds=ds["seed"].values, crack_blade=int(ds.attrs["crack_blade"]),
                        cracked=cracked, reference=reference,

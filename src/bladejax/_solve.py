@@ -6,6 +6,8 @@ excitation periods; the next `window_periods` are kept on a uniform grid of
 reported per case through `status`, never raised, so one bad case cannot poison a batch.
 """
 
+import dataclasses
+
 import diffrax as dfx
 import equinox as eqx
 import jax
@@ -16,6 +18,7 @@ from jaxtyping import Array, Float, Int
 from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem, assemble, equations_of_motion
 from ._features import Features, window_features
+from ._integrators import IMEX
 
 STATUS_MESSAGES = {
     0: "ok",
@@ -33,19 +36,41 @@ class SolveOptions(eqx.Module):
     - `transient_periods`: excitation periods integrated before the window (≥ 0).
     - `window_periods`: excitation periods in the steady window (≥ 1; even for `steadiness`).
     - `samples_per_period`: uniform samples per period in the window (≥ 16, so 5x is resolved).
-    - `solver`: a diffrax solver (default Tsit5).
-    - `rtol`, `atol`: tolerances of the adaptive step controller (atol in the state's units,
-      m and m/s).
-    - `max_steps`: step budget per case before status 1.
+    - `solver`: `bladejax.IMEX()` (None: the default; the stiff tenon friction and shroud
+      slider implicit, ≈ 5× fewer steps than an explicit method), or any diffrax solver
+      (e.g. `diffrax.Dopri8()` for a reference solve; one leg, PID step control).
+    - `rtol`, `atol`: tolerances of the adaptive step controller over the window (atol in the
+      state's units, m and m/s). None: the solver's default, 1e-3 and 1e-6 for `IMEX` (the
+      loosest that keep every 1x–5x amplitude within 0.1 % of a tight solve, with margin;
+      benchmarks/RESULTS.md), 1e-6 and 1e-9 for a diffrax solver (whose step is limited by
+      stability, not by the tolerance).
+    - `max_steps`: step budget per case (accepted and rejected) before status 1.
     """
 
-    transient_periods: int = eqx.field(default=50, static=True)
-    window_periods: int = eqx.field(default=16, static=True)
-    samples_per_period: int = eqx.field(default=256, static=True)
-    solver: dfx.AbstractSolver = eqx.field(default_factory=dfx.Tsit5, static=True)
-    rtol: float = eqx.field(default=1e-6, static=True)
-    atol: float = eqx.field(default=1e-9, static=True)
-    max_steps: int = eqx.field(default=2_000_000, static=True)
+    transient_periods: int = eqx.field(static=True)
+    window_periods: int = eqx.field(static=True)
+    samples_per_period: int = eqx.field(static=True)
+    solver: IMEX | dfx.AbstractSolver = eqx.field(static=True)
+    rtol: float = eqx.field(static=True)
+    atol: float = eqx.field(static=True)
+    max_steps: int = eqx.field(static=True)
+
+    def __init__(self, transient_periods: int = 50, window_periods: int = 16,
+                 samples_per_period: int = 256, solver: IMEX | dfx.AbstractSolver | None = None,
+                 rtol: float | None = None, atol: float | None = None,
+                 max_steps: int = 2_000_000):
+        solver = IMEX() if solver is None else solver
+        if not isinstance(solver, (IMEX, dfx.AbstractSolver)):
+            raise ValueError(f"solver = {solver!r} is not allowed: use bladejax.IMEX() or a "
+                             "diffrax solver (e.g. diffrax.Tsit5()).")
+        default_rtol, default_atol = (1e-3, 1e-6) if isinstance(solver, IMEX) else (1e-6, 1e-9)
+        self.transient_periods = transient_periods
+        self.window_periods = window_periods
+        self.samples_per_period = samples_per_period
+        self.solver = solver
+        self.rtol = default_rtol if rtol is None else rtol
+        self.atol = default_atol if atol is None else atol
+        self.max_steps = max_steps
 
     def __check_init__(self):
         checks = (("transient_periods", 0), ("window_periods", 1), ("samples_per_period", 16),
@@ -56,13 +81,52 @@ class SolveOptions(eqx.Module):
                 raise ValueError(f"{name} = {value!r} is out of range: allowed integers >= {low}.")
         for name in ("rtol", "atol"):
             value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
+            if not (isinstance(value, (float, int, np.floating, np.integer))
+                    and np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} = {value!r} is out of range: allowed (0, inf).")
+
+    def attributes(self) -> dict:
+        """The options as flat attributes (numbers and strings) for a results file."""
+        attrs = {"transient_periods": self.transient_periods,
+                 "window_periods": self.window_periods,
+                 "samples_per_period": self.samples_per_period,
+                 "solver": type(self.solver).__name__, "rtol": self.rtol, "atol": self.atol,
+                 "max_steps": self.max_steps}
+        if isinstance(self.solver, IMEX):
+            # netCDF has no boolean attributes: flags are written as 0/1.
+            attrs.update({f"solver.{f.name}": (int(v) if isinstance(v, bool) else v)
+                          for f in dataclasses.fields(self.solver)
+                          for v in [getattr(self.solver, f.name)]})
+        return attrs
+
+    @classmethod
+    def from_attributes(cls, attrs: dict) -> "SolveOptions":
+        """Inverse of `attributes` (values as read back from a file)."""
+        kinds = {f.name: f.type for f in dataclasses.fields(IMEX)}
+        cast = {float: float, int: int, bool: lambda v: bool(int(v))}
+        settings = {k: cast[kinds[k]](attrs[f"solver.{k}"]) for k in kinds
+                    if f"solver.{k}" in attrs}
+        solver = solver_named(str(attrs["solver"]), **settings)
+        return cls(int(attrs["transient_periods"]), int(attrs["window_periods"]),
+                   int(attrs["samples_per_period"]), solver, float(attrs["rtol"]),
+                   float(attrs["atol"]), int(attrs["max_steps"]))
 
     def window_times(self, period: float) -> np.ndarray:
         """Sample times of the steady window (s)."""
         n = self.window_periods * self.samples_per_period
         return (self.transient_periods + np.arange(n) / self.samples_per_period) * period
+
+
+def solver_named(name: str, **settings) -> IMEX | dfx.AbstractSolver:
+    """The solver called `name`: "IMEX" (any case; `settings` are its fields) or the name of a
+    diffrax solver class ("Tsit5", "Dopri8", ...)."""
+    if name.upper() == "IMEX":
+        return IMEX(**settings)
+    cls = getattr(dfx, name, None)
+    if not (isinstance(cls, type) and issubclass(cls, dfx.AbstractSolver)) or settings:
+        raise ValueError(f"solver = {name!r} is not allowed: use 'IMEX' or a diffrax solver "
+                         "class name such as 'Tsit5' or 'Dopri8'.")
+    return cls()
 
 
 def solve_window(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period: float,
@@ -73,6 +137,10 @@ def solve_window(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period:
     Pure and vmappable over `system` and `y0`; `period` (s) and `options` are static.
     """
     ts = jnp.asarray(options.window_times(period), dtype=y0.dtype)
+    if isinstance(options.solver, IMEX):
+        out = options.solver.steady_window(system, y0, ts, rtol=options.rtol, atol=options.atol,
+                                           max_steps=options.max_steps)
+        return out.ys, out.status, out.num_accepted
     sol = dfx.diffeqsolve(
         dfx.ODETerm(equations_of_motion), options.solver,
         t0=0.0, t1=ts[-1], dt0=period / options.samples_per_period, y0=y0, args=system,
@@ -152,8 +220,8 @@ def zero_state(disk: Disk) -> np.ndarray:
 def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
              y0: Float[Array, "5 blades"] | None = None, transient_periods: int = 50,
              window_periods: int = 16, samples_per_period: int = 256,
-             solver: dfx.AbstractSolver | None = None, rtol: float = 1e-6, atol: float = 1e-9,
-             max_steps: int = 2_000_000) -> Result:
+             solver: IMEX | dfx.AbstractSolver | None = None, rtol: float | None = None,
+             atol: float | None = None, max_steps: int = 2_000_000) -> Result:
     """Simulate one disk to steady state and extract its features (MODEL.md §6–7).
 
     **Arguments:**
@@ -168,8 +236,8 @@ def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     """
     if crack is not None:
         crack.validate(disk)
-    options = SolveOptions(transient_periods, window_periods, samples_per_period,
-                           dfx.Tsit5() if solver is None else solver, rtol, atol, max_steps)
+    options = SolveOptions(transient_periods, window_periods, samples_per_period, solver, rtol,
+                           atol, max_steps)
     y0 = zero_state(disk) if y0 is None else np.asarray(y0, dtype=float)
     if y0.shape != (5, disk.n_blades):
         raise ValueError(f"y0 has shape {y0.shape}; allowed (5, {disk.n_blades}).")

@@ -117,7 +117,7 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
           chunk_size: int = 64, progress: bool = True,
           checkpoint_dir: str | os.PathLike | None = None, detection_factor: float = 2.0,
           transient_periods: int = 50, window_periods: int = 16, samples_per_period: int = 256,
-          solver=None, rtol: float = 1e-6, atol: float = 1e-9,
+          solver=None, rtol: float | None = None, atol: float | None = None,
           max_steps: int = 2_000_000) -> SweepResult:
     """Solve the grid crack depth × crack location × mistuning seed in one vmapped solve.
 
@@ -137,7 +137,6 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
 
     **Returns:** a `SweepResult`.
     """
-    import diffrax as dfx
 
     depths = np.atleast_1d(np.asarray(depths, dtype=float))
     locations = np.atleast_1d(np.asarray(locations, dtype=float))
@@ -147,8 +146,8 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
             raise ValueError(f"{name} must be a non-empty 1-D sequence; got shape {arr.shape}.")
     if not (np.isfinite(detection_factor) and detection_factor > 0):
         raise ValueError(f"detection_factor = {detection_factor!r}: allowed (0, inf).")
-    options = SolveOptions(transient_periods, window_periods, samples_per_period,
-                           dfx.Tsit5() if solver is None else solver, rtol, atol, max_steps)
+    options = SolveOptions(transient_periods, window_periods, samples_per_period, solver, rtol,
+                           atol, max_steps)
     d, l_, s = np.meshgrid(depths, locations, seeds, indexing="ij")
     n_ref = seeds.size
     # References first: depth 0 is the intact blade exactly (ΔC = 0, k_c = k_i).

@@ -2,6 +2,7 @@
 
 import argparse
 import dataclasses
+import os
 import sys
 import time
 import tomllib
@@ -31,7 +32,10 @@ def _add_solve_flags(p: argparse.ArgumentParser) -> None:
                    "(default 50)")
     g.add_argument("--window-periods", type=int, help="periods in the steady window (default 16)")
     g.add_argument("--samples-per-period", type=int, help="samples per period (default 256)")
-    g.add_argument("--rtol", type=float, help="relative tolerance (default 1e-6)")
+    g.add_argument("--solver", help="time integrator: IMEX (default) or a diffrax solver class "
+                   "name such as Tsit5 or Dopri8")
+    g.add_argument("--rtol", type=float, help="relative tolerance over the window (default "
+                   "1e-3 with IMEX, 1e-6 with a diffrax solver)")
     g.add_argument("--chunk-size", type=int, help="cases per vmapped solve (default 64)")
     g.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
@@ -107,16 +111,20 @@ def disk_from_table(table: dict):
 
 
 def _solve_kwargs(args, table: dict | None = None) -> dict:
+    from ._solve import solver_named
+
     out = dict(table or {})
-    for name in ("transient_periods", "window_periods", "samples_per_period", "rtol"):
+    for name in ("transient_periods", "window_periods", "samples_per_period", "solver", "rtol"):
         value = getattr(args, name)
         if value is not None:
             out[name] = value
-    allowed = {"transient_periods", "window_periods", "samples_per_period", "rtol", "atol",
-               "max_steps"}
+    allowed = {"transient_periods", "window_periods", "samples_per_period", "solver", "rtol",
+               "atol", "max_steps"}
     unknown = set(out) - allowed
     if unknown:
         raise ValueError(f"[solve] has unknown keys {sorted(unknown)}; allowed {sorted(allowed)}.")
+    if "solver" in out:
+        out["solver"] = solver_named(str(out["solver"]))
     return out
 
 
@@ -172,8 +180,19 @@ def _sweep_config(args) -> int:
                     not args.no_progress)
 
 
+def _expose_cores() -> None:
+    """Expose every core this process may use as a JAX host device, so that a sweep's chunks
+    are split over the cores (one case loop per device; bladejax._batch). Only effective before
+    jax starts its CPU backend; an XLA_FLAGS that already sets the count is left alone."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" not in flags:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={cores}".strip()
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    _expose_cores()
     import jax
 
     jax.config.update("jax_enable_x64", True)  # the physics needs float64
