@@ -443,6 +443,7 @@ def _convergence(slip_velocities):
     return np.array(rows)
 
 
+@pytest.mark.slow  # 40 s; run with -m slow together with its finer companion below
 def test_features_converge_with_friction_regularisation():
     diffs = _convergence((1e-2, 3e-3, 1e-3))
     d_amp, d_1x = diffs[:, 0], diffs[:, 1]
