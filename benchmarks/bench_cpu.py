@@ -40,6 +40,8 @@ import sys
 import time
 import tracemalloc
 
+import _host_devices  # before jax starts
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
@@ -65,9 +67,8 @@ def _parse():
 
 
 ARGS = _parse() if __name__ == "__main__" else None
-if ARGS is not None and ARGS.jax_devices > 1:
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
-                               + f" --xla_force_host_platform_device_count={ARGS.jax_devices}")
+if ARGS is not None:
+    _host_devices.expose(ARGS.jax_devices)
 
 import jax  # noqa: E402
 

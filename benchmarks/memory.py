@@ -23,6 +23,8 @@ import tempfile
 import threading
 import time
 
+import _host_devices  # before jax starts
+
 
 def _parse():
     p = argparse.ArgumentParser(description=__doc__,
@@ -37,9 +39,8 @@ def _parse():
 
 
 ARGS = _parse() if __name__ == "__main__" else None
-if ARGS is not None and ARGS.jax_devices > 1:
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
-                               + f" --xla_force_host_platform_device_count={ARGS.jax_devices}")
+if ARGS is not None:
+    _host_devices.expose(ARGS.jax_devices)
 
 import jax  # noqa: E402
 
