@@ -2,7 +2,8 @@
 
 Each takes one assembled system and the save times and returns x_b at the save times, the number
 of steps and a status code: `diffrax_solve` (plain diffrax Tsit5, the alternative), `imex_solve`
-(the library's IMEX two-leg solve, x_b only) and `library_solve` (`solve_window` as `sweep`
+(the library's IMEX steady-window solve: one adaptive loop whose tolerance switches at
+the window's start, x_b only) and `library_solve` (`solve_window` as `sweep`
 calls it, with the shipped defaults).
 """
 

@@ -103,3 +103,30 @@ def amplitude(signal):
     """Vibration amplitude (max − min)/2 along the last axis (MODEL.md §7)."""
     x = np.asarray(signal)
     return 0.5 * (x.max(axis=-1) - x.min(axis=-1))
+
+
+def linear_steady_state(disk, seed):
+    """Exact steady response of the linear-limit disk (no tenon friction, open gaps, no shroud,
+    no crack): per blade, the complex 1x amplitudes (tenon, trunk) of (−ω²M + iωC + K)X = F,
+    shape (N, 2), m. Built from the closed-form blade mass and damping (MODEL.md §1–2), not
+    from the library's assembly; only the mistuned trunk stiffnesses are taken from it."""
+    import math
+
+    system = bladejax.assemble(disk, None, seed=seed)
+    omega = 2 * math.pi * disk.engine_order * disk.rpm / 60
+    m_t, c_t, k_t = disk.tenon_mass, disk.tenon_damping, disk.tenon_stiffness
+    m_b = 33 / 140 * disk.density * disk.width * disk.thickness * disk.length
+    c_b = 2 * disk.damping_ratio * math.sqrt(float(bladejax.rotating_stiffness(disk)) * m_b)
+    mass = np.diag([m_t, m_b])
+    damping = np.array([[c_t + c_b, -c_b], [-c_b, c_b]])
+    out = []
+    for i in range(disk.n_blades):
+        k = float(system.blade_stiffness[i])
+        stiffness = np.array([[k_t + k, -k], [-k, k]])
+        force = np.array([0.0, disk.force_amplitude
+                          * np.exp(2j * np.pi * disk.engine_order * i / disk.n_blades)])
+        out.append(np.linalg.solve(-omega**2 * mass + 1j * omega * damping + stiffness, force))
+    return np.array(out)
+
+
+LINEAR = dict(tenon_friction=0.0, gap_left=1.0, gap_right=1.0, shroud_stiffness=0.0)

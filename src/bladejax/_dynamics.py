@@ -162,7 +162,8 @@ def power_balance(t: ArrayLike, y: Float[Array, "5 blades"],
     its spring energy, which is periodic, so the period integral is the slider dissipation).
     Parametric: +½·k̇_i(t)·(x_b − x_t)², the power of a time-varying (breathing) stiffness. With
     E the mechanical energy, dE/dt = input − dissipation + parametric; over a steady period the
-    integral of the right side vanishes (MODEL.md §6, tests/test_energy.py).
+    integral of the right side vanishes (MODEL.md §6; checked over a steady period by
+    tests/test_dynamics.py::test_energy_balance_over_steady_period).
     """
     f = forces(t, y, system)
     xt, xb, vt, vb, _ = y

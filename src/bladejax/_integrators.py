@@ -337,7 +337,8 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
 
     # Save points at or before t0 take y0; `idx` is the first save point still to come.
     before = save_ts <= t0
-    ys = jnp.where(before[:, None, None], y0[rows_idx][None], jnp.zeros((), dtype))
+    # Unwritten save points stay NaN, so one the loop never reached cannot pass as a number.
+    ys = jnp.where(before[:, None, None], y0[rows_idx][None], jnp.full((), jnp.nan, dtype))
     ys = jnp.broadcast_to(ys, (n_save, len(rows)) + y0.shape[1:])
     idx0 = jnp.sum(before).astype(jnp.int32)
     K = saves_per_step
@@ -416,6 +417,10 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
         f_b = add_rows(fe_new, fi_new)[rows_idx]
         y_a, y_b = y[rows_idx], y_new[rows_idx]
 
+        # The save points of this step are idx, idx + 1, ... counted from the step's first one
+        # (counting from an idx already advanced would skip every second point and leave the
+        # last one unwritten).
+        n_due = jnp.zeros_like(idx)
         for k in range(K):
             j = idx + k
             due = accept & (j < n_save) & (save_ts[jnp.minimum(j, n_save - 1)] <= t_new)
@@ -424,7 +429,8 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
             val = ((2 * th3 - 3 * th2 + 1) * y_a + (th3 - 2 * th2 + th) * h * f_a
                    + (3 * th2 - 2 * th3) * y_b + (th3 - th2) * h * f_b)
             ys = ys.at[jnp.minimum(j, n_save - 1)].set(val, pred=due)
-            idx = idx + due.astype(idx.dtype)
+            n_due = n_due + due.astype(idx.dtype)
+        idx = idx + n_due
 
         h_tiny = (h <= 1e-14 * jnp.maximum(jnp.abs(t), 1.0)) | ~jnp.isfinite(h)
         status = jnp.where(~finite & h_tiny, 2, status)
@@ -441,9 +447,11 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
              jnp.asarray(0), jnp.asarray(0))
     # equinox's while loop makes the writes to `ys` in place, also under vmap (a plain
     # lax.while_loop copies the whole output buffer on every step once batched).
-    (t, _, y, _, _, _, _, ys, n_steps, n_acc, status) = eqxi.while_loop(
+    (t, _, y, _, _, _, idx, ys, n_steps, n_acc, status) = eqxi.while_loop(
         cond, step, carry, buffers=lambda carry: carry[7], kind="lax")
     status = jnp.where((status == 0) & (t < t_end), 1, status)
+    # Reaching t_end with a save point unwritten is a defect of the loop, never a result.
+    status = jnp.where((status == 0) & (idx < n_save), 4, status)
     return Solution(ys, y, n_steps, status, n_acc, n_steps - n_acc)
 
 
@@ -479,7 +487,8 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
 
     **Returns:** `(ys, y_final, num_steps, status)`: the state at `save_ts` (M, 5, N); the state
     at the end (5, N); the number of steps taken (accepted plus rejected, as diffrax's
-    `num_steps`); a status code, 0 success, 1 `max_steps` reached, 2 non-finite values.
+    `num_steps`); a status code, 0 success, 1 `max_steps` reached, 2 non-finite values,
+    4 a save point left unwritten (a defect of the loop; those samples are NaN).
     """
     sol = integrate_stats(system, y0, t0, t_end, save_ts, rtol=rtol, atol=atol,
                           max_steps=max_steps, **options)

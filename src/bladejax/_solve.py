@@ -25,6 +25,7 @@ STATUS_MESSAGES = {
     1: "solver reached max_steps",
     2: "non-finite state (NaN or inf)",
     3: "solver failed (step size or other diffrax error)",
+    4: "solver left a window sample unwritten (NaN)",
 }
 
 
@@ -36,9 +37,10 @@ class SolveOptions(eqx.Module):
     - `transient_periods`: excitation periods integrated before the window (≥ 0).
     - `window_periods`: excitation periods in the steady window (≥ 1; even for `steadiness`).
     - `samples_per_period`: uniform samples per period in the window (≥ 16, so 5x is resolved).
-    - `solver`: `bladejax.IMEX()` (None: the default; the stiff tenon friction and shroud
-      slider implicit, ≈ 5× fewer steps than an explicit method), or any diffrax solver
-      (e.g. `diffrax.Dopri8()` for a reference solve; one leg, PID step control).
+    - `solver`: `bladejax.IMEX()` (None: the default; the stiff tenon friction implicit, the
+      shroud slider explicit unless `IMEX(implicit_slider=True)`; ≈ 4× fewer steps than an
+      explicit method), or any diffrax solver (e.g. `diffrax.Dopri8()` for a reference solve;
+      PID step control over the whole run).
     - `rtol`, `atol`: tolerances of the adaptive step controller over the window (atol in the
       state's units, m and m/s). None: the solver's default, 1e-3 and 1e-6 for `IMEX` (the
       loosest that keep every 1x–5x amplitude within 0.1 % of a tight solve, with margin;
