@@ -72,7 +72,10 @@ def test_linear_limit_through_simulate_matches_exact_solve(name, linear_tight):
             spectrum = np.fft.rfft(x, axis=0) / x.shape[0]
             one_x = 2 * spectrum[window]
             error = np.abs(one_x - exact[:, col]) / np.abs(exact[:, col])
-            assert error.max() < bound, (field, error.max())
+            # The tenon mode decays at only 8.4 1/s: after 50 periods its remainder leaks
+            # 1.4e-6 into the tenon's 1x bin whatever the solver; the trunk's is below 1e-6.
+            allowed = max(bound, 3e-6) if field == "tenon_displacement" else bound
+            assert error.max() < allowed, (field, error.max())
             # Linear: no 2x…5x beyond rounding and the decayed transient.
             higher = 2 * np.abs(spectrum[[2 * window, 3 * window, 4 * window, 5 * window]])
             assert higher.max() < 2e-5 * np.abs(exact[:, col]).max()  # measured 6e-6

@@ -28,7 +28,7 @@ import numpy as np
 from ._disk import Crack, Disk
 from ._dynamics import assemble
 from ._features import Features
-from ._solve import SolveOptions, solve_features, solve_window, zero_state
+from ._solve import SolveOptions, solve_features, solve_window, traced_disk, zero_state
 
 
 MIN_WIDTH = 2
@@ -201,7 +201,7 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
             # MIN_WIDTH: XLA compiles a batch of one differently (other reduction order in the
             # step-size controller), and batched results must not depend on the batch.
             idx = np.arange(start, start + width).clip(max=stop - 1)
-            args = (disk, jnp.asarray(cases["depth"][idx], dtype),
+            args = (traced_disk(disk), jnp.asarray(cases["depth"][idx], dtype),
                     jnp.asarray(cases["location"][idx], dtype), jnp.asarray(cases["seed"][idx]),
                     jnp.asarray(cases["blade"][idx]), y0, period, options)
             if measurement is not None:

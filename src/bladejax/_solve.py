@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
+from ._contact import JenkinsElement
 from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem, assemble, equations_of_motion
 from ._features import Features, window_features
@@ -214,6 +215,22 @@ def _simulate_jit(disk, crack, seed, y0, period, options):
     return jax.tree.map(lambda a: a[0], jax.vmap(one)(*pair))
 
 
+def traced_disk(disk: Disk) -> Disk:
+    """The disk with its float values (fields and law parameters) as arrays, so that jitted
+    solves take them as inputs: disks that differ only in such values (friction, gaps,
+    stiffnesses, regularisations, ...) share one compiled program instead of compiling one each.
+    A Jenkins element keeps its Python float exponent (a whole number selects a fast path
+    when the program is traced)."""
+    dtype = jnp.result_type(float)
+
+    def as_array(x):
+        if isinstance(x, (float, np.floating)):
+            return jnp.asarray(x, dtype)
+        return x
+
+    return jax.tree.map(as_array, disk, is_leaf=lambda x: isinstance(x, JenkinsElement))
+
+
 def zero_state(disk: Disk) -> np.ndarray:
     """The state at rest, shape (5, N) (rows x_t, x_b, v_t, v_b, w)."""
     return np.zeros((5, disk.n_blades))
@@ -248,7 +265,7 @@ def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     traced_crack = None if crack is None else Crack(
         blade=jnp.asarray(crack.blade), depth=jnp.asarray(crack.depth, dtype),
         location=jnp.asarray(crack.location, dtype))
-    ys, features = _simulate_jit(disk, traced_crack, jnp.asarray(seed), jnp.asarray(y0, dtype),
+    ys, features = _simulate_jit(traced_disk(disk), traced_crack, jnp.asarray(seed), jnp.asarray(y0, dtype),
                                  float(disk.period), options)
     return Result(time=jnp.asarray(options.window_times(float(disk.period)), dtype),
                   blade_displacement=ys[:, 1], tenon_displacement=ys[:, 0], features=features,
