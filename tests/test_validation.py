@@ -112,7 +112,7 @@ def test_too_few_blades(n):
 
 
 def test_integer_fields_must_be_integers():
-    with pytest.raises(ValueError, match="n_blades"):
+    with pytest.raises(TypeError, match="n_blades"):  # a float is the wrong type, even 12.0
         bladejax.Disk(n_blades=12.5)
     with pytest.raises(ValueError, match="engine_order"):
         bladejax.Disk(engine_order=0)
@@ -162,7 +162,8 @@ def test_crack_valid_edges():
 
 @pytest.mark.parametrize("blade", [-1, 12, 13, 1.5], ids=["negative", "N", "N+1", "fractional"])
 def test_crack_blade_outside_range(blade):
-    with pytest.raises(ValueError) as excinfo:
+    # a fractional index is the wrong type (TypeError); the others the wrong value
+    with pytest.raises(TypeError if isinstance(blade, float) else ValueError) as excinfo:
         bladejax.Crack(blade=blade).validate(DISK)
     message = str(excinfo.value)
     assert "blade" in message and _names_number(message, blade), message
@@ -175,3 +176,58 @@ def test_crack_blade_bound_follows_the_disk():
     bladejax.Crack(blade=3).validate(small)
     with pytest.raises(ValueError, match="blade"):
         bladejax.Crack(blade=4).validate(small)
+
+
+# --- the public mechanics functions refuse a crack that does not fit (issue 10 point 2) --------
+
+_MISFITS = [  # (crack, field, value, low, high, unit)
+    (dict(depth=3e-3, location=0.05), "depth", 3e-3, 0.0, DISK.thickness, "m"),
+    (dict(depth=2.5e-3, location=0.05), "depth", 2.5e-3, 0.0, DISK.thickness, "m"),
+    (dict(depth=1e-3, location=0.2), "location", 0.2, 0.0, DISK.length, "m"),
+    (dict(blade=12), "blade", 12, 0.0, 12.0, "blades"),
+]
+_PUBLIC = {
+    "crack_flexibility": lambda disk, crack: bladejax.crack_flexibility(disk, crack),
+    "open_crack_stiffness": lambda disk, crack: bladejax.open_crack_stiffness(disk, crack, 2e4),
+    "assemble": lambda disk, crack: bladejax.assemble(disk, crack, seed=0),
+    # breathing_stiffness takes the system assemble built: the crack is checked there
+    "breathing_stiffness": lambda disk, crack: bladejax.breathing_stiffness(
+        0.0, bladejax.assemble(disk, crack, seed=0)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_PUBLIC))
+@pytest.mark.parametrize("crack,field,value,low,high,unit", _MISFITS,
+                         ids=["deeper", "through", "past-root", "blade-N"])
+def test_public_mechanics_refuse_a_crack_that_does_not_fit(name, crack, field, value, low, high,
+                                                           unit):
+    with pytest.raises(ValueError) as excinfo:
+        _PUBLIC[name](DISK, bladejax.Crack(**crack))
+    _assert_message(excinfo, f"Crack.{field}", value, low, high)
+    assert unit in str(excinfo.value)
+
+
+def test_crack_compliance_refuses_a_depth_that_does_not_fit():
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.crack_compliance(DISK, 3e-3)  # a ≥ H gave NaN
+    _assert_message(excinfo, "depth", 3e-3, 0.0, DISK.thickness)
+    assert " m" in str(excinfo.value)
+    with pytest.raises(ValueError, match=r"gamma = 1.0 is out of range: allowed \[0, 1\)"):
+        bladejax.tada_factor(1.0)
+
+
+def test_public_mechanics_accept_what_fits_also_under_jit_and_vmap():
+    import jax
+    import jax.numpy as jnp
+
+    crack = bladejax.Crack(blade=11, depth=0.999 * DISK.thickness, location=DISK.length)
+    assert np.isfinite(float(bladejax.crack_flexibility(DISK, crack)))
+    # traced values cannot be checked: the public functions pass them through, documented
+    depths = jnp.asarray([0.5e-3, 1.3e-3])
+    flex = jax.vmap(lambda a: bladejax.crack_flexibility(DISK, bladejax.Crack(depth=a)))(depths)
+    np.testing.assert_allclose(
+        flex, [float(bladejax.crack_flexibility(DISK, bladejax.Crack(depth=float(a))))
+               for a in depths], rtol=1e-12)
+    k = jax.jit(lambda a: bladejax.assemble(DISK, bladejax.Crack(depth=a)).open_stiffness)(1.3e-3)
+    np.testing.assert_array_equal(
+        k, bladejax.assemble(DISK, bladejax.Crack(depth=1.3e-3)).open_stiffness)

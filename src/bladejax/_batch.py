@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._disk import Crack, Disk
-from ._dynamics import assemble
+from ._dynamics import _assemble
 from ._features import Features
 from ._solve import SolveOptions, solve_features, solve_window, zero_state
 
@@ -53,7 +53,7 @@ def _chunk_features(disk, depths, locations, seeds, blades, y0, period, options,
 
 
 def _case_system(disk, depth, location, seed, blade):
-    return assemble(disk, Crack(blade=blade, depth=depth, location=location), seed)
+    return _assemble(disk, Crack(blade=blade, depth=depth, location=location), seed)
 
 
 @eqx.filter_jit

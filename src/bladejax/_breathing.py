@@ -5,6 +5,8 @@ import abc
 import equinox as eqx
 import jax.numpy as jnp
 
+from ._validate import real
+
 
 class AbstractBreathingLaw(eqx.Module):
     """How the cracked blade's stiffness moves between intact k_i and open k_c (MODEL.md §3).
@@ -38,6 +40,10 @@ class ResponseBreathing(AbstractBreathingLaw):
     """
 
     deflection_scale: float = 1e-5
+
+    def __check_init__(self):
+        real("ResponseBreathing.deflection_scale", self.deflection_scale, "m", low=0.0,
+             low_open=True, arrays=True)
 
     def stiffness(self, cos_phase, bending, k_intact, k_open):
         open_fraction = 0.5 * (1.0 - jnp.tanh(bending / self.deflection_scale))

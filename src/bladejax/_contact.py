@@ -11,6 +11,8 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
+from ._validate import real
+
 
 class MacroslipFriction(eqx.Module):
     """Tenon–mortise dry friction, macroslip (Coulomb) law F = μN·sgn(v) (MODEL.md §5).
@@ -25,6 +27,10 @@ class MacroslipFriction(eqx.Module):
     """
 
     slip_velocity: float = 1e-3
+
+    def __check_init__(self):
+        real("MacroslipFriction.slip_velocity", self.slip_velocity, "m/s", low=0.0,
+             low_open=True, arrays=True)
 
     def force(self, velocity: ArrayLike, limit: ArrayLike) -> Float[Array, "..."]:
         """Regularised friction force (N) for a sliding `velocity` (m/s) and a limit μN (N)."""
@@ -47,6 +53,10 @@ class UnilateralSpring(eqx.Module):
     """
 
     smoothing: float = 1e-8
+
+    def __check_init__(self):
+        real("UnilateralSpring.smoothing", self.smoothing, "m", low=0.0, low_open=True,
+             arrays=True)
 
     def force(self, penetration: ArrayLike, stiffness: ArrayLike) -> Float[Array, "..."]:
         """Regularised contact force (N) for a `penetration` u (m) past the gap."""
@@ -89,6 +99,9 @@ class JenkinsElement(AbstractShroudLaw):
 
     exponent: float = 50.0
 
+    def __check_init__(self):
+        real("JenkinsElement.exponent", self.exponent, "-", low=1.0, arrays=True)
+
     def force(self, d, d_dot, w, stiffness, limit):
         has_friction = limit > 0
         safe_limit = jnp.where(has_friction, limit, 1.0)
@@ -117,6 +130,12 @@ class MemorylessFriction(AbstractShroudLaw):
 
     sharpness: float = 50.0
     slip_velocity: float = 1e-3
+
+    def __check_init__(self):
+        real("MemorylessFriction.sharpness", self.sharpness, "-", low=0.0, low_open=True,
+             arrays=True)
+        real("MemorylessFriction.slip_velocity", self.slip_velocity, "m/s", low=0.0,
+             low_open=True, arrays=True)
 
     def force(self, d, d_dot, w, stiffness, limit):
         has_friction = limit > 0

@@ -1,51 +1,28 @@
 """Disk and Crack: the parameters of a bladed disk and of a blade crack (MODEL.md §1, §3).
 
-Both are frozen equinox Modules. Values are checked on the host when a Module is built from
-concrete numbers; inside `jit`/`vmap` (traced values) the checks are skipped, and per-case problems
-are reported through the solver status instead (see `_solve.py`).
+Both are frozen equinox Modules. Values are checked by type and by value (`_validate.py`) on the
+host when a Module is built from concrete numbers; inside `jit`/`vmap` (traced values) the checks
+are skipped, and per-case problems are reported through the solver status instead (see
+`_solve.py`).
 """
 
 import math
 from typing import Literal
 
 import equinox as eqx
-import jax
 import numpy as np
 
 from ._contact import AbstractShroudLaw, JenkinsElement, MacroslipFriction, UnilateralSpring
 from ._breathing import AbstractBreathingLaw, CosineBreathing
+from ._validate import boolean, choice, instance, integer, is_traced, real
 
 
-def _concrete(value):
-    """The value as a numpy array, or None if it is traced (no host check possible)."""
-    if isinstance(value, jax.core.Tracer):
+def _host_bound(value) -> float | None:
+    """The tightest concrete bound a (possibly batched) disk field gives, None if traced."""
+    if is_traced(value):
         return None
-    try:
-        return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        return None
-
-
-def _check(name: str, value, unit: str, *, positive: bool, upper: float | None = None,
-           upper_open: bool = False, owner: str = "Disk"):
-    arr = _concrete(value)
-    if arr is None:
-        return
-    low = "> 0" if positive else ">= 0"
-    if upper is None:
-        allowed = f"{'(0' if positive else '[0'}, inf)"
-    else:
-        allowed = f"{'(0' if positive else '[0'}, {upper:g}{')' if upper_open else ']'}"
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{owner}.{name} = {value!r} {unit} must be finite (got NaN or inf): "
-                         f"allowed {allowed} {unit}.")
-    bad_low = np.any(arr <= 0) if positive else np.any(arr < 0)
-    bad_high = upper is not None and (np.any(arr >= upper) if upper_open else np.any(arr > upper))
-    if bad_low or bad_high:
-        raise ValueError(
-            f"{owner}.{name} = {value!r} {unit} is out of range: allowed {allowed} {unit}"
-            + ("" if bad_high else f" (must be {low})") + "."
-        )
+    arr = np.asarray(value, dtype=float)
+    return float(np.min(arr)) if arr.size else None
 
 
 # (field, unit, zero allowed?) — zero is meaningless for geometry, masses, blade stiffness, speed;
@@ -124,26 +101,20 @@ class Disk(eqx.Module):
 
     def __check_init__(self):
         for name, unit, zero_ok in _DISK_FIELDS:
-            _check(name, getattr(self, name), unit, positive=not zero_ok)
-        _check("poisson_ratio", self.poisson_ratio, "-", positive=False, upper=0.5, upper_open=True)
-        for name in ("n_blades", "engine_order"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                raise ValueError(f"Disk.{name} = {value!r} must be an integer.")
-        if self.n_blades < 2:
-            raise ValueError(f"Disk.n_blades = {self.n_blades} is out of range: allowed [2, inf) blades.")
-        if self.engine_order < 1:
-            raise ValueError(
-                f"Disk.engine_order = {self.engine_order} is out of range: allowed [1, inf)."
-            )
-        if self.crack_base not in ("rotating", "static"):
-            raise ValueError(f"Disk.crack_base = {self.crack_base!r}: allowed 'rotating' or 'static'.")
-        if not isinstance(self.shroud_law, AbstractShroudLaw):
-            raise ValueError(f"Disk.shroud_law = {self.shroud_law!r} must be an AbstractShroudLaw.")
-        if not isinstance(self.breathing_law, AbstractBreathingLaw):
-            raise ValueError(
-                f"Disk.breathing_law = {self.breathing_law!r} must be an AbstractBreathingLaw."
-            )
+            real(f"Disk.{name}", getattr(self, name), unit, low=0.0, low_open=not zero_ok,
+                 arrays=True)
+        real("Disk.poisson_ratio", self.poisson_ratio, "-", low=0.0, high=0.5, high_open=True,
+             arrays=True)
+        integer("Disk.n_blades", self.n_blades, low=2, unit="blades")
+        integer("Disk.engine_order", self.engine_order, low=1)
+        boolean("Disk.spin_softening", self.spin_softening)
+        choice("Disk.crack_base", self.crack_base, ("rotating", "static"))
+        instance("Disk.tenon_law", self.tenon_law, MacroslipFriction, "a MacroslipFriction")
+        instance("Disk.gap_law", self.gap_law, UnilateralSpring, "a UnilateralSpring")
+        instance("Disk.shroud_law", self.shroud_law, AbstractShroudLaw,
+                 "an AbstractShroudLaw (JenkinsElement or MemorylessFriction)")
+        instance("Disk.breathing_law", self.breathing_law, AbstractBreathingLaw,
+                 "an AbstractBreathingLaw (CosineBreathing or ResponseBreathing)")
 
     @property
     def speed(self) -> float:
@@ -180,23 +151,21 @@ class Crack(eqx.Module):
     location: float = 0.065
 
     def __check_init__(self):
-        _check("depth", self.depth, "m", positive=False, owner="Crack")
-        _check("location", self.location, "m", positive=False, owner="Crack")
-        blade = _concrete(self.blade)
-        if blade is not None and (np.any(blade < 0) or np.any(blade != np.round(blade))):
-            raise ValueError(f"Crack.blade = {self.blade!r} must be a whole number in [0, N).")
+        # The disk is not known yet: only the bounds that hold for every disk. Arrays (a batch
+        # of cracks for `jax.vmap`) are allowed; traced values are not checked.
+        real("Crack.depth", self.depth, "m", low=0.0, arrays=True)
+        real("Crack.location", self.location, "m", low=0.0, arrays=True)
+        integer("Crack.blade", self.blade, low=0, high="N", high_open=True, arrays=True)
 
     def validate(self, disk: Disk) -> "Crack":
-        """Check the crack against the disk's bounds; returns the crack, raises ValueError."""
-        _check("depth", self.depth, "m", positive=False, upper=_concrete(disk.thickness).item()
-               if _concrete(disk.thickness) is not None else None, upper_open=True, owner="Crack")
-        _check("location", self.location, "m", positive=False,
-               upper=_concrete(disk.length).item() if _concrete(disk.length) is not None else None,
-               owner="Crack")
-        blade = _concrete(self.blade)
-        if blade is not None and np.any(blade >= disk.n_blades):
-            raise ValueError(
-                f"Crack.blade = {self.blade!r} is out of range: allowed [0, {disk.n_blades - 1}] "
-                f"for a disk of {disk.n_blades} blades."
-            )
+        """Check the crack against the disk: depth in [0, H) (m), location in [0, L] (m),
+        blade in [0, N). Returns the crack; raises TypeError/ValueError naming the field, the
+        value, the range and the unit. Traced values (inside `jit`/`vmap`) are not checked."""
+        instance("disk", disk, Disk, "a bladejax.Disk")
+        real("Crack.depth", self.depth, "m", low=0.0, high=_host_bound(disk.thickness),
+             high_open=True, arrays=True)
+        real("Crack.location", self.location, "m", low=0.0, high=_host_bound(disk.length),
+             arrays=True)
+        integer("Crack.blade", self.blade, low=0, high=disk.n_blades, high_open=True,
+                unit=f"for a disk of {disk.n_blades} blades", arrays=True)
         return self

@@ -19,8 +19,9 @@ from jaxtyping import Array, ArrayLike, Float
 from ._beam import blade_damping, blade_mass, mistuned_stiffness
 from ._breathing import AbstractBreathingLaw
 from ._contact import AbstractShroudLaw, MacroslipFriction, UnilateralSpring
-from ._crack import open_crack_stiffness
+from ._crack import _open_crack_stiffness
 from ._disk import Crack, Disk
+from ._validate import instance, integer
 
 STATE_ROWS = ("tenon_displacement", "blade_displacement", "tenon_velocity", "blade_velocity",
               "shroud_slider")
@@ -59,8 +60,20 @@ def assemble(disk: Disk, crack: Crack | None = None, seed: ArrayLike = 0) -> Bla
     """Build the per-case system of a disk with an optional crack and mistuning `seed`.
 
     Jittable and vmappable over `crack.depth`, `crack.location`, `crack.blade` and `seed`.
-    With `crack=None` every blade is intact (k_c = k_i).
+    With `crack=None` every blade is intact (k_c = k_i). The crack must fit the disk (depth in
+    [0, H), location in [0, L] (m), blade in [0, N)) and `seed` is an integer ≥ 0, else a
+    ValueError/TypeError; traced values (under `jit`/`vmap`) cannot be checked and are not.
     """
+    instance("disk", disk, Disk, "a bladejax.Disk")
+    if crack is not None:
+        instance("crack", crack, Crack, "a bladejax.Crack or None")
+        crack.validate(disk)
+    integer("seed", seed, low=0, arrays=True)
+    return _assemble(disk, crack, seed)
+
+
+def _assemble(disk: Disk, crack: Crack | None, seed: ArrayLike) -> BladedDiskSystem:
+    """`assemble` without the host checks: what the library's jitted solves call."""
     n = disk.n_blades
     k = mistuned_stiffness(disk, seed)
     if crack is None:
@@ -68,7 +81,7 @@ def assemble(disk: Disk, crack: Crack | None = None, seed: ArrayLike = 0) -> Bla
     else:
         # depth 0 is the intact blade exactly (1/(1/k) can differ from k in the last bit)
         cracked = (jnp.arange(n) == crack.blade) & (crack.depth > 0)
-        k_open = jnp.where(cracked, open_crack_stiffness(disk, crack, k), k)
+        k_open = jnp.where(cracked, _open_crack_stiffness(disk, crack, k), k)
     phase = 2.0 * jnp.pi * disk.engine_order * jnp.arange(n) / n
     f = lambda v: jnp.asarray(v, dtype=k.dtype)  # noqa: E731
     return BladedDiskSystem(
@@ -181,7 +194,9 @@ def breathing_stiffness(t: ArrayLike, system: BladedDiskSystem,
 
     The cosine law needs only `t`; the response-driven law reads the bending x_b − x_t from the
     state `y` (zero state if omitted, i.e. a crack at rest is half open under that law).
+    The crack is the one `assemble` checked against the disk when it built `system`.
     """
+    instance("system", system, BladedDiskSystem, "a BladedDiskSystem (from bladejax.assemble)")
     if y is None:
         y = jnp.zeros((5, system.n_blades), dtype=system.blade_stiffness.dtype)
     return forces(t, y, system).trunk_stiffness

@@ -16,7 +16,7 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from ._disk import Crack, Disk
-from ._dynamics import BladedDiskSystem, assemble, equations_of_motion
+from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
 from ._features import Features, window_features
 from ._integrators import IMEX
 
@@ -202,7 +202,7 @@ class Result(eqx.Module):
 @eqx.filter_jit
 def _simulate_jit(disk, crack, seed, y0, period, options):
     def one(crack, seed, y0):
-        system = assemble(disk, crack, seed)
+        system = _assemble(disk, crack, seed)
         ys, status, steps = solve_window(system, y0, period, options)
         return ys, window_features(ys[:, 1], ys[:, 0], options.window_periods, status, steps)
 

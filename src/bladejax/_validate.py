@@ -1,0 +1,197 @@
+"""Checks of user input, shared by every parameter object and entry point (STYLE.md §6).
+
+One rule set, used everywhere, so that a value is refused the same way whether it reaches
+bladejax through `Disk(...)`, `sweep(...)` or a TOML file:
+
+- A wrong **type** is a `TypeError`; a right type with a wrong **value** (NaN, out of range) is a
+  `ValueError`. Both messages name the field, what was given and what is allowed (with the unit).
+- A real number is a Python `int`/`float`, a numpy integer/floating scalar, or a 0-d real array.
+  `bool` is refused (it is an `int` to Python, never a length), as are strings, complex numbers,
+  lists and None: numbers from a file must be parsed before they get here.
+- An integer is a Python `int` or a numpy integer (scalar or integer-dtype array); floats are
+  refused even when whole (2.0), so a float that slipped through arithmetic is noticed.
+- Values traced by `jax.jit`/`vmap` cannot be checked on the host: they are passed through
+  unchecked (the solver's per-case status reports what goes wrong inside a batch).
+"""
+
+import os
+from pathlib import Path
+
+import jax
+import numpy as np
+
+_REAL_KINDS = "iuf"  # numpy dtype kinds of real numbers: signed, unsigned, floating
+_INT_KINDS = "iu"
+
+
+def is_traced(value) -> bool:
+    """True for a value that `jit`/`vmap` is tracing (no concrete number to check)."""
+    return isinstance(value, jax.core.Tracer)
+
+
+def _kind(value) -> str:
+    return type(value).__name__
+
+
+def _unit(unit: str) -> str:
+    """" m"-style suffix; nothing for a dimensionless quantity ("-" or "")."""
+    return "" if unit in ("", "-") else f" {unit}"
+
+
+def _interval(low, high, low_open, high_open) -> str:
+    """"[0, 2.5)"-style text; a str bound (e.g. "N") is written as given."""
+    lo = "-inf" if low is None else f"{low:g}"
+    hi = "inf" if high is None else high if isinstance(high, str) else f"{high:g}"
+    return f"{'(' if low_open or low is None else '['}{lo}, {hi}{')' if high_open or high is None else ']'}"
+
+
+def _as_real_array(value):
+    """The value as a real numpy array, or None if its type is not a real number (or array)."""
+    if isinstance(value, (bool, np.bool_)):
+        return None
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return np.asarray(value)
+    if isinstance(value, (np.ndarray, jax.Array)):
+        arr = np.asarray(value)
+        return arr if arr.dtype.kind in _REAL_KINDS else None
+    return None
+
+
+def real(label: str, value, unit: str = "-", *, low: float | None = None,
+         high: float | None = None, low_open: bool = False, high_open: bool = False,
+         arrays: bool = False):
+    """Check a real number (or, with `arrays`, a real array of any shape) against an interval.
+
+    `label` names the field ("Disk.length", "detection_factor"); `unit` is written after the
+    value and the interval. Returns the value unchanged; traced values are not checked.
+    """
+    if is_traced(value):
+        return value
+    arr = _as_real_array(value)
+    allowed, u = _interval(low, high, low_open, high_open), _unit(unit)
+    what = "a real number" + (" or a real array" if arrays else "")
+    if arr is None or (arr.ndim and not arrays) or arr.size == 0:
+        raise TypeError(f"{label} = {value!r} ({_kind(value)}) has the wrong type: allowed {what} "
+                        f"in {allowed}{u}.")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{label} = {value!r}{u} must be finite (got NaN or inf): allowed "
+                         f"{allowed}{u}.")
+    bad = np.zeros(arr.shape, bool)
+    if low is not None:
+        bad |= (arr <= low) if low_open else (arr < low)
+    if high is not None:
+        bad |= (arr >= high) if high_open else (arr > high)
+    if np.any(bad):
+        raise ValueError(f"{label} = {value!r}{u} is out of range: allowed {allowed}{u}.")
+    return value
+
+
+def integer(label: str, value, *, low: int | None = None, high: int | str | None = None,
+            high_open: bool = False, unit: str = "", arrays: bool = False):
+    """Check an integer (or, with `arrays`, an integer array) against [low, high] (or [low,
+    high) with `high_open`). A str `high` (e.g. "N", not known yet) is only written."""
+    if is_traced(value):
+        return value
+    if isinstance(value, (bool, np.bool_)):
+        arr = None
+    elif isinstance(value, (int, np.integer)):
+        arr = np.asarray(value)
+    elif arrays and isinstance(value, (np.ndarray, jax.Array)) and np.asarray(value).size:
+        arr = np.asarray(value)
+        arr = arr if arr.dtype.kind in _INT_KINDS else None
+    elif isinstance(value, (np.ndarray, jax.Array)) and np.asarray(value).shape == ():
+        arr = np.asarray(value)
+        arr = arr if arr.dtype.kind in _INT_KINDS else None
+    else:
+        arr = None
+    allowed = _interval(low, high, False, high_open)
+    sp = f" {unit}" if unit else ""
+    if arr is None:
+        raise TypeError(f"{label} = {value!r} ({_kind(value)}) has the wrong type: allowed an "
+                        f"integer in {allowed}{sp}.")
+    bad = np.zeros(arr.shape, bool)
+    if low is not None:
+        bad |= arr < low
+    if high is not None and not isinstance(high, str):
+        bad |= (arr >= high) if high_open else (arr > high)
+    if np.any(bad):
+        raise ValueError(f"{label} = {value!r} is out of range: allowed integers in "
+                         f"{allowed}{sp}.")
+    return value
+
+
+def boolean(label: str, value) -> bool:
+    """Check a flag: `True`/`False` (or a numpy bool) only, never 0/1 or a string."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{label} = {value!r} ({_kind(value)}) has the wrong type: allowed True "
+                        "or False.")
+    return bool(value)
+
+
+def choice(label: str, value, allowed: tuple[str, ...]) -> str:
+    """Check a string that must be one of `allowed`."""
+    if not isinstance(value, str):
+        raise TypeError(f"{label} = {value!r} ({_kind(value)}) has the wrong type: allowed one "
+                        f"of {', '.join(map(repr, allowed))}.")
+    if value not in allowed:
+        raise ValueError(f"{label} = {value!r} is not allowed: allowed one of "
+                         f"{', '.join(map(repr, allowed))}.")
+    return value
+
+
+def instance(label: str, value, cls, allowed: str):
+    """Check that `value` is an instance of `cls`; `allowed` says which, in words."""
+    if not isinstance(value, cls):
+        raise TypeError(f"{label} = {value!r} ({_kind(value)}) has the wrong type: allowed "
+                        f"{allowed}.")
+    return value
+
+
+def real_array(label: str, value, unit: str = "-", *, low: float | None = None,
+               high: float | None = None, low_open: bool = False, high_open: bool = False,
+               integers: bool = False) -> np.ndarray:
+    """Check a batch of values: a non-empty 1-D list, tuple, range or array of real numbers
+    (integers with `integers`), each finite and in the interval. Returns a numpy array
+    (float64, or int64 with `integers`); the messages name the first bad entry."""
+    if is_traced(value):
+        raise TypeError(f"{label} is traced by jax; pass concrete numbers (a batch of cases is "
+                        "built on the host).")
+    what = ("a non-empty 1-D sequence (list, tuple, range or array) of "
+            + ("integers" if integers else "real numbers")
+            + f" in {_interval(low, high, low_open, high_open)}{_unit(unit)}")
+    if isinstance(value, (list, tuple, range)):
+        entries = list(value)
+    elif isinstance(value, (np.ndarray, jax.Array)):
+        arr = np.asarray(value)
+        kinds = _INT_KINDS if integers else _REAL_KINDS
+        if arr.ndim != 1 or arr.size == 0 or arr.dtype.kind not in kinds:
+            raise TypeError(f"{label} = {value!r} (array of dtype {arr.dtype}, shape {arr.shape}) "
+                            f"has the wrong type: allowed {what}.")
+        entries = list(arr)
+    else:
+        raise TypeError(f"{label} = {value!r} ({_kind(value)}) has the wrong type: allowed "
+                        f"{what}.")
+    if not entries:
+        raise ValueError(f"{label} = {value!r} is empty: allowed {what}.")
+    check = integer if integers else real
+    kwargs = dict(low=low, high=high, high_open=high_open)
+    if not integers:
+        kwargs.update(low_open=low_open, unit=unit)
+    for i, entry in enumerate(entries):
+        if is_traced(entry) or isinstance(entry, (np.ndarray, jax.Array)) and np.ndim(entry):
+            raise TypeError(f"{label}[{i}] = {entry!r} has the wrong type: allowed {what}.")
+        check(f"{label}[{i}]", entry, **kwargs)
+    return np.asarray([e.item() if hasattr(e, "item") else e for e in entries],
+                      dtype=np.int64 if integers else float)
+
+
+def folder(label: str, value) -> Path | None:
+    """Check an optional folder argument: None, a non-empty str or an os.PathLike."""
+    if value is None:
+        return None
+    if not isinstance(value, (str, os.PathLike)):
+        raise TypeError(f"{label} = {value!r} ({_kind(value)}) has the wrong type: allowed a "
+                        "folder path (str or os.PathLike) or None.")
+    if isinstance(value, str) and not value.strip():
+        raise ValueError(f"{label} = {value!r} is empty: allowed a folder path or None.")
+    return Path(value)
