@@ -223,7 +223,7 @@ def test_solve_options_defaults_follow_the_solver():
     tsit5 = bladejax.SolveOptions(solver=diffrax.Tsit5())
     assert (tsit5.rtol, tsit5.atol) == (1e-6, 1e-9)
     assert bladejax.SolveOptions(rtol=1e-4).rtol == 1e-4
-    with pytest.raises(ValueError, match="solver = 'rk4' is not allowed"):
+    with pytest.raises(TypeError, match=r"solver = 'rk4' \(str\) has the wrong type"):
         bladejax.SolveOptions(solver="rk4")
     with pytest.raises(ValueError, match="solver = 'Bogus' is not allowed"):
         bladejax._solve.solver_named("Bogus")

@@ -185,7 +185,8 @@ def test_bad_input_is_rejected_before_solving():
         _study(noise=bj.TipTiming.equally_spaced(4))
     with pytest.raises(ValueError, match="n_seeds = 1"):
         _study(n_seeds=1)
-    with pytest.raises(ValueError, match="depths must be > 0"):
+    # depth 0 is the uncracked reference, solved anyway: a cracked depth is > 0
+    with pytest.raises(ValueError, match=r"depths\[0\]: Crack.depth = 0.0 m .*\(0, 0.0025\)"):
         _study(depths=[0.0, 1e-3])
     with pytest.raises(ValueError, match="Crack.blade = 12"):
         _study(crack_blade=12)

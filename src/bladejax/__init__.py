@@ -41,7 +41,7 @@ from ._dynamics import (
     power_balance as power_balance,
 )
 
-__version__ = "0.1.0"
+from ._version import __version__ as __version__
 from ._features import (
     Features as Features,
     amplitude as amplitude,

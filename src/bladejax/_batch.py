@@ -2,9 +2,10 @@
 
 A case is (crack depth, crack location, mistuning seed, cracked blade). Chunks have a fixed size
 (the last one is padded with copies of its last case, then trimmed) so a sweep compiles once.
-With a `checkpoint_dir`, every finished chunk is written to disk at once; a rerun with the same
-arguments loads those chunks instead of solving them again, so an interrupted sweep loses nothing
-it had computed, and a different chunk size or a resume gives the same numbers.
+With a `checkpoint_dir`, every finished chunk is written to disk at once (`_checkpoint.py`: atomic
+files, sha256 per chunk, the code's version and source hash, one run at a time, SIGTERM); a rerun
+with the same arguments loads those chunks instead of solving them again, so an interrupted sweep
+loses nothing it had computed, and a different chunk size or a resume gives the same numbers.
 
 With several local devices (GPUs, or CPU cores exposed as host devices by
 `XLA_FLAGS=--xla_force_host_platform_device_count=N`, which the command line sets) each chunk is
@@ -15,20 +16,21 @@ a given number of devices they still do not depend on the chunk size. The number
 part of a checkpoint's fingerprint.
 """
 
+import contextlib
 import hashlib
-import json
 import os
-from pathlib import Path
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._disk import Crack, Disk
+from ._checkpoint import Checkpoint
+from ._disk import Crack, Disk, _host_bound
 from ._dynamics import _assemble
 from ._features import Features
 from ._solve import SolveOptions, solve_features, solve_window, zero_state
+from ._validate import boolean, folder, instance, integer, real_array
 
 
 MIN_WIDTH = 2
@@ -139,16 +141,19 @@ def _progress(total: int, enabled: bool):
 def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOptions,
               chunk_size: int = 64, progress: bool = True,
               checkpoint_dir: str | os.PathLike | None = None, measurement=None,
-              measurement_seed: int = 0) -> Features:
+              measurement_seed: int = 0, recompute_stale: bool = False) -> Features:
     """Solve a flat list of cases and return their Features with a leading case axis.
 
     **Arguments:**
 
-    - `depths`, `locations` (m), `seeds`, `blades`: 1-D arrays of one length, one entry a case.
+    - `depths` (m, each in [0, H)), `locations` (m, each in [0, L]), `seeds` (integers ≥ 0),
+      `blades` (integers in [0, N)): 1-D arrays (or lists) of one length, one entry a case.
     - `options`: SolveOptions. `chunk_size`: cases per vmapped solve (bounds memory); with
       several devices, best a multiple of their number (a chunk is padded to one).
     - `progress`: show a progress bar (cases done, time left).
-    - `checkpoint_dir`: folder for finished chunks (resumable), or None.
+    - `checkpoint_dir`: folder for finished chunks (resumable), or None. It must be writable
+      (checked, with a probe file, before anything is solved); see `_checkpoint.py` for what
+      survives a kill, a full disk, a damaged chunk and a second run on the same folder.
     - `measurement`: None (the features of the exact windows), or a sensor model applied to the
       windows inside the batched solve, before the features: an equinox Module (static, part of
       the fingerprint) with a method `features(blade, tenon, key, *, period, options, status,
@@ -156,30 +161,45 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
       (see `bladejax.WhiteNoise`, `bladejax.TipTiming`). Its leaves may add leading axes.
     - `measurement_seed`: case i gets the key `fold_in(PRNGKey(measurement_seed), i)`, i its
       index in the flat case list: a chunk size or a resume does not change the noise.
+    - `recompute_stale`: a `checkpoint_dir` written by other code (another bladejax version or
+      source) is refused unless this is True; then its chunks are discarded and solved again.
+
+    **Raises** TypeError/ValueError for bad input, OSError for a folder that cannot be written,
+    `bladejax._checkpoint.Interrupted` after a SIGTERM (the finished chunks are kept).
     """
-    dtype = jnp.result_type(float)
-    cases = {"depth": np.asarray(depths, dtype=float), "location": np.asarray(locations, float),
-             "seed": np.asarray(seeds, dtype=np.int64), "blade": np.asarray(blades, np.int64)}
+    instance("disk", disk, Disk, "a bladejax.Disk")
+    instance("options", options, SolveOptions, "a bladejax.SolveOptions")
+    cases = {
+        "depth": real_array("depths", depths, "m", low=0.0, high=_host_bound(disk.thickness),
+                            high_open=True, entry="Crack.depth"),
+        "location": real_array("locations", locations, "m", low=0.0,
+                               high=_host_bound(disk.length), entry="Crack.location"),
+        "seed": real_array("seeds", seeds, low=0, integers=True),
+        "blade": real_array("blades", blades, low=0, high=disk.n_blades, high_open=True,
+                            integers=True, entry="Crack.blade")}
     n = len(cases["depth"])
     if any(len(v) != n for v in cases.values()):
-        raise ValueError("depths, locations, seeds and blades must have one length.")
-    if not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
-        raise ValueError(f"chunk_size = {chunk_size!r} is out of range: allowed integers >= 1.")
-    for depth, location, blade in zip(cases["depth"], cases["location"], cases["blade"]):
-        Crack(blade=int(blade), depth=float(depth), location=float(location)).validate(disk)
+        raise ValueError("depths, locations, seeds and blades must have one length; got "
+                         + ", ".join(f"{len(v)} {k}s" for k, v in cases.items()) + ".")
+    integer("chunk_size", chunk_size, low=1)
+    boolean("progress", progress)
+    checkpoint_dir = folder("checkpoint_dir", checkpoint_dir)
+    if measurement is not None and not (isinstance(measurement, eqx.Module)
+                                        and callable(getattr(measurement, "features", None))):
+        raise TypeError(f"measurement = {measurement!r} ({type(measurement).__name__}) has the "
+                        "wrong type: allowed None or an equinox Module with a `features` method "
+                        "(e.g. bladejax.WhiteNoise, bladejax.TipTiming).")
+    integer("measurement_seed", measurement_seed, low=0)
+    boolean("recompute_stale", recompute_stale)
+    dtype = jnp.result_type(float)
     chunk_size = int(min(chunk_size, max(n, 1)))
 
     store = None
     if checkpoint_dir is not None:
-        store = Path(checkpoint_dir)
-        store.mkdir(parents=True, exist_ok=True)
-        key = _fingerprint(disk, cases, options, measurement, measurement_seed,
-                           len(jax.local_devices()))
-        manifest = store / "manifest.json"
-        if manifest.exists() and json.loads(manifest.read_text())["fingerprint"] != key:
-            raise ValueError(f"checkpoint_dir {str(store)!r} holds a different study; use a new "
-                             "folder or delete it.")
-        manifest.write_text(json.dumps({"fingerprint": key, "n_cases": n}))
+        # Before any solve: the folder is writable, not in use, and holds this study or nothing.
+        store = Checkpoint(checkpoint_dir, _fingerprint(
+            disk, cases, options, measurement, measurement_seed, len(jax.local_devices())), n,
+            recompute_stale=recompute_stale)
 
     devices = tuple(jax.local_devices())
     # Every device gets the same share of at least MIN_WIDTH cases (padding the chunk if needed).
@@ -189,36 +209,40 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     period = float(disk.period)
     bar = _progress(n, progress)
     pieces = []
-    for start in range(0, n, chunk_size):
-        stop = min(start + chunk_size, n)
-        # Chunks are named by their case range; a resume with another chunk size recomputes.
-        path = None if store is None else store / f"cases_{start:08d}_{stop:08d}.npz"
-        if path is not None and path.exists():
-            with np.load(path) as data:
-                piece = Features(**{k: data[k] for k in Features.__dataclass_fields__})
-        else:
-            # Pad with the last case to the fixed width (compile once). The width is at least
-            # MIN_WIDTH: XLA compiles a batch of one differently (other reduction order in the
-            # step-size controller), and batched results must not depend on the batch.
-            idx = np.arange(start, start + width).clip(max=stop - 1)
-            args = (disk, jnp.asarray(cases["depth"][idx], dtype),
-                    jnp.asarray(cases["location"][idx], dtype), jnp.asarray(cases["seed"][idx]),
-                    jnp.asarray(cases["blade"][idx]), y0, period, options)
-            if measurement is not None:
-                root = jax.random.PRNGKey(int(measurement_seed))
-                keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(
-                    jnp.asarray(idx, dtype=jnp.uint32))
+    fields = tuple(Features.__dataclass_fields__)
+    with store if store is not None else contextlib.nullcontext():
+        for start in range(0, n, chunk_size):
+            stop = min(start + chunk_size, n)
+            # Chunks are named by their case range; a resume with another chunk size recomputes.
+            name = f"cases_{start:08d}_{stop:08d}.npz"
+            saved = None if store is None else store.load(name, fields, stop - start)
+            if saved is not None:
+                piece = Features(**saved)
             else:
-                keys = None
-            out = _chunk_features(*args, measurement, keys, devices)
-            piece = jax.tree.map(lambda a: np.asarray(a)[: stop - start], out)
-            if path is not None:
-                tmp = path.with_suffix(".partial.npz")
-                np.savez(tmp, **{k: getattr(piece, k) for k in Features.__dataclass_fields__})
-                os.replace(tmp, path)  # atomic: a killed run never leaves a half chunk
-        pieces.append(piece)
-        if bar is not None:
-            bar.update(stop - start)
+                # Pad with the last case to the fixed width (compile once). The width is at
+                # least MIN_WIDTH: XLA compiles a batch of one differently (other reduction
+                # order in the step-size controller), and batched results must not depend on
+                # the batch.
+                idx = np.arange(start, start + width).clip(max=stop - 1)
+                args = (disk, jnp.asarray(cases["depth"][idx], dtype),
+                        jnp.asarray(cases["location"][idx], dtype),
+                        jnp.asarray(cases["seed"][idx]), jnp.asarray(cases["blade"][idx]), y0,
+                        period, options)
+                if measurement is not None:
+                    root = jax.random.PRNGKey(int(measurement_seed))
+                    keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(
+                        jnp.asarray(idx, dtype=jnp.uint32))
+                else:
+                    keys = None
+                out = _chunk_features(*args, measurement, keys, devices)
+                piece = jax.tree.map(lambda a: np.asarray(a)[: stop - start], out)
+                if store is not None:
+                    store.save(name, {k: getattr(piece, k) for k in fields})
+            pieces.append(piece)
+            if bar is not None:
+                bar.update(stop - start)
+            if store is not None:
+                store.stop_if_asked(stop, n)
     if bar is not None:
         bar.close()
     return jax.tree.map(lambda *xs: np.concatenate(xs, axis=0), *pieces)

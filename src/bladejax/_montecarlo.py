@@ -46,7 +46,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._batch import run_cases
-from ._disk import Disk
+from ._disk import Crack, Disk, _host_bound
 from ._features import (
     N_HARMONICS,
     SPECTRUM_ORDERS,
@@ -63,7 +63,8 @@ from ._measurement import (
     tip_timing_samples,
 )
 from ._pod import AbstractPODLink, LogLogisticLink, LogNormalLink, fit_pod
-from ._solve import SolveOptions, solver_named
+from ._solve import SolveOptions
+from ._validate import boolean, instance, integer, real, real_array
 
 _FIELDS = tuple(Features.__dataclass_fields__)
 CRITERIA = ("population", "per_disk")
@@ -109,11 +110,17 @@ def _window_features(blade, tenon, window_periods):
             jnp.moveaxis(_spectrum(blade, window_periods), 0, -1))
 
 
-def _check_std(name, value):
-    if value is None:
-        return
-    if isinstance(value, bool) or not (np.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} = {value!r} is out of range: allowed [0, inf) m.")
+def _host_float(value):
+    """A static field's number as a Python float (hashable, the same in every fingerprint);
+    a value of any other type is left as given, for `__check_init__` to refuse by name."""
+    if isinstance(value, (bool, np.bool_)):
+        return value
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return float(value)
+    if isinstance(value, (np.ndarray, jax.Array)) and np.shape(value) == () and \
+            np.asarray(value).dtype.kind in "iuf":
+        return float(value)
+    return value
 
 
 class ExactSensor(AbstractSensor):
@@ -134,12 +141,13 @@ class WhiteNoise(AbstractSensor):
     `tenon_std`: the same on the tenon signals (m); None (default) = `std`.
     """
 
-    std: float = eqx.field(static=True, converter=float)
-    tenon_std: float | None = eqx.field(default=None, static=True)
+    std: float = eqx.field(static=True, converter=_host_float)
+    tenon_std: float | None = eqx.field(default=None, static=True, converter=_host_float)
 
     def __check_init__(self):
-        _check_std("WhiteNoise.std", self.std)
-        _check_std("WhiteNoise.tenon_std", self.tenon_std)
+        real("WhiteNoise.std", self.std, "m", low=0.0)
+        if self.tenon_std is not None:
+            real("WhiteNoise.tenon_std", self.tenon_std, "m", low=0.0)
 
     def measure(self, blade, tenon, key, *, period, options, engine_order):
         k_blade, k_tenon = jax.random.split(key)
@@ -153,8 +161,14 @@ class WhiteNoise(AbstractSensor):
         return f"white noise {self.std * 1e6:g} um"
 
 
-def _angles(value) -> tuple:
-    return tuple(float(a) for a in np.atleast_1d(np.asarray(value, dtype=float)).ravel())
+def _angles(value):
+    """Probe angles as a hashable tuple of floats (a static field); a value that is not a
+    sequence of finite real numbers is left as given, for `__check_init__` to refuse by name
+    (converting first would turn "1.0" or True into an angle)."""
+    try:
+        return tuple(float(a) for a in real_array("TipTiming.probe_angles", value, "rad"))
+    except (TypeError, ValueError):
+        return value
 
 
 class TipTiming(AbstractSensor):
@@ -173,24 +187,20 @@ class TipTiming(AbstractSensor):
     """
 
     probe_angles: tuple = eqx.field(static=True, converter=_angles)
-    std: float = eqx.field(default=0.0, static=True, converter=float)
+    std: float = eqx.field(default=0.0, static=True, converter=_host_float)
     n_harmonics: int = eqx.field(default=N_HARMONICS, static=True)
 
     def __check_init__(self):
-        _check_std("TipTiming.std", self.std)
-        if len(self.probe_angles) == 0 or not all(np.isfinite(self.probe_angles)):
-            raise ValueError("TipTiming.probe_angles must hold at least one finite angle (rad).")
-        if (isinstance(self.n_harmonics, bool) or int(self.n_harmonics) != self.n_harmonics
-                or not 2 <= self.n_harmonics <= N_HARMONICS):
-            raise ValueError(f"TipTiming.n_harmonics = {self.n_harmonics!r} is out of range: "
-                             f"allowed integers 2 … {N_HARMONICS} (the 2x indicator needs 2).")
+        real_array("TipTiming.probe_angles", self.probe_angles, "rad")
+        real("TipTiming.std", self.std, "m", low=0.0)
+        # the 2x indicator needs 2 harmonics; the features hold 5
+        integer("TipTiming.n_harmonics", self.n_harmonics, low=2, high=N_HARMONICS)
 
     @classmethod
     def equally_spaced(cls, n_probes: int, *, std: float = 0.0,
                        n_harmonics: int = N_HARMONICS) -> "TipTiming":
         """`n_probes` probes at 2π·p/n_probes (rad)."""
-        if isinstance(n_probes, bool) or int(n_probes) != n_probes or n_probes < 1:
-            raise ValueError(f"n_probes = {n_probes!r} is out of range: allowed integers >= 1.")
+        integer("n_probes", n_probes, low=1)
         return cls(probe_angles=2.0 * np.pi * np.arange(int(n_probes)) / int(n_probes), std=std,
                    n_harmonics=n_harmonics)
 
@@ -246,19 +256,19 @@ def sensor_from_dict(spec: dict) -> AbstractSensor:
     equally spaced probes instead of `probe_angles` (rad)."""
     spec = dict(spec)
     kind = spec.pop("type", None)
-    cls = _SENSOR_TYPES.get(kind) or _SENSOR_CLASSES.get(kind)
+    cls = (_SENSOR_TYPES.get(kind) or _SENSOR_CLASSES.get(kind)) if isinstance(kind, str) else None
     if cls is None:
         raise ValueError(f"sensor type = {kind!r}: allowed "
                          f"{', '.join(list(_SENSOR_TYPES) + list(_SENSOR_CLASSES))}.")
+    names = {f.name for f in dataclasses.fields(cls)} | ({"probes"} if cls is TipTiming else set())
+    unknown = set(spec) - names
+    if unknown:
+        raise ValueError(f"sensor {kind!r} has no field(s) {sorted(unknown)}; allowed "
+                         f"{sorted(names)}.")
     if cls is TipTiming and "probes" in spec:
         if "probe_angles" in spec:
             raise ValueError("tip_timing sensor: give probes or probe_angles, not both.")
         return TipTiming.equally_spaced(spec.pop("probes"), **spec)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(spec) - names
-    if unknown:
-        raise ValueError(f"sensor {kind!r} has no field(s) {sorted(unknown)}; allowed "
-                         f"{sorted(names) + (['probes'] if cls is TipTiming else [])}.")
     return cls(**spec)
 
 
@@ -276,8 +286,9 @@ def _as_sensors(noise) -> tuple:
         elif isinstance(item, dict):
             out.append(sensor_from_dict(item))
         else:
-            raise ValueError(f"noise = {item!r}: allowed None, a std (m), a sensor "
-                             "(ExactSensor, WhiteNoise, TipTiming) or a sequence of them.")
+            raise TypeError(f"noise = {item!r} ({type(item).__name__}) has the wrong type: "
+                            "allowed None, a std (m), a sensor (ExactSensor, WhiteNoise, "
+                            "TipTiming) or a sequence of them.")
     if not out:
         raise ValueError("noise: give at least one sensor (None = the exact displacements).")
     labels = [s.label for s in out]
@@ -678,18 +689,13 @@ class MonteCarloResult(eqx.Module):
 # --------------------------------------------------------------------------------------------
 
 
-def _check_int(name, value, low):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise ValueError(f"{name} = {value!r} is out of range: allowed integers >= {low}.")
-    return int(value)
-
-
 def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_seed: int = 0,
                crack_blade: int = 0, random_blade: bool = False, blade_seed: int = 0,
                n_healthy: int = 0, noise_seed: int = 0, false_alarm_target: float = 0.05,
                threshold=None, detection_factor: float = 2.0, pod_link="log-logistic",
                chunk_size: int = 64, progress: bool = True,
-               checkpoint_dir: str | os.PathLike | None = None, transient_periods: int = 50,
+               checkpoint_dir: str | os.PathLike | None = None, recompute_stale: bool = False,
+               transient_periods: int = 50,
                window_periods: int = 16, samples_per_period: int = 256, solver=None,
                rtol: float | None = None, atol: float | None = None,
                max_steps: int = 2_000_000) -> MonteCarloResult:
@@ -715,39 +721,48 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_
     - `detection_factor`: factor of the per-disk criterion (as `sweep`).
     - `pod_link`: "log-logistic" (default, MIL-HDBK-1823A) or "log-normal", or an
       `AbstractPODLink`.
-    - `chunk_size`, `progress`, `checkpoint_dir`: see `run_cases` (resumable with a folder).
+    - `chunk_size`, `progress`, `checkpoint_dir`, `recompute_stale`: see `run_cases`
+      (resumable with a folder).
     - The rest: see `SolveOptions`.
+
+    `depths` and `locations` are batches: non-empty 1-D lists, tuples or arrays of numbers.
 
     **Returns:** a `MonteCarloResult`. Failed solves are reported (status), never raised.
     """
 
-    depths = np.atleast_1d(np.asarray(depths, dtype=float))
-    locations = np.atleast_1d(np.asarray(locations, dtype=float))
-    for name, arr in (("depths", depths), ("locations", locations)):
-        if arr.ndim != 1 or arr.size == 0:
-            raise ValueError(f"{name} must be a non-empty 1-D sequence; got shape {arr.shape}.")
-    if np.any(depths <= 0):
-        raise ValueError(f"depths must be > 0 m (the uncracked disks are solved anyway); got "
-                         f"{depths[depths <= 0][0]!r}.")
-    n_seeds = _check_int("n_seeds", n_seeds, 2)
-    n_healthy = _check_int("n_healthy", n_healthy, 0)
-    base_seed = _check_int("base_seed", base_seed, 0)
-    noise_seed = _check_int("noise_seed", noise_seed, 0)
-    blade_seed = _check_int("blade_seed", blade_seed, 0)
-    if not (0.0 < false_alarm_target < 1.0):
-        raise ValueError(f"false_alarm_target = {false_alarm_target!r}: allowed (0, 1).")
-    if not (np.isfinite(detection_factor) and detection_factor > 0):
-        raise ValueError(f"detection_factor = {detection_factor!r}: allowed (0, inf).")
-    link = _link_from_name(pod_link) if isinstance(pod_link, str) else pod_link
-    if not isinstance(link, AbstractPODLink):
-        raise ValueError(f"pod_link = {pod_link!r}: allowed log-logistic, log-normal or an "
-                         "AbstractPODLink.")
+    instance("disk", disk, Disk, "a bladejax.Disk")
+    depths = real_array("depths", depths, "m", low=0.0, low_open=True,
+                        high=_host_bound(disk.thickness), high_open=True, entry="Crack.depth")
+    locations = real_array("locations", locations, "m", low=0.0, high=_host_bound(disk.length),
+                           entry="Crack.location")
+    n_seeds = int(integer("n_seeds", n_seeds, low=2))
+    n_healthy = int(integer("n_healthy", n_healthy, low=0))
+    base_seed = int(integer("base_seed", base_seed, low=0))
+    noise_seed = int(integer("noise_seed", noise_seed, low=0))
+    blade_seed = int(integer("blade_seed", blade_seed, low=0))
+    boolean("random_blade", random_blade)
+    if not random_blade:
+        integer("crack_blade", crack_blade, low=0)
+        Crack(blade=crack_blade).validate(disk)
+    real("false_alarm_target", false_alarm_target, low=0.0, high=1.0, low_open=True,
+         high_open=True)
+    real("detection_factor", detection_factor, low=0.0, low_open=True)
+    if isinstance(pod_link, str):
+        link = _link_from_name(pod_link)
+    else:
+        link = instance("pod_link", pod_link, AbstractPODLink,
+                        "'log-logistic', 'log-normal' or an AbstractPODLink")
     sensors = _as_sensors(noise)
     if threshold is not None:
-        threshold = tuple(float(t) for t in np.broadcast_to(
-            np.asarray(threshold, dtype=float), (len(sensors),)))
-        if not all(np.isfinite(threshold)):
-            raise ValueError(f"threshold = {threshold!r} must be finite.")
+        if isinstance(threshold, (list, tuple, np.ndarray, jax.Array)):
+            values = real_array("threshold", threshold)
+            if values.size not in (1, len(sensors)):
+                raise ValueError(f"threshold = {threshold!r} has {values.size} values: allowed "
+                                 f"one, or one per sensor ({len(sensors)}).")
+        else:
+            values = np.asarray([real("threshold", threshold)], dtype=float)
+        threshold = tuple(float(t) for t in np.broadcast_to(values, (len(sensors),)))
+    # chunk_size, progress and checkpoint_dir are checked by run_cases before any solve.
     options = SolveOptions(transient_periods, window_periods, samples_per_period, solver, rtol,
                            atol, max_steps)
     for sensor in sensors:
@@ -758,10 +773,6 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_
     if random_blade:
         blades = np.random.default_rng(blade_seed).integers(0, disk.n_blades, size=n_seeds)
     else:
-        _check_int("crack_blade", crack_blade, 0)
-        if crack_blade >= disk.n_blades:
-            raise ValueError(f"Crack.blade = {crack_blade} is out of range: allowed "
-                             f"[0, {disk.n_blades}).")
         blades = np.full(n_seeds, int(crack_blade))
     blades = blades.astype(np.int64)
 
@@ -776,7 +787,7 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_
     feats = run_cases(disk, depths=all_depth, locations=all_loc, seeds=all_seed,
                       blades=all_blade, options=options, chunk_size=chunk_size,
                       progress=progress, checkpoint_dir=checkpoint_dir, measurement=panel,
-                      measurement_seed=noise_seed)
+                      measurement_seed=noise_seed, recompute_stale=recompute_stale)
 
     # feats leaves: (case, sensor, draw, ...). Move the sensor axis first.
     def part(lo, hi, draw, shape):
@@ -1153,32 +1164,37 @@ def add_cli_parser(sub) -> None:
                    "config, else ./bladejax-output/<config name>)")
     p.add_argument("--chunk-size", type=int, help="cases per vmapped solve (overrides config)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--recompute-stale", action="store_true", help="solve again, in the same "
+                   "checkpoint_dir, the chunks that other code (another bladejax version or "
+                   "source) wrote there (default: refuse such a folder)")
 
 
 def config_kwargs(config: dict, source: str = "config") -> tuple[Disk, dict]:
     """(disk, keyword arguments of `montecarlo`) from a parsed TOML config."""
-    from .cli import disk_from_table
+    from .cli import disk_from_table, solver_from_name, table_of
 
     unknown = set(config) - {"disk", "montecarlo", "sensors", "solve", "output"}
     if unknown:
         raise ValueError(f"{source}: unknown tables {sorted(unknown)}; allowed disk, montecarlo, "
                          "sensors, solve, output.")
-    disk = disk_from_table(config.get("disk", {}))
-    study = dict(config.get("montecarlo", {}))
+    disk = disk_from_table(table_of(config, "disk", source))
+    study = table_of(config, "montecarlo", source)
     bad = set(study) - _STUDY_KEYS
     if bad or not {"depths", "locations", "n_seeds"} <= set(study):
         raise ValueError(f"{source}: [montecarlo] needs depths and locations (m) and n_seeds and "
                          f"may have {sorted(_STUDY_KEYS)}; got {sorted(study)}.")
-    solve = dict(config.get("solve", {}))
+    solve = table_of(config, "solve", source)
     if set(solve) - _SOLVE_KEYS:
         raise ValueError(f"{source}: [solve] has unknown keys {sorted(set(solve) - _SOLVE_KEYS)};"
                          f" allowed {sorted(_SOLVE_KEYS)}.")
     if "solver" in solve:
-        solve["solver"] = solver_named(str(solve["solver"]))
+        solve["solver"] = solver_from_name(solve["solver"])
     sensors = config.get("sensors")
     if sensors is not None:
-        if not isinstance(sensors, list) or not sensors:
-            raise ValueError(f"{source}: sensors must be an array of tables [[sensors]].")
+        if (not isinstance(sensors, list) or not sensors
+                or not all(isinstance(t, dict) for t in sensors)):
+            raise TypeError(f"{source}: sensors = {sensors!r} has the wrong type: allowed an "
+                            "array of tables [[sensors]].")
         study["noise"] = [sensor_from_dict(t) for t in sensors]
     return disk, {**study, **solve}
 
@@ -1189,9 +1205,11 @@ def run_cli(args) -> int:
     disk, kwargs = config_kwargs(config, str(args.config))
     if getattr(args, "chunk_size", None) is not None:
         kwargs["chunk_size"] = args.chunk_size
-    out = Path(args.out or config.get("output", {}).get(
-        "folder", Path("bladejax-output") / Path(args.config).stem))
-    out.mkdir(parents=True, exist_ok=True)
+    if getattr(args, "recompute_stale", False):
+        kwargs["recompute_stale"] = True
+    from .cli import output_folder
+
+    out = output_folder(config, args, str(args.config))  # writable, checked before the solve
     t0 = time.perf_counter()
     result = montecarlo(disk, progress=not args.no_progress, **kwargs)
     elapsed = time.perf_counter() - t0

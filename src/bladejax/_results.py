@@ -9,6 +9,7 @@ import numpy as np
 from . import _breathing, _contact
 from ._disk import Disk
 from ._features import N_HARMONICS, Features
+from ._files import atomic_write, writable_folder
 from ._solve import STATUS_MESSAGES, SolveOptions
 
 _LAW_FIELDS = ("tenon_law", "gap_law", "shroud_law", "breathing_law")
@@ -128,16 +129,17 @@ def sweep_to_xarray(result):
 
 
 def save_dataset(ds, path: str | os.PathLike) -> Path:
-    """Write a Dataset to netCDF (any suffix but `.zarr`) or zarr; returns the path."""
+    """Write a Dataset to netCDF (any suffix but `.zarr`) or zarr; returns the path.
+
+    The file is written under a temporary name in the same folder and renamed over `path`
+    (`_files.atomic_write`): an interrupted save or a full disk (a clear OSError) never replaces
+    a good results file with half of one. The folder must be writable (checked first).
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    writable_folder(path.parent, "results folder")
     if path.suffix == ".zarr":
-        ds.to_zarr(path, mode="w")
-    else:
-        tmp = path.with_name(path.name + ".partial")
-        ds.to_netcdf(tmp, engine="netcdf4")
-        os.replace(tmp, path)  # never leave a half-written results file under the real name
-    return path
+        return atomic_write(path, lambda tmp: ds.to_zarr(tmp, mode="w"), "results")
+    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"), "results")
 
 
 def load(path: str | os.PathLike):

@@ -19,6 +19,7 @@ from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
 from ._features import Features, window_features
 from ._integrators import IMEX
+from ._validate import boolean, instance, integer, real
 
 STATUS_MESSAGES = {
     0: "ok",
@@ -60,9 +61,8 @@ class SolveOptions(eqx.Module):
                  rtol: float | None = None, atol: float | None = None,
                  max_steps: int = 2_000_000):
         solver = IMEX() if solver is None else solver
-        if not isinstance(solver, (IMEX, dfx.AbstractSolver)):
-            raise ValueError(f"solver = {solver!r} is not allowed: use bladejax.IMEX() or a "
-                             "diffrax solver (e.g. diffrax.Tsit5()).")
+        instance("solver", solver, (IMEX, dfx.AbstractSolver),
+                 "None, bladejax.IMEX() or a diffrax solver (e.g. diffrax.Tsit5())")
         default_rtol, default_atol = (1e-3, 1e-6) if isinstance(solver, IMEX) else (1e-6, 1e-9)
         self.transient_periods = transient_periods
         self.window_periods = window_periods
@@ -73,17 +73,15 @@ class SolveOptions(eqx.Module):
         self.max_steps = max_steps
 
     def __check_init__(self):
-        checks = (("transient_periods", 0), ("window_periods", 1), ("samples_per_period", 16),
-                  ("max_steps", 1))
-        for name, low in checks:
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < low:
-                raise ValueError(f"{name} = {value!r} is out of range: allowed integers >= {low}.")
+        for name, low in (("transient_periods", 0), ("window_periods", 1),
+                          ("samples_per_period", 16), ("max_steps", 1)):
+            integer(name, getattr(self, name), low=low)
         for name in ("rtol", "atol"):
-            value = getattr(self, name)
-            if not (isinstance(value, (float, int, np.floating, np.integer))
-                    and np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} = {value!r} is out of range: allowed (0, inf).")
+            real(name, getattr(self, name), low=0.0, low_open=True)
+        if isinstance(self.solver, IMEX):
+            # IMEX checks its numbers itself (_integrators.py); its flag is checked here, so
+            # that IMEX(implicit_slider="no") cannot reach a solve as a truthy string.
+            boolean("IMEX.implicit_slider", self.solver.implicit_slider)
 
     def attributes(self) -> dict:
         """The options as flat attributes (numbers and strings) for a results file."""
@@ -227,17 +225,23 @@ def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     **Arguments:**
 
     - `disk`: the Disk; `crack`: a Crack or None for an intact disk.
-    - `seed`: integer seed of the stiffness mistuning (MODEL.md §2).
-    - `y0`: initial state (5, N) — rows x_t, x_b (m), v_t, v_b (m/s), w (m); rest if None.
+    - `seed`: integer seed (≥ 0) of the stiffness mistuning (MODEL.md §2).
+    - `y0`: initial state, a real array (5, N) — rows x_t, x_b (m), v_t, v_b (m/s), w (m);
+      rest if None.
     - `transient_periods`, `window_periods`, `samples_per_period`, `solver`, `rtol`, `atol`,
       `max_steps`: see `SolveOptions`.
 
     **Returns:** a `Result`. A failed solve is reported in `Result.status`, not raised.
     """
+    instance("disk", disk, Disk, "a bladejax.Disk")
     if crack is not None:
+        instance("crack", crack, Crack, "a bladejax.Crack or None")
         crack.validate(disk)
+    integer("seed", seed, low=0)
     options = SolveOptions(transient_periods, window_periods, samples_per_period, solver, rtol,
                            atol, max_steps)
+    if y0 is not None:
+        real("y0", y0, "m, m/s", arrays=True)
     y0 = zero_state(disk) if y0 is None else np.asarray(y0, dtype=float)
     if y0.shape != (5, disk.n_blades):
         raise ValueError(f"y0 has shape {y0.shape}; allowed (5, {disk.n_blades}).")

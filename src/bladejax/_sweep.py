@@ -8,9 +8,10 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from ._batch import run_cases
-from ._disk import Disk
+from ._disk import Crack, Disk, _host_bound
 from ._features import Features, detection_indicator
 from ._solve import SolveOptions
+from ._validate import instance, integer, real, real_array
 
 
 class SweepResult(eqx.Module):
@@ -115,7 +116,8 @@ def _argmax_or_missing(values: np.ndarray) -> np.ndarray:
 
 def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
           chunk_size: int = 64, progress: bool = True,
-          checkpoint_dir: str | os.PathLike | None = None, detection_factor: float = 2.0,
+          checkpoint_dir: str | os.PathLike | None = None, recompute_stale: bool = False,
+          detection_factor: float = 2.0,
           transient_periods: int = 50, window_periods: int = 16, samples_per_period: int = 256,
           solver=None, rtol: float | None = None, atol: float | None = None,
           max_steps: int = 2_000_000) -> SweepResult:
@@ -127,10 +129,12 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
     **Arguments:**
 
     - `disk`: the Disk. `depths`: crack depths a (m), each in [0, H). `locations`: distances
-      l_c of the crack from the blade tip (m), each in [0, L]. `seeds`: mistuning seeds.
+      l_c of the crack from the blade tip (m), each in [0, L]. `seeds`: mistuning seeds
+      (integers ≥ 0). All three are batches: non-empty 1-D lists, tuples, ranges or arrays (a
+      single number is refused: write `[1e-3]`).
     - `crack_blade`: index of the cracked blade, in [0, N).
-    - `chunk_size`, `progress`, `checkpoint_dir`: see `run_cases` (resumable when a folder is
-      given).
+    - `chunk_size`, `progress`, `checkpoint_dir`, `recompute_stale`: see `run_cases`
+      (resumable when a folder is given).
     - `detection_factor`: a crack is detected when the 2x indicator exceeds this factor times
       the same disk's uncracked indicator (-).
     - The rest: see `SolveOptions`.
@@ -138,14 +142,17 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
     **Returns:** a `SweepResult`.
     """
 
-    depths = np.atleast_1d(np.asarray(depths, dtype=float))
-    locations = np.atleast_1d(np.asarray(locations, dtype=float))
-    seeds = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
-    for name, arr in (("depths", depths), ("locations", locations), ("seeds", seeds)):
-        if arr.ndim != 1 or arr.size == 0:
-            raise ValueError(f"{name} must be a non-empty 1-D sequence; got shape {arr.shape}.")
-    if not (np.isfinite(detection_factor) and detection_factor > 0):
-        raise ValueError(f"detection_factor = {detection_factor!r}: allowed (0, inf).")
+    instance("disk", disk, Disk, "a bladejax.Disk")
+    depths = real_array("depths", depths, "m", low=0.0, high=_host_bound(disk.thickness),
+                        high_open=True, entry="Crack.depth")
+    locations = real_array("locations", locations, "m", low=0.0, high=_host_bound(disk.length),
+                           entry="Crack.location")
+    seeds = real_array("seeds", seeds, low=0, integers=True)
+    integer("crack_blade", crack_blade, low=0)
+    Crack(blade=crack_blade).validate(disk)  # the bound against the disk, as simulate says it
+    real("detection_factor", detection_factor, low=0.0, low_open=True)
+    # chunk_size, progress, checkpoint_dir and recompute_stale are checked by run_cases, also
+    # before anything is solved.
     options = SolveOptions(transient_periods, window_periods, samples_per_period, solver, rtol,
                            atol, max_steps)
     d, l_, s = np.meshgrid(depths, locations, seeds, indexing="ij")
@@ -157,7 +164,8 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
     blades = np.full(all_seed.shape, crack_blade)
     features = run_cases(disk, depths=all_depth, locations=all_loc, seeds=all_seed,
                          blades=blades, options=options, chunk_size=chunk_size,
-                         progress=progress, checkpoint_dir=checkpoint_dir)
+                         progress=progress, checkpoint_dir=checkpoint_dir,
+                         recompute_stale=recompute_stale)
     shape = d.shape
     reference = Features(**{k: getattr(features, k)[:n_ref] for k in Features.__dataclass_fields__})
     cracked = Features(**{k: getattr(features, k)[n_ref:].reshape(shape + getattr(features, k).shape[1:])

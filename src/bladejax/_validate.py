@@ -149,10 +149,11 @@ def instance(label: str, value, cls, allowed: str):
 
 def real_array(label: str, value, unit: str = "-", *, low: float | None = None,
                high: float | None = None, low_open: bool = False, high_open: bool = False,
-               integers: bool = False) -> np.ndarray:
+               integers: bool = False, entry: str | None = None) -> np.ndarray:
     """Check a batch of values: a non-empty 1-D list, tuple, range or array of real numbers
     (integers with `integers`), each finite and in the interval. Returns a numpy array
-    (float64, or int64 with `integers`); the messages name the first bad entry."""
+    (float64, or int64 with `integers`); the messages name the first bad entry, as
+    "depths[2] = ..." or, with `entry` (the field each entry is), "depths[2]: Crack.depth = ..."."""
     if is_traced(value):
         raise TypeError(f"{label} is traced by jax; pass concrete numbers (a batch of cases is "
                         "built on the host).")
@@ -177,10 +178,16 @@ def real_array(label: str, value, unit: str = "-", *, low: float | None = None,
     kwargs = dict(low=low, high=high, high_open=high_open)
     if not integers:
         kwargs.update(low_open=low_open, unit=unit)
+    field = entry
     for i, entry in enumerate(entries):
         if is_traced(entry) or isinstance(entry, (np.ndarray, jax.Array)) and np.ndim(entry):
             raise TypeError(f"{label}[{i}] = {entry!r} has the wrong type: allowed {what}.")
-        check(f"{label}[{i}]", entry, **kwargs)
+        try:
+            check(field or f"{label}[{i}]", entry, **kwargs)
+        except (TypeError, ValueError) as err:
+            if field is None:
+                raise
+            raise type(err)(f"{label}[{i}]: {err}") from None
     return np.asarray([e.item() if hasattr(e, "item") else e for e in entries],
                       dtype=np.int64 if integers else float)
 

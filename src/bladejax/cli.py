@@ -75,6 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("config", type=Path, help="the TOML file")
     sw.add_argument("--out", type=Path, help="output folder (default: [output] folder of the "
                     "config, else ./bladejax-output/<config name>)")
+    sw.add_argument("--recompute-stale", action="store_true", help="solve again, in the same "
+                    "checkpoint_dir, the chunks that other code (another bladejax version or "
+                    "source) wrote there (default: refuse such a folder)")
     _add_solve_flags(sw)
     _add_montecarlo_parser(sub)
     return parser
@@ -89,9 +92,37 @@ def _add_montecarlo_parser(sub) -> None:
     add_cli_parser(sub)
 
 
-def disk_from_table(table: dict):
-    """A Disk from a TOML table: Disk fields by name; laws as tables with a `type` key."""
+def table_of(config: dict, name: str, source: str = "config") -> dict:
+    """The TOML table `name` of a parsed config ({} if absent); a TypeError if it is not a table
+    (e.g. `disk = 5` instead of `[disk]`)."""
+    value = config.get(name, {})
+    if not isinstance(value, dict):
+        raise TypeError(f"{source}: {name} = {value!r} ({type(value).__name__}) has the wrong "
+                        f"type: allowed a table [{name}].")
+    return dict(value)
+
+
+def law_from_table(key: str, table: dict):
+    """A contact or breathing law from a TOML table: `type` = its class name, then its fields."""
     from . import _results
+
+    table = dict(table)
+    law = table.pop("type", None)
+    if not isinstance(law, str) or law not in _results._LAW_CLASSES:
+        raise ValueError(f"[disk.{key}] type = {law!r}: allowed "
+                         f"{', '.join(sorted(_results._LAW_CLASSES))}.")
+    cls = _results._LAW_CLASSES[law]
+    fields = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(table) - fields
+    if unknown:
+        raise ValueError(f"[disk.{key}] {law} has no field(s) {sorted(unknown)}; allowed "
+                         f"{sorted(fields)}.")
+    return cls(**table)
+
+
+def disk_from_table(table: dict):
+    """A Disk from a TOML table: Disk fields by name; laws as tables with a `type` key. Every
+    value is checked by `Disk` itself (type and range)."""
     from ._disk import Disk
 
     names = {f.name for f in dataclasses.fields(Disk)}
@@ -99,20 +130,11 @@ def disk_from_table(table: dict):
     for key, value in table.items():
         if key not in names:
             raise ValueError(f"[disk] has no field {key!r}; allowed: {', '.join(sorted(names))}.")
-        if isinstance(value, dict):
-            value = dict(value)
-            law = value.pop("type", None)
-            if law not in _results._LAW_CLASSES:
-                raise ValueError(f"[disk.{key}] type = {law!r}: allowed "
-                                 f"{', '.join(sorted(_results._LAW_CLASSES))}.")
-            value = _results._LAW_CLASSES[law](**value)
-        kwargs[key] = value
+        kwargs[key] = law_from_table(key, value) if isinstance(value, dict) else value
     return Disk(**kwargs)
 
 
 def _solve_kwargs(args, table: dict | None = None) -> dict:
-    from ._solve import solver_named
-
     out = dict(table or {})
     for name in ("transient_periods", "window_periods", "samples_per_period", "solver", "rtol"):
         value = getattr(args, name)
@@ -124,15 +146,41 @@ def _solve_kwargs(args, table: dict | None = None) -> dict:
     if unknown:
         raise ValueError(f"[solve] has unknown keys {sorted(unknown)}; allowed {sorted(allowed)}.")
     if "solver" in out:
-        out["solver"] = solver_named(str(out["solver"]))
+        out["solver"] = solver_from_name(out["solver"])
     return out
 
 
+def solver_from_name(name):
+    """The solver a config or flag names ("IMEX", "Tsit5", ...); a non-string is a TypeError."""
+    from ._solve import solver_named
+
+    if not isinstance(name, str):
+        raise TypeError(f"[solve] solver = {name!r} ({type(name).__name__}) has the wrong type: "
+                        "allowed a solver name such as 'IMEX', 'Tsit5' or 'Dopri8'.")
+    return solver_named(name)
+
+
+def output_folder(config: dict, args, source: str) -> Path:
+    """The output folder: --out, else the config's [output] folder, else
+    ./bladejax-output/<config name>. It is checked writable before anything is solved."""
+    from ._files import writable_folder
+    from ._validate import folder
+
+    output = table_of(config, "output", source)
+    if set(output) - {"folder"}:
+        raise ValueError(f"{source}: [output] has unknown keys {sorted(set(output) - {'folder'})}"
+                         "; allowed ['folder'].")
+    out = args.out or folder("[output] folder", output.get("folder")) or (
+        Path("bladejax-output") / Path(args.config).stem)
+    return writable_folder(out, "output folder")
+
+
 def _execute(disk, sweep_kwargs: dict, solve_kwargs: dict, out: Path, progress: bool) -> int:
+    from ._files import writable_folder
     from ._plots import plot_sweep
     from ._sweep import sweep
 
-    out.mkdir(parents=True, exist_ok=True)
+    writable_folder(out, "output folder")  # refused now, not after the solve
     t0 = time.perf_counter()
     result = sweep(disk, progress=progress, **sweep_kwargs, **solve_kwargs)
     elapsed = time.perf_counter() - t0
@@ -160,23 +208,25 @@ def _run(args) -> int:
 
 
 def _sweep_config(args) -> int:
+    source = str(args.config)
     config = tomllib.loads(args.config.read_text())
     unknown = set(config) - {"disk", "sweep", "solve", "output"}
     if unknown:
-        raise ValueError(f"{args.config}: unknown tables {sorted(unknown)}; allowed disk, sweep, "
+        raise ValueError(f"{source}: unknown tables {sorted(unknown)}; allowed disk, sweep, "
                          "solve, output.")
-    disk = disk_from_table(config.get("disk", {}))
-    sweep_kwargs = dict(config.get("sweep", {}))
+    disk = disk_from_table(table_of(config, "disk", source))
+    sweep_kwargs = table_of(config, "sweep", source)
     allowed = {"depths", "locations", "seeds", "crack_blade", "chunk_size", "checkpoint_dir",
                "detection_factor"}
     if set(sweep_kwargs) - allowed or not {"depths", "locations"} <= set(sweep_kwargs):
-        raise ValueError(f"{args.config}: [sweep] needs depths and locations (m) and may have "
+        raise ValueError(f"{source}: [sweep] needs depths and locations (m) and may have "
                          f"{sorted(allowed)}; got {sorted(sweep_kwargs)}.")
     if args.chunk_size is not None:
         sweep_kwargs["chunk_size"] = args.chunk_size
-    out = args.out or Path(config.get("output", {}).get(
-        "folder", Path("bladejax-output") / args.config.stem))
-    return _execute(disk, sweep_kwargs, _solve_kwargs(args, config.get("solve")), Path(out),
+    if args.recompute_stale:
+        sweep_kwargs["recompute_stale"] = True
+    solve_kwargs = _solve_kwargs(args, table_of(config, "solve", source))
+    return _execute(disk, sweep_kwargs, solve_kwargs, output_folder(config, args, source),
                     not args.no_progress)
 
 
@@ -203,9 +253,15 @@ def main(argv: list[str] | None = None) -> int:
         handlers["montecarlo"] = montecarlo_cli
     except ImportError:
         pass
+    from ._checkpoint import Interrupted
+
     try:
         return handlers[args.command](args)
-    except (ValueError, FileNotFoundError, tomllib.TOMLDecodeError) as err:
+    except Interrupted as err:  # SIGTERM: the finished chunks are kept
+        print(f"bladejax {args.command}: {err}", file=sys.stderr)
+        return 128 + 15  # the shell's code for a process ended by SIGTERM
+    except (ValueError, TypeError, OSError, tomllib.TOMLDecodeError) as err:
+        # bad input, a folder that cannot be written, a full disk: the message says what to do
         print(f"bladejax {args.command}: error: {err}", file=sys.stderr)
         return 2
 
