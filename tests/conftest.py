@@ -19,3 +19,25 @@ os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"
 jax.config.update("jax_compilation_cache_dir", _CACHE)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+import collections
+
+import pytest
+
+_INVALID_INPUTS = collections.Counter()
+
+
+@pytest.fixture(scope="session")
+def invalid_inputs():
+    """Counter of the invalid inputs the property-based tests tried, by group
+    (tests/test_input_types.py); the total is printed at the end of the run."""
+    return _INVALID_INPUTS
+
+
+def pytest_terminal_summary(terminalreporter):
+    if _INVALID_INPUTS:
+        groups = ", ".join(f"{g} {n}" for g, n in sorted(_INVALID_INPUTS.items()))
+        terminalreporter.write_line(
+            f"bladejax input checks: {sum(_INVALID_INPUTS.values())} invalid inputs tried "
+            f"({groups}); a test fails if one is accepted or raises anything but a clear "
+            "TypeError/ValueError.")

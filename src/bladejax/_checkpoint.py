@@ -30,7 +30,6 @@ Rules:
 """
 
 import fcntl
-import functools
 import hashlib
 import io
 import json
@@ -54,13 +53,21 @@ class Interrupted(RuntimeError):
     """A run stopped by SIGTERM; the chunks finished before it are kept in its folder."""
 
 
-@functools.cache
-def _source_hash() -> str:
+def _hash_sources() -> str:
     """sha256 of the source of every `bladejax/_*.py` module (names and bytes, sorted)."""
     h = hashlib.sha256()
     for path in sorted(Path(__file__).parent.glob("_*.py")):
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
+
+
+# Hashed once, when bladejax is imported (it imports every module then), so the hash is that of
+# the code this process runs, even if the files are edited while it runs.
+_SOURCE_SHA256 = _hash_sources()
+
+
+def _source_hash() -> str:
+    return _SOURCE_SHA256
 
 
 def code_identity() -> dict:

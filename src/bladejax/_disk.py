@@ -14,7 +14,7 @@ import numpy as np
 
 from ._contact import AbstractShroudLaw, JenkinsElement, MacroslipFriction, UnilateralSpring
 from ._breathing import AbstractBreathingLaw, CosineBreathing
-from ._validate import boolean, choice, instance, integer, is_traced, real
+from ._validate import boolean, choice, host_int, instance, integer, is_traced, real
 
 
 def _host_bound(value) -> float | None:
@@ -72,8 +72,8 @@ class Disk(eqx.Module):
     width: float = 0.045
     thickness: float = 0.0025
     disk_radius: float = 0.200
-    n_blades: int = eqx.field(default=12, static=True)
-    engine_order: int = eqx.field(default=1, static=True)
+    n_blades: int = eqx.field(default=12, static=True, converter=host_int)
+    engine_order: int = eqx.field(default=1, static=True, converter=host_int)
     rpm: float = 5000.0
     force_amplitude: float = 30.0
     youngs_modulus: float = 7.1e10

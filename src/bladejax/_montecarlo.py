@@ -64,7 +64,7 @@ from ._measurement import (
 )
 from ._pod import AbstractPODLink, LogLogisticLink, LogNormalLink, fit_pod
 from ._solve import SolveOptions
-from ._validate import boolean, instance, integer, real, real_array
+from ._validate import boolean, host_float, host_int, instance, integer, real, real_array
 
 _FIELDS = tuple(Features.__dataclass_fields__)
 CRITERIA = ("population", "per_disk")
@@ -110,19 +110,6 @@ def _window_features(blade, tenon, window_periods):
             jnp.moveaxis(_spectrum(blade, window_periods), 0, -1))
 
 
-def _host_float(value):
-    """A static field's number as a Python float (hashable, the same in every fingerprint);
-    a value of any other type is left as given, for `__check_init__` to refuse by name."""
-    if isinstance(value, (bool, np.bool_)):
-        return value
-    if isinstance(value, (int, float, np.integer, np.floating)):
-        return float(value)
-    if isinstance(value, (np.ndarray, jax.Array)) and np.shape(value) == () and \
-            np.asarray(value).dtype.kind in "iuf":
-        return float(value)
-    return value
-
-
 class ExactSensor(AbstractSensor):
     """The exact simulated displacements, every sample (the features of `simulate`)."""
 
@@ -141,8 +128,8 @@ class WhiteNoise(AbstractSensor):
     `tenon_std`: the same on the tenon signals (m); None (default) = `std`.
     """
 
-    std: float = eqx.field(static=True, converter=_host_float)
-    tenon_std: float | None = eqx.field(default=None, static=True, converter=_host_float)
+    std: float = eqx.field(static=True, converter=host_float)
+    tenon_std: float | None = eqx.field(default=None, static=True, converter=host_float)
 
     def __check_init__(self):
         real("WhiteNoise.std", self.std, "m", low=0.0)
@@ -187,8 +174,8 @@ class TipTiming(AbstractSensor):
     """
 
     probe_angles: tuple = eqx.field(static=True, converter=_angles)
-    std: float = eqx.field(default=0.0, static=True, converter=_host_float)
-    n_harmonics: int = eqx.field(default=N_HARMONICS, static=True)
+    std: float = eqx.field(default=0.0, static=True, converter=host_float)
+    n_harmonics: int = eqx.field(default=N_HARMONICS, static=True, converter=host_int)
 
     def __check_init__(self):
         real_array("TipTiming.probe_angles", self.probe_angles, "rad")
@@ -290,10 +277,12 @@ def _as_sensors(noise) -> tuple:
                             "allowed None, a std (m), a sensor (ExactSensor, WhiteNoise, "
                             "TipTiming) or a sequence of them.")
     if not out:
-        raise ValueError("noise: give at least one sensor (None = the exact displacements).")
+        raise ValueError("noise = []: give at least one sensor; allowed None (the exact "
+                         "displacements), a std (m), a sensor or a sequence of them.")
     labels = [s.label for s in out]
     if len(set(labels)) != len(labels):
-        raise ValueError(f"noise: the sensors must differ; got {labels}.")
+        raise ValueError(f"noise: the sensors must differ; got {labels} (allowed: each sensor "
+                         "once).")
     return tuple(out)
 
 

@@ -19,7 +19,7 @@ from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
 from ._features import Features, window_features
 from ._integrators import IMEX
-from ._validate import boolean, instance, integer, real
+from ._validate import boolean, host_float, host_int, instance, integer, real
 
 STATUS_MESSAGES = {
     0: "ok",
@@ -64,13 +64,15 @@ class SolveOptions(eqx.Module):
         instance("solver", solver, (IMEX, dfx.AbstractSolver),
                  "None, bladejax.IMEX() or a diffrax solver (e.g. diffrax.Tsit5())")
         default_rtol, default_atol = (1e-3, 1e-6) if isinstance(solver, IMEX) else (1e-6, 1e-9)
-        self.transient_periods = transient_periods
-        self.window_periods = window_periods
-        self.samples_per_period = samples_per_period
+        # Static fields hold Python numbers (hashable, one repr in a checkpoint fingerprint);
+        # values of other types are kept as given for __check_init__ to refuse by name.
+        self.transient_periods = host_int(transient_periods)
+        self.window_periods = host_int(window_periods)
+        self.samples_per_period = host_int(samples_per_period)
         self.solver = solver
-        self.rtol = default_rtol if rtol is None else rtol
-        self.atol = default_atol if atol is None else atol
-        self.max_steps = max_steps
+        self.rtol = host_float(default_rtol if rtol is None else rtol)
+        self.atol = host_float(default_atol if atol is None else atol)
+        self.max_steps = host_int(max_steps)
 
     def __check_init__(self):
         for name, low in (("transient_periods", 0), ("window_periods", 1),

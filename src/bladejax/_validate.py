@@ -14,6 +14,7 @@ bladejax through `Disk(...)`, `sweep(...)` or a TOML file:
   unchecked (the solver's per-case status reports what goes wrong inside a batch).
 """
 
+import math
 import os
 from pathlib import Path
 
@@ -65,6 +66,10 @@ def real(label: str, value, unit: str = "-", *, low: float | None = None,
     `label` names the field ("Disk.length", "detection_factor"); `unit` is written after the
     value and the interval. Returns the value unchanged; traced values are not checked.
     """
+    if type(value) in (float, int) and math.isfinite(value) and not (
+            low is not None and (value <= low if low_open else value < low)
+            or high is not None and (value >= high if high_open else value > high)):
+        return value  # the common case, fast: a Disk checks some 25 of these
     if is_traced(value):
         return value
     arr = _as_real_array(value)
@@ -190,6 +195,26 @@ def real_array(label: str, value, unit: str = "-", *, low: float | None = None,
             raise type(err)(f"{label}[{i}]: {err}") from None
     return np.asarray([e.item() if hasattr(e, "item") else e for e in entries],
                       dtype=np.int64 if integers else float)
+
+
+def host_float(value):
+    """Converter of a static float field: a real number (Python, numpy or 0-d array) becomes a
+    Python float (hashable, one repr in every fingerprint, no equinox "array set as static"
+    warning); a value of any other type is left as given, for `__check_init__` to refuse."""
+    arr = _as_real_array(value)
+    return float(arr) if arr is not None and arr.ndim == 0 else value
+
+
+def host_int(value):
+    """Converter of a static integer field: a numpy integer (or 0-d integer array) becomes a
+    Python int; anything else is left as given, for `__check_init__` to refuse."""
+    if isinstance(value, (bool, np.bool_)):
+        return value
+    if isinstance(value, np.integer) or (isinstance(value, (np.ndarray, jax.Array))
+                                         and np.shape(value) == ()
+                                         and np.asarray(value).dtype.kind in _INT_KINDS):
+        return int(value)
+    return value
 
 
 def folder(label: str, value) -> Path | None:

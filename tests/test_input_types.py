@@ -1,0 +1,534 @@
+"""Bad input of every kind, on every field and every TOML key (issue 14 point 1), by property-based
+tests: each generated value is invalid by construction (a wrong type, a non-finite number, or a
+value out of range) and must be refused with a TypeError or ValueError whose message names the
+field and says what is allowed. Nothing is ever solved: the solve itself is replaced by a trap,
+so an invalid value that slipped through the checks fails the test as "accepted".
+
+The number of invalid inputs tried is counted per group and printed at the end of the session
+(tests/conftest.py) and checked here against a floor.
+"""
+
+import argparse
+import dataclasses
+import datetime
+import json
+import math
+
+import tomllib
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import bladejax as bj
+from bladejax import _batch, _disk, _montecarlo, _solve, cli
+
+EXAMPLES = 6  # per field: the fields are many, and each example only builds objects
+SETTINGS = settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow])
+
+
+# equinox warns when a numpy bool or array is stored in a static field, just before
+# __check_init__ refuses it: expected here, where such values are tried on purpose.
+pytestmark = pytest.mark.filterwarnings("ignore:A JAX array is being set as static")
+
+
+class SolveReached(AssertionError):
+    """An invalid value got past every check to the solve."""
+
+
+@pytest.fixture(scope="module", autouse=True)
+def no_solves():
+    with pytest.MonkeyPatch.context() as mp:
+        def trap(*args, **kwargs):
+            raise SolveReached("an invalid input reached the solve")
+
+        mp.setattr(_batch, "_chunk_features", trap)
+        mp.setattr(_solve, "_simulate_jit", trap)
+        yield
+
+
+def _refused(call, *names, counter, group):
+    """`call()` raises exactly TypeError or ValueError, naming one of `names` and what is
+    allowed; counts the input."""
+    counter[group] += 1
+    try:
+        call()
+    except (TypeError, ValueError) as err:
+        assert type(err) in (TypeError, ValueError), f"{type(err).__name__}: {err}"
+        message = str(err)
+        assert any(n in message for n in names), (names, message)
+        assert any(w in message for w in ("allowed", "needs at least")), message
+        return
+    pytest.fail(f"accepted: {names}")
+
+
+# --- invalid values, by what the field is -----------------------------------------------------
+
+_WORDS = st.text(alphabet="abcxyz019.-e", max_size=6)
+NOT_A_NUMBER = st.one_of(
+    st.booleans(), st.just(np.bool_(True)), _WORDS, st.none(), st.complex_numbers(max_magnitude=10),
+    st.just(np.complex128(1 + 2j)), st.lists(st.floats(0.1, 1.0), max_size=3),
+    st.tuples(st.floats(0.1, 1.0)), st.dictionaries(_WORDS, st.integers(), max_size=2),
+    st.binary(max_size=3), st.just(np.array(["0.1"])), st.just(object()),
+    st.just(datetime.date(2019, 5, 27)))
+NOT_FINITE = st.sampled_from([math.nan, math.inf, -math.inf, np.float64(math.nan)])
+
+
+def bad_real(low=0.0, low_open=False, high=None, high_open=False):
+    """Invalid values for a real field whose interval is [low, high] (or open ends; None: no
+    bound)."""
+    options = [NOT_A_NUMBER, NOT_FINITE]
+    if low is not None:
+        below = st.floats(max_value=low, exclude_max=not low_open, allow_nan=False,
+                          allow_infinity=False)
+        options += [below, below.map(np.float64)]
+    if high is not None:
+        options.append(st.floats(min_value=high, exclude_min=not high_open, allow_nan=False,
+                                 allow_infinity=False))
+    return st.one_of(*options)
+
+
+def bad_int(low=0, high=None):
+    """Invalid values for an integer field in [low, high]: no floats (2.0 or 2.5), no bools."""
+    options = [NOT_A_NUMBER, NOT_FINITE, st.floats(-10, 10), st.just(2.0),
+               st.integers(max_value=low - 1),
+               st.integers(min_value=-2**62, max_value=low - 1).map(np.int64)]
+    if high is not None:
+        options.append(st.integers(min_value=high + 1))
+    return st.one_of(*options)
+
+
+BAD_BOOL = st.one_of(st.integers(0, 1), st.floats(0, 1), _WORDS, st.none(), st.just([True]))
+BAD_STR = st.one_of(st.integers(), st.floats(), st.booleans(), st.none(), st.just(["rotating"]),
+                    st.just("rotate"), st.just("Rotating"))
+
+
+def bad_law(wrong_kind):
+    """Invalid values for a law field: not a law, or a law of another kind."""
+    return st.one_of(st.integers(), _WORDS, st.none(), st.just({}), st.just([]),
+                     st.just(wrong_kind))
+
+
+def bad_batch(low=0.0, low_open=False, high=None, high_open=False, integers=False):
+    """Invalid batches: not a 1-D sequence, empty, or with one invalid entry."""
+    entry = bad_int(0, None if high is None else int(high) - 1) if integers else bad_real(
+        low, low_open, high, high_open)
+    good = st.just(1) if integers else st.just(
+        0.5 if low is None else 0.5 * (low + (high if high else 1e-3)))
+    return st.one_of(
+        st.floats(1e-4, 1e-3), st.integers(0, 3), _WORDS, st.none(), st.just([]),
+        st.just(np.zeros((2, 2))), st.just(np.array([1 + 1j])), st.just(np.array([True])),
+        st.just([[1e-3]]), st.lists(entry, min_size=1, max_size=3),
+        st.tuples(good, entry), entry.map(lambda e: [e]))
+
+
+# --- Disk, Crack, the laws ------------------------------------------------------------------
+
+_POSITIVE = {name for name, _, zero_ok in _disk._DISK_FIELDS if not zero_ok}
+DISK_FIELDS = {name: bad_real(0.0, low_open=name in _POSITIVE) for name, _, _ in
+               _disk._DISK_FIELDS}
+DISK_FIELDS.update({
+    "poisson_ratio": bad_real(0.0, high=0.5, high_open=True), "n_blades": bad_int(2),
+    "engine_order": bad_int(1), "spin_softening": BAD_BOOL, "crack_base": BAD_STR,
+    "tenon_law": bad_law(bj.UnilateralSpring()), "gap_law": bad_law(bj.MacroslipFriction()),
+    "shroud_law": bad_law(bj.CosineBreathing()), "breathing_law": bad_law(bj.JenkinsElement())})
+
+
+def test_every_disk_field_is_covered():
+    assert set(DISK_FIELDS) == {f.name for f in dataclasses.fields(bj.Disk)}
+
+
+@pytest.mark.parametrize("field", sorted(DISK_FIELDS))
+@SETTINGS
+@given(data=st.data())
+def test_disk_refuses_invalid_values(field, data, invalid_inputs):
+    value = data.draw(DISK_FIELDS[field])
+    _refused(lambda: bj.Disk(**{field: value}), f"Disk.{field}", counter=invalid_inputs,
+             group="Disk")
+
+
+LAWS = {
+    (bj.MacroslipFriction, "slip_velocity"): bad_real(0.0, low_open=True),
+    (bj.UnilateralSpring, "smoothing"): bad_real(0.0, low_open=True),
+    (bj.JenkinsElement, "exponent"): bad_real(1.0),
+    (bj.MemorylessFriction, "sharpness"): bad_real(0.0, low_open=True),
+    (bj.MemorylessFriction, "slip_velocity"): bad_real(0.0, low_open=True),
+    (bj.ResponseBreathing, "deflection_scale"): bad_real(0.0, low_open=True),
+}
+
+
+@pytest.mark.parametrize("law,field", sorted(LAWS, key=str), ids=lambda x: getattr(x, "__name__", x))
+@SETTINGS
+@given(data=st.data())
+def test_laws_refuse_invalid_values(law, field, data, invalid_inputs):
+    value = data.draw(LAWS[(law, field)])
+    _refused(lambda: law(**{field: value}), f"{law.__name__}.{field}", counter=invalid_inputs,
+             group="laws")
+
+
+CRACK = {"blade": bad_int(0), "depth": bad_real(0.0), "location": bad_real(0.0)}
+CRACK_ON_DISK = {"blade": st.integers(12, 10**6), "depth": st.floats(2.5e-3, 1.0),
+                 "location": st.floats(0.095, 10.0, exclude_min=True)}
+
+
+@pytest.mark.parametrize("field", sorted(CRACK))
+@SETTINGS
+@given(data=st.data())
+def test_crack_refuses_invalid_values(field, data, invalid_inputs):
+    value = data.draw(CRACK[field])
+    _refused(lambda: bj.Crack(**{field: value}), f"Crack.{field}", counter=invalid_inputs,
+             group="Crack")
+    misfit = data.draw(CRACK_ON_DISK[field])  # fits no Crack of the default disk
+    _refused(lambda: bj.crack_flexibility(bj.Disk(), bj.Crack(**{field: misfit})),
+             f"Crack.{field}", counter=invalid_inputs, group="Crack")
+
+
+# --- solver objects and sensors -------------------------------------------------------------
+
+OPTIONS = {"transient_periods": bad_int(0), "window_periods": bad_int(1),
+           "samples_per_period": bad_int(16), "max_steps": bad_int(1),
+           # None is each one's default
+           "rtol": bad_real(0.0, low_open=True).filter(lambda v: v is not None),
+           "atol": bad_real(0.0, low_open=True).filter(lambda v: v is not None),
+           "solver": st.one_of(_WORDS, st.integers(), st.just(bj.Disk()),
+                               st.just(bj.IMEX(implicit_slider="no")),
+                               st.just(bj.IMEX(implicit_slider=1)))}
+IMEX = {"transient_rtol": bad_real(0.0, low_open=True, high=1.0, high_open=True),
+        "newton_iterations": bad_int(1)}
+
+
+@pytest.mark.parametrize("field", sorted(OPTIONS))
+@SETTINGS
+@given(data=st.data())
+def test_solve_options_refuse_invalid_values(field, data, invalid_inputs):
+    value = data.draw(OPTIONS[field])
+    _refused(lambda: bj.SolveOptions(**{field: value}), field, "IMEX", counter=invalid_inputs,
+             group="SolveOptions")
+
+
+@pytest.mark.parametrize("field", sorted(IMEX))
+@SETTINGS
+@given(data=st.data())
+def test_imex_refuses_invalid_values(field, data, invalid_inputs):
+    value = data.draw(IMEX[field])
+    _refused(lambda: bj.IMEX(**{field: value}), field, counter=invalid_inputs, group="IMEX")
+
+
+SENSORS = {
+    (bj.WhiteNoise, "std"): bad_real(0.0), (bj.WhiteNoise, "tenon_std"): bad_real(0.0).filter(
+        lambda v: v is not None),
+    (bj.TipTiming, "probe_angles"): bad_batch(low=None),
+    (bj.TipTiming, "std"): bad_real(0.0), (bj.TipTiming, "n_harmonics"): bad_int(2, 5),
+}
+
+
+@pytest.mark.parametrize("sensor,field", sorted(SENSORS, key=str),
+                         ids=lambda x: getattr(x, "__name__", x))
+@SETTINGS
+@given(data=st.data())
+def test_sensors_refuse_invalid_values(sensor, field, data, invalid_inputs):
+    value = data.draw(SENSORS[(sensor, field)])
+    kwargs = {"std": 1e-6} if sensor is bj.WhiteNoise else {"probe_angles": [0.0, 1.0]}
+    kwargs[field] = value
+    _refused(lambda: sensor(**kwargs), f"{sensor.__name__}.{field}", counter=invalid_inputs,
+             group="sensors")
+    if sensor is bj.TipTiming and field == "n_harmonics":
+        n = data.draw(bad_int(1))
+        _refused(lambda: bj.TipTiming.equally_spaced(n), "n_probes", counter=invalid_inputs,
+                 group="sensors")
+
+
+# --- entry points: simulate, sweep, montecarlo, run_cases -----------------------------------
+
+TINY = dict(transient_periods=1, window_periods=2, samples_per_period=16)
+H, L = bj.Disk().thickness, bj.Disk().length
+FOLDER = st.one_of(st.integers(), st.floats(), st.booleans(), st.just(["ckpt"]), st.just(""),
+                   st.just("   "), st.just({"a": 1}))
+
+SIMULATE = {"disk": st.one_of(st.none(), _WORDS, st.just({}), st.just(bj.Crack())),
+            "crack": st.one_of(_WORDS, st.integers(), st.just({}), st.just(bj.Disk()),
+                               st.just(bj.Crack(depth=3e-3)), st.just(bj.Crack(blade=12))),
+            "seed": bad_int(0),
+            "y0": st.one_of(_WORDS, st.just([[0.0] * 12] * 5), st.just(np.zeros((5, 11))),
+                            st.just(np.full((5, 12), np.nan)), st.just(np.zeros((5, 12), complex)),
+                            st.just(np.zeros((5, 12), bool))),
+            **{k: OPTIONS[k] for k in ("window_periods", "rtol", "solver")}}
+
+
+@pytest.mark.parametrize("field", sorted(SIMULATE))
+@SETTINGS
+@given(data=st.data())
+def test_simulate_refuses_invalid_values(field, data, invalid_inputs):
+    kwargs = dict(disk=bj.Disk(), crack=bj.Crack(), **TINY)
+    kwargs[field] = data.draw(SIMULATE[field])
+    _refused(lambda: bj.simulate(**kwargs), field, "Crack", "IMEX", counter=invalid_inputs,
+             group="simulate")
+
+
+SWEEP = {"depths": bad_batch(0.0, high=H, high_open=True),
+         "locations": bad_batch(0.0, high=L),
+         "seeds": bad_batch(integers=True),
+         "crack_blade": st.one_of(bad_int(0), st.integers(12, 100)),
+         "chunk_size": bad_int(1), "progress": BAD_BOOL, "checkpoint_dir": FOLDER,
+         "recompute_stale": BAD_BOOL, "detection_factor": bad_real(0.0, low_open=True),
+         **OPTIONS}
+
+
+@pytest.mark.parametrize("field", sorted(SWEEP))
+@SETTINGS
+@given(data=st.data())
+def test_sweep_refuses_invalid_values(field, data, invalid_inputs):
+    kwargs = dict(depths=[1e-3], locations=[0.05], seeds=[0], progress=False, **TINY)
+    kwargs[field] = data.draw(SWEEP[field])
+    _refused(lambda: bj.sweep(bj.Disk(), **kwargs), field, "Crack", "IMEX", counter=invalid_inputs,
+             group="sweep")
+
+
+MONTECARLO = {
+    "depths": bad_batch(0.0, low_open=True, high=H, high_open=True),
+    "locations": bad_batch(0.0, high=L), "n_seeds": bad_int(2), "n_healthy": bad_int(0),
+    "base_seed": bad_int(0), "noise_seed": bad_int(0), "blade_seed": bad_int(0),
+    "crack_blade": st.one_of(bad_int(0), st.integers(12, 100)), "random_blade": BAD_BOOL,
+    "false_alarm_target": bad_real(0.0, low_open=True, high=1.0, high_open=True),
+    "threshold": st.one_of(NOT_FINITE, _WORDS, st.booleans(), st.just([0.1, 0.2, 0.3]),
+                           st.just(["0.1"]), st.just([])),
+    "detection_factor": bad_real(0.0, low_open=True),
+    "pod_link": st.one_of(_WORDS, st.integers(), st.none(), st.just(bj.ExactSensor())),
+    "noise": st.one_of(_WORDS.filter(bool), st.booleans(), st.floats(max_value=-1e-9),
+                       st.just([None, None]), st.just([]), st.just({"type": "laser"}),
+                       st.just(bj.TipTiming.equally_spaced(4))),
+    "chunk_size": bad_int(1), "progress": BAD_BOOL, "checkpoint_dir": FOLDER,
+    "recompute_stale": BAD_BOOL, **{k: OPTIONS[k] for k in ("samples_per_period", "atol")}}
+
+
+@pytest.mark.parametrize("field", sorted(MONTECARLO))
+@SETTINGS
+@given(data=st.data())
+def test_montecarlo_refuses_invalid_values(field, data, invalid_inputs):
+    kwargs = dict(depths=[1e-3], locations=[0.05], n_seeds=2, progress=False, **TINY)
+    kwargs[field] = data.draw(MONTECARLO[field])
+    names = (field, "Crack", "noise", "sensor", "TipTiming", "WhiteNoise")
+    _refused(lambda: bj.montecarlo(bj.Disk(), **kwargs), *names, counter=invalid_inputs,
+             group="montecarlo")
+
+
+RUN_CASES = {"depths": bad_batch(0.0, high=H, high_open=True), "locations": bad_batch(0.0, high=L),
+             "seeds": bad_batch(integers=True), "blades": bad_batch(integers=True, high=12),
+             "options": st.one_of(st.none(), _WORDS, st.just({})), "chunk_size": bad_int(1),
+             "progress": BAD_BOOL, "checkpoint_dir": FOLDER,
+             "measurement": st.one_of(_WORDS, st.integers(), st.just(bj.Disk())),
+             "measurement_seed": bad_int(0), "recompute_stale": BAD_BOOL,
+             "disk": st.one_of(st.none(), st.just(bj.Crack()))}
+
+
+@pytest.mark.parametrize("field", sorted(RUN_CASES))
+@SETTINGS
+@given(data=st.data())
+def test_run_cases_refuses_invalid_values(field, data, invalid_inputs):
+    kwargs = dict(disk=bj.Disk(), depths=[1e-3], locations=[0.05], seeds=[0], blades=[0],
+                  options=bj.SolveOptions(**TINY), progress=False)
+    kwargs[field] = data.draw(RUN_CASES[field])
+    _refused(lambda: bj.run_cases(**kwargs), field, "Crack", counter=invalid_inputs,
+             group="run_cases")
+
+
+def test_batches_of_unequal_length_are_refused():
+    with pytest.raises(ValueError, match="one length"):
+        bj.run_cases(bj.Disk(), depths=[1e-3, 1e-3], locations=[0.05], seeds=[0], blades=[0],
+                     options=bj.SolveOptions(**TINY))
+
+
+# --- every key of the TOML files -------------------------------------------------------------
+
+
+def _toml(value) -> str:
+    """A TOML literal of `value`; None is left out by the callers (TOML has no null)."""
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, datetime.date):
+        return value.isoformat()
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{json.dumps(str(k))} = {_toml(v)}" for k, v in value.items()) + "}"
+    raise TypeError(value)
+
+
+def _tomlable(value) -> bool:
+    try:
+        _toml(value)
+    except TypeError:
+        return False
+    return True
+
+
+BAD_TOML = st.one_of(
+    _WORDS, st.booleans(), st.lists(st.floats(0.1, 1.0), max_size=2), st.just(datetime.date(2019, 5, 27)),
+    st.just({"x": 1}), NOT_FINITE, st.floats(-10.0, 0.0), st.integers(-10, 0), st.just(2.5))
+
+
+def _toml_values(strategy):
+    """The invalid values a TOML file can hold (TOML has no None, complex or mixed arrays)."""
+    return strategy.filter(_tomlable)
+
+
+# [disk] keys: every Disk field (its Python strategy, as TOML), and every law key.
+TOML_DISK = {k: _toml_values(v) for k, v in DISK_FIELDS.items()
+             if k not in ("tenon_law", "gap_law", "shroud_law", "breathing_law")}
+TOML_DISK.update({k: _toml_values(BAD_TOML) for k in ("tenon_law", "gap_law", "shroud_law",
+                                                       "breathing_law")})
+TOML_LAWS = {("shroud_law", "JenkinsElement", "exponent"): bad_real(1.0),
+             ("shroud_law", "MemorylessFriction", "sharpness"): bad_real(0.0, low_open=True),
+             ("shroud_law", "MemorylessFriction", "slip_velocity"): bad_real(0.0, low_open=True),
+             ("tenon_law", "MacroslipFriction", "slip_velocity"): bad_real(0.0, low_open=True),
+             ("gap_law", "UnilateralSpring", "smoothing"): bad_real(0.0, low_open=True),
+             ("breathing_law", "ResponseBreathing", "deflection_scale"):
+                 bad_real(0.0, low_open=True),
+             ("shroud_law", "JenkinsElement", "stiffness"): st.just(1.0),  # no such field
+             ("shroud_law", None, "type"): st.one_of(_WORDS, st.integers(), st.just(["Jenkins"]))}
+TOML_SWEEP = {k: _toml_values(SWEEP[k]) for k in ("depths", "locations", "seeds", "crack_blade",
+                                                  "chunk_size", "detection_factor")}
+TOML_SWEEP["checkpoint_dir"] = _toml_values(FOLDER)
+TOML_SOLVE = {k: _toml_values(OPTIONS[k]) for k in OPTIONS if k != "solver"}
+TOML_SOLVE["solver"] = st.one_of(st.integers(), st.just("rk4"), st.just(["IMEX"]), st.booleans())
+TOML_MONTECARLO = {k: _toml_values(MONTECARLO[k]) for k in _montecarlo._STUDY_KEYS
+                   if k in MONTECARLO}
+TOML_MONTECARLO["pod_link"] = st.one_of(_WORDS, st.integers(), st.just(["logit"]))
+TOML_SENSORS = {("white_noise", "std"): bad_real(0.0), ("white_noise", "tenon_std"): bad_real(0.0),
+                ("tip_timing", "probes"): bad_int(1), ("tip_timing", "probe_angles"):
+                    bad_batch(low=None), ("tip_timing", "std"): bad_real(0.0),
+                ("tip_timing", "n_harmonics"): bad_int(2, 5),
+                ("exact", "std"): st.just(1e-6),  # no such field
+                (None, "type"): st.one_of(_WORDS, st.integers(), st.just(["exact"]))}
+
+
+def test_every_toml_key_is_covered():
+    assert set(TOML_MONTECARLO) == _montecarlo._STUDY_KEYS
+    assert set(TOML_SOLVE) == _montecarlo._SOLVE_KEYS
+    assert set(TOML_SWEEP) == {"depths", "locations", "seeds", "crack_blade", "chunk_size",
+                               "checkpoint_dir", "detection_factor"}
+    assert set(TOML_DISK) == {f.name for f in dataclasses.fields(bj.Disk)}
+    law_fields = {(key, cls.__name__, f.name) for key, cls in (
+        ("shroud_law", bj.JenkinsElement), ("shroud_law", bj.MemorylessFriction),
+        ("tenon_law", bj.MacroslipFriction), ("gap_law", bj.UnilateralSpring),
+        ("breathing_law", bj.ResponseBreathing)) for f in dataclasses.fields(cls)}
+    assert law_fields <= set(TOML_LAWS)
+    sensor_fields = {("white_noise", f.name) for f in dataclasses.fields(bj.WhiteNoise)} | {
+        ("tip_timing", f.name) for f in dataclasses.fields(bj.TipTiming)} | {("tip_timing",
+                                                                            "probes")}
+    assert sensor_fields <= set(TOML_SENSORS)
+
+
+SOLVE_BASE = {"transient_periods": "1", "window_periods": "2", "samples_per_period": "16"}
+SWEEP_BASE = {"sweep": {"depths": "[1e-3]", "locations": "[0.05]"}, "solve": SOLVE_BASE}
+MC_BASE = {"montecarlo": {"depths": "[1e-3]", "locations": "[0.05]", "n_seeds": "2"},
+           "solve": SOLVE_BASE}
+
+
+def _config(base: dict, table: str | None = None, key: str | None = None, value=None) -> str:
+    """TOML text of `base` ({table: {key: literal}}) with `key` of `table` set to `value`."""
+    tables = {name: dict(body) for name, body in base.items()}
+    if table is not None:
+        tables.setdefault(table, {})[key] = _toml(value)
+    return "".join(f"[{name}]\n" + "".join(f"{k} = {v}\n" for k, v in body.items())
+                   for name, body in tables.items())
+
+
+def _sweep_args(path, out):
+    return argparse.Namespace(config=path, out=out, chunk_size=None, no_progress=True,
+                              recompute_stale=False, transient_periods=None, window_periods=None,
+                              samples_per_period=None, solver=None, rtol=None)
+
+
+def _run_sweep_config(tmp_path_factory, text):
+    folder = tmp_path_factory.mktemp("toml")
+    (folder / "c.toml").write_text(text)
+    return cli._sweep_config(_sweep_args(folder / "c.toml", folder / "out"))
+
+
+@pytest.mark.parametrize("table,key", sorted(
+    [("disk", k) for k in TOML_DISK] + [("sweep", k) for k in TOML_SWEEP]
+    + [("solve", k) for k in TOML_SOLVE]))
+@SETTINGS
+@given(data=st.data())
+def test_sweep_toml_refuses_invalid_values(table, key, data, tmp_path_factory, invalid_inputs):
+    strategy = {"disk": TOML_DISK, "sweep": TOML_SWEEP, "solve": TOML_SOLVE}[table][key]
+    text = _config(SWEEP_BASE, table, key, data.draw(strategy))
+    _refused(lambda: _run_sweep_config(tmp_path_factory, text), key, "Crack",
+             counter=invalid_inputs, group="TOML")
+
+
+@pytest.mark.parametrize("law,cls,key", sorted(TOML_LAWS, key=str))
+@SETTINGS
+@given(data=st.data())
+def test_toml_law_tables_refuse_invalid_values(law, cls, key, data, invalid_inputs):
+    value = data.draw(_toml_values(TOML_LAWS[(law, cls, key)]))
+    body = (f'type = "{cls}"\n' if cls else "") + f"{key} = {_toml(value)}\n"
+    table = tomllib.loads(f"[disk.{law}]\n{body}")["disk"]
+    _refused(lambda: cli.disk_from_table(table), key, law, counter=invalid_inputs, group="TOML")
+
+
+@pytest.mark.parametrize("key", sorted(TOML_MONTECARLO))
+@SETTINGS
+@given(data=st.data())
+def test_montecarlo_toml_refuses_invalid_values(key, data, invalid_inputs):
+    value = data.draw(TOML_MONTECARLO[key])
+    config = tomllib.loads(_config(MC_BASE, "montecarlo", key, value))
+
+    def load_and_run():
+        disk, kwargs = _montecarlo.config_kwargs(config, "c.toml")
+        bj.montecarlo(disk, progress=False, **kwargs)
+
+    _refused(load_and_run, key, "Crack", "noise", counter=invalid_inputs, group="TOML")
+
+
+@pytest.mark.parametrize("kind,key", sorted(TOML_SENSORS, key=str))
+@SETTINGS
+@given(data=st.data())
+def test_toml_sensor_tables_refuse_invalid_values(kind, key, data, invalid_inputs):
+    value = data.draw(_toml_values(TOML_SENSORS[(kind, key)]))
+    extra = "" if kind is None else f'type = "{kind}"\n'
+    if kind == "white_noise" and key != "std":
+        extra += "std = 1e-6\n"
+    if kind == "tip_timing" and key not in ("probes", "probe_angles"):
+        extra += "probes = 12\n"
+    text = _config(MC_BASE) + f"[[sensors]]\n{extra}{key} = {_toml(value)}\n"
+    config = tomllib.loads(text)
+    _refused(lambda: _montecarlo.config_kwargs(config, "c.toml"), key, "sensor",
+             counter=invalid_inputs, group="TOML")
+
+
+@pytest.mark.parametrize("table,value,name", [
+    ("disk", 5, "disk"), ("sweep", [1], "sweep"), ("solve", "fast", "solve"),
+    ("output", 3, "output"), ("output", {"folder": 3}, "folder"),
+    ("output", {"folder": ["a"]}, "folder"), ("output", {"folder": ""}, "folder"),
+    ("output", {"name": "x"}, "output")])
+def test_toml_tables_of_the_wrong_kind_are_refused(table, value, name, tmp_path,
+                                                   invalid_inputs, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the default output folder would be created here
+    base = {k: v for k, v in SWEEP_BASE.items() if k != table}
+    text = f"{table} = {_toml(value)}\n" + _config(base)
+    (tmp_path / "c.toml").write_text(text)
+    _refused(lambda: cli._sweep_config(_sweep_args(tmp_path / "c.toml", None)), name,
+             counter=invalid_inputs, group="TOML")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"]  # nothing was created
+
+
+GROUPS = ("Disk", "laws", "Crack", "SolveOptions", "IMEX", "sensors", "simulate", "sweep",
+          "montecarlo", "run_cases", "TOML")
+
+
+def test_the_count_of_invalid_inputs(invalid_inputs):
+    """Runs last in this file: every group was tried, some 1100 inputs in all (the counts are
+    printed at the end of the session)."""
+    if not all(invalid_inputs[g] for g in GROUPS):
+        pytest.skip("only part of this file ran")
+    assert sum(invalid_inputs[g] for g in GROUPS) >= 1000, dict(invalid_inputs)
