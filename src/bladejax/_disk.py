@@ -14,7 +14,7 @@ import numpy as np
 
 from ._contact import AbstractShroudLaw, JenkinsElement, MacroslipFriction, UnilateralSpring
 from ._breathing import AbstractBreathingLaw, CosineBreathing
-from ._validate import boolean, choice, host_int, instance, integer, is_traced, real
+from ._validate import boolean, choice, host_bool, host_int, instance, integer, is_traced, real
 
 
 def _host_bound(value) -> float | None:
@@ -92,7 +92,7 @@ class Disk(eqx.Module):
     gap_left: float = 5e-6
     gap_right: float = 5e-6
     mistuning_std: float = 0.01
-    spin_softening: bool = eqx.field(default=False, static=True)
+    spin_softening: bool = eqx.field(default=False, static=True, converter=host_bool)
     crack_base: Literal["rotating", "static"] = eqx.field(default="rotating", static=True)
     tenon_law: MacroslipFriction = MacroslipFriction()
     gap_law: UnilateralSpring = UnilateralSpring()

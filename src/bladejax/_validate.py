@@ -217,6 +217,12 @@ def host_int(value):
     return value
 
 
+def host_bool(value):
+    """Converter of a static flag: a numpy bool becomes a Python bool; anything else is left as
+    given, for `__check_init__` to refuse."""
+    return bool(value) if isinstance(value, np.bool_) else value
+
+
 def folder(label: str, value) -> Path | None:
     """Check an optional folder argument: None, a non-empty str or an os.PathLike."""
     if value is None:
