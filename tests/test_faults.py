@@ -324,9 +324,9 @@ import jax
 jax.config.update("jax_enable_x64", True)
 from bladejax import _batch, cli
 real = _batch._chunk_features
-def slow(*args):  # a chunk that takes half a second more, so that signals land in a chunk
+def slow(*args):  # a chunk that takes a second more, so that the signal lands in chunk 2
     out = jax.block_until_ready(real(*args))
-    time.sleep(0.5)
+    time.sleep(1.0)
     return out
 _batch._chunk_features = slow
 # The devices of the parent test process (the command line would expose every core): the
@@ -368,6 +368,7 @@ def test_sigterm_keeps_the_chunks_and_a_second_process_is_refused(tmp_path, solv
     assert "stopped by SIGTERM after" in stderr and "Run the same command again" in stderr
     done = _chunks(ckpt)
     assert 1 <= len(done) < N_CHUNKS, done  # stopped after the chunk in progress was written
+    assert f"after {2 * len(done)} of 6 cases; the {len(done)} finished chunks" in stderr, stderr
     assert sorted(_assert_intact(ckpt)) == done
     assert not (out / "results.nc").exists()
     resumed = _sweep(ckpt)  # the lock went with the process; the rerun resumes

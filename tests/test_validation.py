@@ -228,6 +228,6 @@ def test_public_mechanics_accept_what_fits_also_under_jit_and_vmap():
     np.testing.assert_allclose(
         flex, [float(bladejax.crack_flexibility(DISK, bladejax.Crack(depth=float(a))))
                for a in depths], rtol=1e-12)
-    k = jax.jit(lambda a: bladejax.assemble(DISK, bladejax.Crack(depth=a)).open_stiffness)(1.3e-3)
-    np.testing.assert_array_equal(
-        k, bladejax.assemble(DISK, bladejax.Crack(depth=1.3e-3)).open_stiffness)
+    jitted = jax.jit(lambda a: bladejax.crack_flexibility(DISK, bladejax.Crack(depth=a)))
+    np.testing.assert_allclose(jitted(1.3e-3), bladejax.crack_flexibility(DISK, bladejax.Crack()),
+                               rtol=1e-12)

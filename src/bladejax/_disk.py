@@ -42,8 +42,11 @@ _DISK_FIELDS = (
 class Disk(eqx.Module):
     """A bladed disk: N blades, each a tenon and a blade trunk (MODEL.md §1, Table 1 defaults).
 
-    All fields are SI. Scalar fields may be replaced by arrays (e.g. with `eqx.tree_at`) to sweep
-    them under `jax.vmap`; `n_blades`, `engine_order` and the law Modules are structural (static).
+    All fields are SI. A float field takes a real number (Python or numpy; bool, str, complex,
+    lists and None are refused with a TypeError, NaN and out-of-range values with a ValueError)
+    or a real array, to sweep it under `jax.vmap` (e.g. set with `eqx.tree_at`); `n_blades` and
+    `engine_order` are integers (not floats), and they and the law Modules are structural
+    (static).
 
     **Geometry and material:** `length` L, `width` W, `thickness` H of the blade trunk (m);
     `disk_radius` R (m); `youngs_modulus` E (Pa) [choice: 7.1e10, aluminium alloy];

@@ -167,7 +167,8 @@ class TipTiming(AbstractSensor):
     least squares (`tip_timing_harmonics`); harmonics above `n_harmonics`, the spectrum and the
     tenon features are not measured (NaN).
 
-    **Arguments:** `probe_angles`: casing angles of the probes (rad); `std`: noise per passage
+    **Arguments:** `probe_angles`: casing angles of the probes (rad), a non-empty 1-D sequence
+    or array of finite numbers (one number is refused: write `[0.0]`); `std`: noise per passage
     (m), ≥ 0; `n_harmonics`: harmonics fitted, 2 … 5 (the 2x indicator needs 2; 2H + 1 distinct
     sample phases are needed, i.e. 5 probes for 2 harmonics and 11 for 5 at engine order 1).
     `TipTiming.equally_spaced(n_probes, ...)` spaces the probes evenly round the casing.
