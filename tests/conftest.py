@@ -11,6 +11,10 @@ import tempfile
 import jax
 
 jax.config.update("jax_enable_x64", True)
+# One CPU device in this process, as before `import bladejax` exposed every core (_devices.py):
+# the in-process tests compare sweeps with one-device solves to the last bits. Subprocesses
+# (the command line) still get bladejax's default, every core.
+jax.config.update("jax_num_cpu_devices", 1)
 
 _CACHE = tempfile.mkdtemp(prefix="bladejax-test-jax-cache-")
 os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE  # for the subprocesses

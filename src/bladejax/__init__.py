@@ -2,7 +2,17 @@
 
 float64 is recommended for the physics (`jax.config.update("jax_enable_x64", True)` before any
 computation); the CLI and the tests turn it on, the library does not force it on importers.
+
+Importing bladejax exposes every local CPU core as a jax device and turns on a per-user
+persistent compilation cache, unless the user chose otherwise (`_devices.py`).
 """
+
+# --- scale hook: before anything can start jax's backend (_devices.py) ---
+from ._devices import configure_on_import as _configure_on_import
+
+_configure_on_import()
+from ._devices import compilation_cache as compilation_cache  # noqa: E402
+# --- end scale hook ---
 
 from ._beam import (
     blade_damping as blade_damping,

@@ -6,9 +6,9 @@ With a `checkpoint_dir`, every finished chunk is written to disk at once; a reru
 arguments loads those chunks instead of solving them again, so an interrupted sweep loses nothing
 it had computed, and a different chunk size or a resume gives the same numbers.
 
-With several local devices (GPUs, or CPU cores exposed as host devices by
-`XLA_FLAGS=--xla_force_host_platform_device_count=N`, which the command line sets) each chunk is
-split evenly over them (`jax.shard_map`): each device runs the same vmapped solve on its share.
+With several local devices (GPUs, or CPU cores exposed as host devices: `import bladejax` does
+it before jax starts, see `_devices.py`; or `XLA_FLAGS=--xla_force_host_platform_device_count=N`)
+each chunk is split evenly over them (`jax.shard_map`): each device runs the same vmapped solve on its share.
 XLA compiles that program differently from the one-device program, so the numbers then agree
 with a one-device run (and with `simulate`) to the solver's tolerance, not to the last bit; for
 a given number of devices they still do not depend on the chunk size. The number of devices is
@@ -28,6 +28,7 @@ import numpy as np
 from ._disk import Crack, Disk
 from ._dynamics import assemble
 from ._features import Features
+from ._devices import resolve_devices
 from ._solve import SolveOptions, solve_features, solve_window, zero_state
 
 
@@ -136,10 +137,58 @@ def _progress(total: int, enabled: bool):
     return tqdm(total=total, unit="case", desc="bladejax", smoothing=0.0)
 
 
+def _chunk_cases(cases: dict, start: int, stop: int, width: int) -> dict:
+    """The cases of chunk [start, stop), padded with its last case to `width` (compile once)."""
+    idx = np.arange(start, start + width).clip(max=stop - 1)
+    return {"index": idx, "n": stop - start, **{k: v[idx] for k, v in cases.items()}}
+
+
+def solve_chunk(disk: Disk, chunk: dict, options: SolveOptions, measurement, measurement_seed,
+                devices: tuple) -> Features:
+    """The Features (numpy, trimmed to the chunk) of one chunk from `_chunk_cases`."""
+    dtype = jnp.result_type(float)
+    with jax.default_device(devices[0]):
+        args = (disk, jnp.asarray(chunk["depth"], dtype), jnp.asarray(chunk["location"], dtype),
+                jnp.asarray(chunk["seed"]), jnp.asarray(chunk["blade"]),
+                jnp.asarray(zero_state(disk), dtype), float(disk.period), options)
+        if measurement is not None:
+            root = jax.random.PRNGKey(int(measurement_seed))
+            keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(
+                jnp.asarray(chunk["index"], dtype=jnp.uint32))
+        else:
+            keys = None
+        out = _chunk_features(*args, measurement, keys, devices)
+    return jax.tree.map(lambda a: np.asarray(a)[: chunk["n"]], out)
+
+
+def _load_chunk(path: Path) -> Features:
+    with np.load(path) as data:
+        return Features(**{k: data[k] for k in Features.__dataclass_fields__})
+
+
+def _save_chunk(path: Path, piece: Features) -> None:
+    # A name of this process's own: two workers given the same chunk (a worker presumed dead
+    # that was not) never write into one file; os.replace then makes the chunk appear whole.
+    tmp = path.with_suffix(f".partial-{os.getpid()}.npz")
+    np.savez(tmp, **{k: getattr(piece, k) for k in Features.__dataclass_fields__})
+    os.replace(tmp, path)  # atomic: a killed run never leaves a half chunk
+
+
+def _chunk_task(disk, chunk, options, measurement, measurement_seed, n_devices, x64, path):
+    """One chunk on a Dask worker: the same solve as in process, on `n_devices` of its local
+    devices; writes the chunk's checkpoint (if `path`) before returning it."""
+    jax.config.update("jax_enable_x64", x64)  # a worker process starts with jax's default
+    piece = solve_chunk(disk, chunk, options, measurement, measurement_seed,
+                        resolve_devices(n_devices))
+    if path is not None:
+        _save_chunk(Path(path), piece)
+    return piece
+
+
 def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOptions,
               chunk_size: int = 64, progress: bool = True,
               checkpoint_dir: str | os.PathLike | None = None, measurement=None,
-              measurement_seed: int = 0) -> Features:
+              measurement_seed: int = 0, devices=None, executor=None) -> Features:
     """Solve a flat list of cases and return their Features with a leading case axis.
 
     **Arguments:**
@@ -148,7 +197,8 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     - `options`: SolveOptions. `chunk_size`: cases per vmapped solve (bounds memory); with
       several devices, best a multiple of their number (a chunk is padded to one).
     - `progress`: show a progress bar (cases done, time left).
-    - `checkpoint_dir`: folder for finished chunks (resumable), or None.
+    - `checkpoint_dir`: folder for finished chunks (resumable), or None. With an `executor`, a
+      folder every worker can write (a shared file system on a cluster).
     - `measurement`: None (the features of the exact windows), or a sensor model applied to the
       windows inside the batched solve, before the features: an equinox Module (static, part of
       the fingerprint) with a method `features(blade, tenon, key, *, period, options, status,
@@ -156,6 +206,13 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
       (see `bladejax.WhiteNoise`, `bladejax.TipTiming`). Its leaves may add leading axes.
     - `measurement_seed`: case i gets the key `fold_in(PRNGKey(measurement_seed), i)`, i its
       index in the flat case list: a chunk size or a resume does not change the noise.
+    - `devices`: the devices every chunk is split over: None (every local device; bladejax
+      exposes each CPU core as one when imported before jax starts), a count n (the first n),
+      or a sequence of jax devices. The numbers depend on how many (not on which). With an
+      `executor`: None or a count, per worker.
+    - `executor`: None (this process), or a `dask.distributed.Client` or a scheduler address
+      ("tcp://host:8786"): each chunk is then a task on the cluster's workers; the result is
+      the same as in process on the same number of devices (`_executor.py`).
     """
     dtype = jnp.result_type(float)
     cases = {"depth": np.asarray(depths, dtype=float), "location": np.asarray(locations, float),
@@ -169,56 +226,79 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
         Crack(blade=int(blade), depth=float(depth), location=float(location)).validate(disk)
     chunk_size = int(min(chunk_size, max(n, 1)))
 
+    # --- scale hook: where the chunks run (_devices.py, _executor.py) ---
+    client = owned = None
+    if executor is None:
+        devices = resolve_devices(devices)
+        n_devices = len(devices)
+    else:
+        from ._executor import connect, devices_per_worker
+
+        if devices is not None and (isinstance(devices, bool) or not isinstance(
+                devices, (int, np.integer))):
+            raise ValueError(f"devices = {devices!r} is not allowed with an executor: None or "
+                             "a number of devices per worker.")
+        client, owned = connect(executor)
+        n_devices = devices_per_worker(client, None if devices is None else int(devices))
+    # --- end scale hook ---
+
     store = None
     if checkpoint_dir is not None:
         store = Path(checkpoint_dir)
         store.mkdir(parents=True, exist_ok=True)
-        key = _fingerprint(disk, cases, options, measurement, measurement_seed,
-                           len(jax.local_devices()))
+        key = _fingerprint(disk, cases, options, measurement, measurement_seed, n_devices)
         manifest = store / "manifest.json"
         if manifest.exists() and json.loads(manifest.read_text())["fingerprint"] != key:
             raise ValueError(f"checkpoint_dir {str(store)!r} holds a different study; use a new "
                              "folder or delete it.")
         manifest.write_text(json.dumps({"fingerprint": key, "n_cases": n}))
 
-    devices = tuple(jax.local_devices())
     # Every device gets the same share of at least MIN_WIDTH cases (padding the chunk if needed).
-    width = max(chunk_size, MIN_WIDTH * len(devices))
-    width = -(-width // len(devices)) * len(devices)
-    y0 = jnp.asarray(zero_state(disk), dtype)
-    period = float(disk.period)
+    # The width is at least MIN_WIDTH: XLA compiles a batch of one differently (other reduction
+    # order in the step-size controller), and batched results must not depend on the batch.
+    width = max(chunk_size, MIN_WIDTH * n_devices)
+    width = -(-width // n_devices) * n_devices
     bar = _progress(n, progress)
-    pieces = []
+    pieces, todo = {}, {}
     for start in range(0, n, chunk_size):
         stop = min(start + chunk_size, n)
         # Chunks are named by their case range; a resume with another chunk size recomputes.
         path = None if store is None else store / f"cases_{start:08d}_{stop:08d}.npz"
         if path is not None and path.exists():
-            with np.load(path) as data:
-                piece = Features(**{k: data[k] for k in Features.__dataclass_fields__})
+            pieces[start] = _load_chunk(path)
+            if bar is not None:
+                bar.update(stop - start)
         else:
-            # Pad with the last case to the fixed width (compile once). The width is at least
-            # MIN_WIDTH: XLA compiles a batch of one differently (other reduction order in the
-            # step-size controller), and batched results must not depend on the batch.
-            idx = np.arange(start, start + width).clip(max=stop - 1)
-            args = (disk, jnp.asarray(cases["depth"][idx], dtype),
-                    jnp.asarray(cases["location"][idx], dtype), jnp.asarray(cases["seed"][idx]),
-                    jnp.asarray(cases["blade"][idx]), y0, period, options)
-            if measurement is not None:
-                root = jax.random.PRNGKey(int(measurement_seed))
-                keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(
-                    jnp.asarray(idx, dtype=jnp.uint32))
-            else:
-                keys = None
-            out = _chunk_features(*args, measurement, keys, devices)
-            piece = jax.tree.map(lambda a: np.asarray(a)[: stop - start], out)
+            todo[start] = (stop, path)
+
+    if client is None:
+        for start, (stop, path) in todo.items():
+            pieces[start] = solve_chunk(disk, _chunk_cases(cases, start, stop, width), options,
+                                        measurement, measurement_seed, devices)
             if path is not None:
-                tmp = path.with_suffix(".partial.npz")
-                np.savez(tmp, **{k: getattr(piece, k) for k in Features.__dataclass_fields__})
-                os.replace(tmp, path)  # atomic: a killed run never leaves a half chunk
-        pieces.append(piece)
-        if bar is not None:
-            bar.update(stop - start)
+                _save_chunk(path, pieces[start])
+            if bar is not None:
+                bar.update(stop - start)
+    else:
+        from ._executor import map_chunks
+
+        x64 = dtype == jnp.float64
+        tag = _fingerprint(disk, cases, options, measurement, measurement_seed, n_devices)[:16]
+        tasks = {f"bladejax-{tag}-{start}-{stop}": (
+            disk, _chunk_cases(cases, start, stop, width), options, measurement,
+            measurement_seed, n_devices, x64, None if path is None else str(path))
+            for start, (stop, path) in todo.items()}
+        starts = {k: start for k, start in zip(tasks, todo)}
+        try:
+            for k, piece in map_chunks(client, _chunk_task, tasks):
+                start = starts[k]
+                pieces[start] = piece
+                if bar is not None:
+                    bar.update(todo[start][0] - start)
+        finally:
+            if owned:
+                client.close()
     if bar is not None:
         bar.close()
-    return jax.tree.map(lambda *xs: np.concatenate(xs, axis=0), *pieces)
+    return jax.tree.map(lambda *xs: np.concatenate(xs, axis=0),
+                        *(pieces[start] for start in sorted(pieces)))

@@ -692,7 +692,7 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_
                checkpoint_dir: str | os.PathLike | None = None, transient_periods: int = 50,
                window_periods: int = 16, samples_per_period: int = 256, solver=None,
                rtol: float | None = None, atol: float | None = None,
-               max_steps: int = 2_000_000) -> MonteCarloResult:
+               max_steps: int = 2_000_000, devices=None, executor=None) -> MonteCarloResult:
     """A Monte Carlo mistuning study of crack detection, localisation and POD.
 
     **Arguments:**
@@ -716,6 +716,8 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_
     - `pod_link`: "log-logistic" (default, MIL-HDBK-1823A) or "log-normal", or an
       `AbstractPODLink`.
     - `chunk_size`, `progress`, `checkpoint_dir`: see `run_cases` (resumable with a folder).
+    - `devices`, `executor`: where the chunks run (every local device by default; Dask
+      workers with an executor): see `run_cases`.
     - The rest: see `SolveOptions`.
 
     **Returns:** a `MonteCarloResult`. Failed solves are reported (status), never raised.
@@ -776,7 +778,8 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_
     feats = run_cases(disk, depths=all_depth, locations=all_loc, seeds=all_seed,
                       blades=all_blade, options=options, chunk_size=chunk_size,
                       progress=progress, checkpoint_dir=checkpoint_dir, measurement=panel,
-                      measurement_seed=noise_seed)
+                      measurement_seed=noise_seed, devices=devices,
+                      executor=executor)  # scale hook
 
     # feats leaves: (case, sensor, draw, ...). Move the sensor axis first.
     def part(lo, hi, draw, shape):
@@ -1193,7 +1196,8 @@ def run_cli(args) -> int:
         "folder", Path("bladejax-output") / Path(args.config).stem))
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    result = montecarlo(disk, progress=not args.no_progress, **kwargs)
+    result = montecarlo(disk, progress=not args.no_progress, **kwargs,
+                        **getattr(args, "scale", {}))  # scale hook: devices, executor
     elapsed = time.perf_counter() - t0
     result.save(out / "results.nc")
     figures = plot_montecarlo(result, out / "figures")

@@ -118,7 +118,7 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
           checkpoint_dir: str | os.PathLike | None = None, detection_factor: float = 2.0,
           transient_periods: int = 50, window_periods: int = 16, samples_per_period: int = 256,
           solver=None, rtol: float | None = None, atol: float | None = None,
-          max_steps: int = 2_000_000) -> SweepResult:
+          max_steps: int = 2_000_000, devices=None, executor=None) -> SweepResult:
     """Solve the grid crack depth × crack location × mistuning seed in one vmapped solve.
 
     Every seed's uncracked disk is solved too, as the reference the changes are measured
@@ -131,6 +131,8 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
     - `crack_blade`: index of the cracked blade, in [0, N).
     - `chunk_size`, `progress`, `checkpoint_dir`: see `run_cases` (resumable when a folder is
       given).
+    - `devices`, `executor`: where the chunks run (every local device by default; Dask
+      workers with an executor): see `run_cases`.
     - `detection_factor`: a crack is detected when the 2x indicator exceeds this factor times
       the same disk's uncracked indicator (-).
     - The rest: see `SolveOptions`.
@@ -157,7 +159,8 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
     blades = np.full(all_seed.shape, crack_blade)
     features = run_cases(disk, depths=all_depth, locations=all_loc, seeds=all_seed,
                          blades=blades, options=options, chunk_size=chunk_size,
-                         progress=progress, checkpoint_dir=checkpoint_dir)
+                         progress=progress, checkpoint_dir=checkpoint_dir,
+                         devices=devices, executor=executor)  # scale hook
     shape = d.shape
     reference = Features(**{k: getattr(features, k)[:n_ref] for k in Features.__dataclass_fields__})
     cracked = Features(**{k: getattr(features, k)[n_ref:].reshape(shape + getattr(features, k).shape[1:])

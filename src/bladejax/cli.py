@@ -1,8 +1,8 @@
 """The `bladejax` command line: the main job (`run`) and sweeps described in TOML files."""
 
 import argparse
+import contextlib
 import dataclasses
-import os
 import sys
 import time
 import tomllib
@@ -40,6 +40,50 @@ def _add_solve_flags(p: argparse.ArgumentParser) -> None:
     g.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
+# --- scale hook: where a study runs (_devices.py, _executor.py) ---
+def _add_scale_flags(p: argparse.ArgumentParser, executor: bool = True) -> None:
+    g = p.add_argument_group("where it runs")
+    g.add_argument("--devices", type=int, metavar="N", help="local devices every chunk is split "
+                   "over (default: every core of this process, or of each Dask worker)")
+    g.add_argument("--no-compile-cache", action="store_true", help="do not use the per-user "
+                   "persistent compilation cache (also: BLADEJAX_NO_COMPILE_CACHE=1)")
+    if executor:
+        x = g.add_mutually_exclusive_group()
+        x.add_argument("--scheduler", metavar="ADDRESS", help="run the chunks as tasks on the "
+                       "Dask cluster of this scheduler (e.g. tcp://10.0.0.5:8786); needs "
+                       "bladejax[dask]")
+        x.add_argument("--workers", type=int, metavar="N", help="run the chunks on a local Dask "
+                       "cluster of N worker processes (each with its share of the cores)")
+
+
+@contextlib.contextmanager
+def _scale(args):
+    """The `devices`/`executor` keywords of the study from the flags; a --workers cluster
+    lives as long as the study."""
+    if getattr(args, "no_compile_cache", False):
+        from ._devices import compilation_cache
+
+        compilation_cache(False)
+    kwargs = {}
+    if getattr(args, "devices", None) is not None:
+        kwargs["devices"] = args.devices
+    if getattr(args, "scheduler", None) is not None:
+        kwargs["executor"] = args.scheduler
+    if getattr(args, "workers", None) is None:
+        yield kwargs
+        return
+    from ._executor import local_cluster
+
+    client = local_cluster(args.workers, args.devices)
+    try:
+        yield {**kwargs, "executor": client}
+    finally:
+        cluster = client.cluster
+        client.close()
+        cluster.close()
+# --- end scale hook ---
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="bladejax",
@@ -64,6 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seeds", type=_ints, default=[0], help="mistuning seeds (default 0)")
     run.add_argument("--crack-blade", type=int, default=0, help="cracked blade index (default 0)")
     _add_solve_flags(run)
+    _add_scale_flags(run, executor=False)
 
     sw = sub.add_parser(
         "sweep", help="run a sweep described in a TOML file (see sweeps/*.toml)",
@@ -76,7 +121,10 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", type=Path, help="output folder (default: [output] folder of the "
                     "config, else ./bladejax-output/<config name>)")
     _add_solve_flags(sw)
+    _add_scale_flags(sw)
     _add_montecarlo_parser(sub)
+    if "montecarlo" in sub.choices:
+        _add_scale_flags(sub.choices["montecarlo"])
     return parser
 
 
@@ -128,13 +176,14 @@ def _solve_kwargs(args, table: dict | None = None) -> dict:
     return out
 
 
-def _execute(disk, sweep_kwargs: dict, solve_kwargs: dict, out: Path, progress: bool) -> int:
+def _execute(disk, sweep_kwargs: dict, solve_kwargs: dict, out: Path, progress: bool,
+             scale_kwargs: dict) -> int:
     from ._plots import plot_sweep
     from ._sweep import sweep
 
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    result = sweep(disk, progress=progress, **sweep_kwargs, **solve_kwargs)
+    result = sweep(disk, progress=progress, **sweep_kwargs, **solve_kwargs, **scale_kwargs)
     elapsed = time.perf_counter() - t0
     result.save(out / "results.nc")
     figures = plot_sweep(result, out / "figures")
@@ -156,7 +205,8 @@ def _run(args) -> int:
                     "seeds": args.seeds, "crack_blade": args.crack_blade}
     if args.chunk_size is not None:
         sweep_kwargs["chunk_size"] = args.chunk_size
-    return _execute(Disk(), sweep_kwargs, _solve_kwargs(args), args.out, not args.no_progress)
+    return _execute(Disk(), sweep_kwargs, _solve_kwargs(args), args.out, not args.no_progress,
+                    args.scale)
 
 
 def _sweep_config(args) -> int:
@@ -177,22 +227,12 @@ def _sweep_config(args) -> int:
     out = args.out or Path(config.get("output", {}).get(
         "folder", Path("bladejax-output") / args.config.stem))
     return _execute(disk, sweep_kwargs, _solve_kwargs(args, config.get("solve")), Path(out),
-                    not args.no_progress)
-
-
-def _expose_cores() -> None:
-    """Expose every core this process may use as a JAX host device, so that a sweep's chunks
-    are split over the cores (one case loop per device; bladejax._batch). Only effective before
-    jax starts its CPU backend; an XLA_FLAGS that already sets the count is left alone."""
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" not in flags:
-        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={cores}".strip()
+                    not args.no_progress, args.scale)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    _expose_cores()
+    # `import bladejax` (this package) has exposed every core as a jax device (_devices.py).
     import jax
 
     jax.config.update("jax_enable_x64", True)  # the physics needs float64
@@ -204,8 +244,9 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError:
         pass
     try:
-        return handlers[args.command](args)
-    except (ValueError, FileNotFoundError, tomllib.TOMLDecodeError) as err:
+        with _scale(args) as args.scale:  # scale hook
+            return handlers[args.command](args)
+    except (ValueError, FileNotFoundError, ImportError, tomllib.TOMLDecodeError) as err:
         print(f"bladejax {args.command}: error: {err}", file=sys.stderr)
         return 2
 

@@ -1,0 +1,147 @@
+"""Chunks of a study as Dask tasks, on worker processes of one machine or of a cluster.
+
+A study's chunks are independent: each is one call of the same jitted chunk solve. Here they
+become Dask tasks (`map_chunks`): the client submits the chunks that have no checkpoint yet,
+workers solve them (and, with a checkpoint folder they share, write each chunk's file
+atomically), and the client puts the pieces back in case order. A worker that dies takes only
+its running chunk with it: the scheduler gives that task to another worker (up to
+`distributed.scheduler.allowed-failures` deaths per task). A client that dies loses nothing that
+is on disk: the same call again loads the finished chunks and submits the others.
+
+This module knows nothing of the physics: it is given the task function and its arguments.
+Dask is an optional dependency (`pip install "bladejax[dask]"`).
+"""
+
+import os
+from collections.abc import Callable, Iterator
+
+from ._devices import local_cores
+
+CONNECT_TIMEOUT_S = 5.0
+
+try:
+    from distributed import WorkerPlugin as _WorkerPlugin
+except ImportError:  # Dask is optional; _distributed() says how to get it
+    _WorkerPlugin = object
+
+
+class WorkerDevices(_WorkerPlugin):
+    """Give each worker's jax CPU backend `n` devices, before its first task starts it.
+
+    An environment variable cannot do this alone: a spawned worker imports the client's main
+    module (and so bladejax, which picks every core) before the nanny applies its environment.
+    A plugin also configures the workers a nanny restarts after a crash.
+    """
+
+    name = "bladejax-devices"
+
+    def __init__(self, n: int):
+        self.n = int(n)
+
+    def setup(self, worker):
+        import jax
+
+        from ._devices import _backend_started
+
+        if not _backend_started():
+            jax.config.update("jax_num_cpu_devices", self.n)
+
+
+def _distributed():
+    try:
+        import distributed
+    except ImportError as err:
+        raise ImportError("executor= needs Dask: pip install \"bladejax[dask]\" (dask[distributed])."
+                          ) from err
+    return distributed
+
+
+def connect(executor) -> tuple[object, bool]:
+    """(client, owned) for `executor`: a `dask.distributed.Client` (used as is), or a
+    scheduler address such as "tcp://host:8786" (a new client, `owned`: close it after)."""
+    distributed = _distributed()
+    if isinstance(executor, distributed.Client):
+        return executor, False
+    if isinstance(executor, (str, os.PathLike)):
+        address = str(executor)
+        try:
+            return distributed.Client(address, timeout=CONNECT_TIMEOUT_S,
+                                      set_as_default=False), True
+        except (OSError, TimeoutError, ValueError) as err:
+            raise ValueError(
+                f"executor = {address!r}: no Dask scheduler answered within "
+                f"{CONNECT_TIMEOUT_S:g} s ({type(err).__name__}: {err}). Allowed: the address of "
+                "a running scheduler, e.g. 'tcp://10.0.0.5:8786' (printed by `dask scheduler`), "
+                "or a dask.distributed.Client.") from None
+    raise ValueError(f"executor = {executor!r} is not allowed: a dask.distributed.Client or a "
+                     "scheduler address string such as 'tcp://host:8786'.")
+
+
+def _local_device_count() -> int:
+    import jax
+
+    return len(jax.local_devices())
+
+
+def devices_per_worker(client, requested: int | None) -> int:
+    """How many local devices each worker splits a chunk over: `requested`, or, if None, the
+    count every connected worker has (they must agree: the count changes the last bits)."""
+    counts = client.run(_local_device_count)  # {worker address: count}
+    if not counts:
+        raise ValueError("the Dask cluster has no workers; start some (e.g. `dask worker "
+                         "ADDRESS`) or use --workers N for a local cluster.")
+    if requested is not None:
+        fewest = min(counts.values())
+        if not 1 <= requested <= fewest:
+            raise ValueError(f"devices = {requested} is out of range for this cluster: allowed "
+                             f"1 to {fewest} (the fewest local devices of a worker).")
+        return int(requested)
+    if len(set(counts.values())) > 1:
+        raise ValueError(f"the workers have different numbers of local devices ({counts}); "
+                         "pass devices=N (per worker) so every chunk is solved the same way.")
+    return next(iter(counts.values()))
+
+
+def map_chunks(client, fn: Callable, tasks: dict, on_done: Callable | None = None) -> Iterator:
+    """Submit `fn(*args)` for every `tasks[key] = args` and yield (key, result) as each ends.
+
+    Keys name the tasks on the scheduler (a chunk resubmitted by a resumed client is the same
+    task). `on_done(key)` is called as each finishes (e.g. a progress bar).
+    """
+    distributed = _distributed()
+    futures = {client.submit(fn, *args, key=key, pure=False): key for key, args in tasks.items()}
+    try:
+        for future in distributed.as_completed(list(futures), loop=client.loop):
+            key = futures[future]
+            result = future.result()  # a task's own error is raised here, with its traceback
+            if on_done is not None:
+                on_done(key)
+            yield key, result
+            future.release()
+    finally:
+        client.cancel(list(futures))
+
+
+def local_cluster(n_workers: int, devices_per_worker: int | None = None):
+    """A `Client` of a `LocalCluster` of `n_workers` worker processes on this machine.
+
+    Each worker is one process (spawned, not forked: a forked jax runtime deadlocks) with one
+    task thread, and an XLA CPU backend of `devices_per_worker` devices (default: its share of
+    the cores, at least 1), so the workers together use every core once.
+    """
+    distributed = _distributed()
+    import dask
+
+    if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
+        raise ValueError(f"workers = {n_workers!r} is out of range: allowed integers >= 1.")
+    k = devices_per_worker or max(1, local_cores() // n_workers)
+    # Drop a count the client may have in XLA_FLAGS; each worker gets its own.
+    flags = [f for f in os.environ.get("XLA_FLAGS", "").split()
+             if "xla_force_host_platform_device_count" not in f]
+    env = {"XLA_FLAGS": " ".join(flags + [f"--xla_force_host_platform_device_count={k}"])}
+    with dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}):
+        cluster = distributed.LocalCluster(n_workers=n_workers, threads_per_worker=1,
+                                           processes=True, env=env, dashboard_address=None)
+    client = distributed.Client(cluster, set_as_default=False)
+    client.register_plugin(WorkerDevices(k))
+    return client

@@ -1,0 +1,109 @@
+"""Chunks as Dask tasks (_executor.py): same numbers as in process, a killed worker costs only
+its chunk, a wrong scheduler address fails fast."""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed")
+
+import bladejax as bj  # noqa: E402
+from bladejax._executor import local_cluster  # noqa: E402
+
+# The sizes and chunk of test_sweep.py (the suite compiles that program once); 12 cases make
+# 3 chunks of 4.
+SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
+SWEEP = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3, 5, 7], chunk_size=4,
+             progress=False, **SMALL)
+FIELDS = ("amplitude", "harmonics", "spectrum", "tenon_harmonics", "num_steps", "status")
+DISK = bj.Disk()
+
+
+def _same(a, b):
+    for k in FIELDS:
+        np.testing.assert_array_equal(np.asarray(getattr(a, k)), np.asarray(getattr(b, k)),
+                                      err_msg=k)
+        np.testing.assert_array_equal(np.asarray(getattr(a.reference, k)),
+                                      np.asarray(getattr(b.reference, k)), err_msg=k)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    client = local_cluster(2, devices_per_worker=1)
+    yield client
+    cluster = client.cluster
+    client.close()
+    cluster.close()
+
+
+@pytest.fixture(scope="module")
+def in_process():
+    return bj.sweep(DISK, devices=1, **SWEEP)  # this process has 1 device (conftest)
+
+
+def _chunk_files(folder):
+    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in folder.glob("cases_*.npz")}
+
+
+def test_local_cluster_gives_the_in_process_numbers_and_survives_a_killed_worker(
+        tmp_path, cluster, in_process):
+    _same(bj.sweep(DISK, executor=cluster, checkpoint_dir=tmp_path / "a", **SWEEP), in_process)
+
+    # A second study; kill a worker while it solves a chunk.
+    folder = tmp_path / "b"
+    out = {}
+    thread = threading.Thread(target=lambda: out.setdefault("r", bj.sweep(
+        DISK, executor=cluster, checkpoint_dir=folder, **SWEEP)))
+    pids = cluster.run(os.getpid)
+    thread.start()
+    killed = None
+    deadline = time.monotonic() + 300
+    while killed is None and thread.is_alive() and time.monotonic() < deadline:
+        busy = [w for w, keys in cluster.processing().items() if keys]
+        if busy:
+            before = _chunk_files(folder)
+            killed = busy[0]
+            os.kill(pids[killed], signal.SIGKILL)
+        time.sleep(0.02)
+    thread.join(timeout=300)
+    assert killed is not None and "r" in out
+    _same(out["r"], in_process)  # nothing lost, nothing counted twice
+    after = _chunk_files(folder)
+    assert len(after) == 3
+    # The chunks finished before the kill were not solved again.
+    assert all(after[name] == stamp for name, stamp in before.items())
+
+    # A client that stops resumes from the files: one chunk gone, only it is solved again.
+    gone = sorted(after)[1]
+    (folder / gone).unlink()
+    _same(bj.sweep(DISK, executor=cluster, checkpoint_dir=folder, **SWEEP), in_process)
+    again = _chunk_files(folder)
+    assert {k: v for k, v in again.items() if k != gone} == {
+        k: v for k, v in after.items() if k != gone}
+
+
+def test_wrong_scheduler_address_fails_within_seconds():
+    start = time.monotonic()
+    with pytest.raises(ValueError, match="executor = 'tcp://127.0.0.1:9': no Dask scheduler answered"):
+        bj.sweep(DISK, executor="tcp://127.0.0.1:9", **SWEEP)
+    assert time.monotonic() - start < 15
+    with pytest.raises(ValueError, match="executor = 3 is not allowed"):
+        bj.sweep(DISK, executor=3, **SWEEP)
+    with pytest.raises(ValueError, match="devices = 'x' is not allowed with an executor"):
+        bj.sweep(DISK, executor="tcp://127.0.0.1:9", devices="x", **SWEEP)
+
+
+def test_cli_wrong_scheduler_is_a_clear_error(tmp_path):
+    config = tmp_path / "s.toml"
+    config.write_text("[sweep]\ndepths = [1e-3]\nlocations = [0.065]\n")
+    proc = subprocess.run([sys.executable, "-m", "bladejax.cli", "sweep", str(config),
+                           "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert "no Dask scheduler answered within 5 s" in proc.stderr
