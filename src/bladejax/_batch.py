@@ -64,34 +64,42 @@ def _sharded(disk, depths, locations, seeds, blades, y0, period, options, device
     from jax.sharding import Mesh, PartitionSpec
 
     def local(depths, locations, seeds, blades, y0):
-        def one(depth, location, seed, blade):
+        def one(depth, location, seed, blade, y0):
             system = _case_system(disk, depth, location, seed, blade)
             solve = solve_window if windows else solve_features
             return solve(system, y0, period, options)
 
-        return jax.vmap(one)(depths, locations, seeds, blades)
+        return jax.vmap(one, in_axes=(0, 0, 0, 0, _y0_axis(y0)))(depths, locations, seeds,
+                                                                 blades, y0)
 
     per_case = PartitionSpec("cases")
+    y0_spec = per_case if _y0_axis(y0) == 0 else PartitionSpec()
     return jax.shard_map(local, mesh=Mesh(np.asarray(devices), ("cases",)),
-                         in_specs=(per_case,) * 4 + (PartitionSpec(),), out_specs=per_case,
+                         in_specs=(per_case,) * 4 + (y0_spec,), out_specs=per_case,
                          check_vma=False)(depths, locations, seeds, blades, y0)
+
+
+def _y0_axis(y0):
+    """0 if every case has its own initial state (a warm start), None if they share one."""
+    return 0 if y0.ndim == 3 else None
 
 
 @eqx.filter_jit
 def _vmapped_features(disk, depths, locations, seeds, blades, y0, period, options, measurement,
                       keys):
+    axes = (0, 0, 0, 0, _y0_axis(y0))
     if measurement is None:
-        def one(depth, location, seed, blade):
+        def one(depth, location, seed, blade, y0):
             system = _case_system(disk, depth, location, seed, blade)
             return solve_features(system, y0, period, options)
 
-        return jax.vmap(one)(depths, locations, seeds, blades)
+        return jax.vmap(one, in_axes=axes)(depths, locations, seeds, blades, y0)
 
-    def window(depth, location, seed, blade):
+    def window(depth, location, seed, blade, y0):
         return solve_window(_case_system(disk, depth, location, seed, blade), y0, period,
                             options)
 
-    ys, status, steps = jax.vmap(window)(depths, locations, seeds, blades)
+    ys, status, steps = jax.vmap(window, in_axes=axes)(depths, locations, seeds, blades, y0)
     return _measure(ys, status, steps, keys, measurement, period, options)
 
 
@@ -148,9 +156,11 @@ def solve_chunk(disk: Disk, chunk: dict, options: SolveOptions, measurement, mea
     """The Features (numpy, trimmed to the chunk) of one chunk from `_chunk_cases`."""
     dtype = jnp.result_type(float)
     with jax.default_device(devices[0]):
+        # Per-case initial states (a warm start) or every case from rest.
+        y0 = chunk["y0"] if "y0" in chunk else zero_state(disk)
         args = (disk, jnp.asarray(chunk["depth"], dtype), jnp.asarray(chunk["location"], dtype),
                 jnp.asarray(chunk["seed"]), jnp.asarray(chunk["blade"]),
-                jnp.asarray(zero_state(disk), dtype), float(disk.period), options)
+                jnp.asarray(y0, dtype), float(disk.period), options)
         if measurement is not None:
             root = jax.random.PRNGKey(int(measurement_seed))
             keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(
@@ -188,7 +198,7 @@ def _chunk_task(disk, chunk, options, measurement, measurement_seed, n_devices, 
 def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOptions,
               chunk_size: int = 64, progress: bool = True,
               checkpoint_dir: str | os.PathLike | None = None, measurement=None,
-              measurement_seed: int = 0, devices=None, executor=None) -> Features:
+              measurement_seed: int = 0, devices=None, executor=None, y0=None) -> Features:
     """Solve a flat list of cases and return their Features with a leading case axis.
 
     **Arguments:**
@@ -213,6 +223,8 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     - `executor`: None (this process), or a `dask.distributed.Client` or a scheduler address
       ("tcp://host:8786"): each chunk is then a task on the cluster's workers; the result is
       the same as in process on the same number of devices (`_executor.py`).
+    - `y0`: None (every case from rest), or each case's initial state, shape (cases, 5, N)
+      (rows x_t, x_b (m), v_t, v_b (m/s), w (m); a warm start, `_warmstart.py`).
     """
     dtype = jnp.result_type(float)
     cases = {"depth": np.asarray(depths, dtype=float), "location": np.asarray(locations, float),
@@ -225,6 +237,11 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     for depth, location, blade in zip(cases["depth"], cases["location"], cases["blade"]):
         Crack(blade=int(blade), depth=float(depth), location=float(location)).validate(disk)
     chunk_size = int(min(chunk_size, max(n, 1)))
+    if y0 is not None:  # part of the cases (and so of the fingerprint) only when given
+        cases["y0"] = np.asarray(y0, dtype=float)
+        if cases["y0"].shape != (n, 5, disk.n_blades):
+            raise ValueError(f"y0 has shape {cases['y0'].shape}; allowed ({n}, 5, "
+                             f"{disk.n_blades}) (cases, state rows, blades).")
 
     # --- scale hook: where the chunks run (_devices.py, _executor.py) ---
     client = owned = None

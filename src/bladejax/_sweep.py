@@ -1,6 +1,7 @@
 """Sweeps over crack depth × crack location × mistuning seed, against uncracked references."""
 
 import os
+from functools import partial
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -11,6 +12,7 @@ from ._batch import run_cases
 from ._disk import Disk
 from ._features import Features, detection_indicator
 from ._solve import SolveOptions
+from ._warmstart import check_warm_start, run_warm
 
 
 class SweepResult(eqx.Module):
@@ -118,7 +120,8 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
           checkpoint_dir: str | os.PathLike | None = None, detection_factor: float = 2.0,
           transient_periods: int = 50, window_periods: int = 16, samples_per_period: int = 256,
           solver=None, rtol: float | None = None, atol: float | None = None,
-          max_steps: int = 2_000_000, devices=None, executor=None) -> SweepResult:
+          max_steps: int = 2_000_000, devices=None, executor=None,
+          warm_start: int | None = None) -> SweepResult:
     """Solve the grid crack depth × crack location × mistuning seed in one vmapped solve.
 
     Every seed's uncracked disk is solved too, as the reference the changes are measured
@@ -133,6 +136,9 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
       given).
     - `devices`, `executor`: where the chunks run (every local device by default; Dask
       workers with an executor): see `run_cases`.
+    - `warm_start`: None (every case from rest), or k: each cracked case starts from its
+      seed's uncracked disk at the end of its window and runs k transient periods (the
+      references run `transient_periods` from rest, as always; `_warmstart.py`).
     - `detection_factor`: a crack is detected when the 2x indicator exceeds this factor times
       the same disk's uncracked indicator (-).
     - The rest: see `SolveOptions`.
@@ -157,10 +163,15 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
     all_loc = np.concatenate([np.zeros(n_ref), l_.ravel()])
     all_seed = np.concatenate([seeds, s.ravel()])
     blades = np.full(all_seed.shape, crack_blade)
-    features = run_cases(disk, depths=all_depth, locations=all_loc, seeds=all_seed,
-                         blades=blades, options=options, chunk_size=chunk_size,
-                         progress=progress, checkpoint_dir=checkpoint_dir,
-                         devices=devices, executor=executor)  # scale hook
+    # --- scale hook: warm starts (_warmstart.py) ---
+    warm_start = check_warm_start(warm_start)
+    run = run_cases if warm_start is None else partial(run_warm, n_ref=n_ref,
+                                                       warm_start=warm_start)
+    features = run(disk, depths=all_depth, locations=all_loc, seeds=all_seed,
+                   blades=blades, options=options, chunk_size=chunk_size,
+                   progress=progress, checkpoint_dir=checkpoint_dir,
+                   devices=devices, executor=executor)
+    # --- end scale hook ---
     shape = d.shape
     reference = Features(**{k: getattr(features, k)[:n_ref] for k in Features.__dataclass_fields__})
     cracked = Features(**{k: getattr(features, k)[n_ref:].reshape(shape + getattr(features, k).shape[1:])

@@ -1,0 +1,149 @@
+"""Scale benchmark: cases/s of `bladejax.run_cases` in process and on a Dask LocalCluster.
+
+Rows (same run, same cases; every row compiles first, then the minimum over --repeats runs):
+  in-process, 1 device        run_cases(devices=1)
+  in-process, all devices     run_cases() (bladejax's default: one CPU device per core)
+  LocalCluster W x D          run_cases(executor=Client(LocalCluster(W workers, D devices each)))
+and the executor's per-chunk overhead, two ways:
+  round trip                  a no-op task given one chunk's arguments (Disk, cases, options)
+                              and returning a chunk's Features: submit → result, per task
+  1 worker − in process       (LocalCluster 1 x 1 time − in-process 1-device time) / chunks
+
+Cases: Disk(), cracks 1.3 mm at 65 mm in blade 0, mistuning seeds 0..N−1. Default size reduced
+to fit a shared 2-core machine (--transient 10 --window 4 --samples 64); --standard for the
+standard case (50 + 16 periods, 256 samples per period).
+
+    python benchmarks/bench_scale.py --cases 64 --chunk 16
+    python benchmarks/bench_scale.py --standard --cases 32 --chunk 16 --repeats 1
+"""
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+
+def _parse():
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--cases", type=int, default=64)
+    p.add_argument("--chunk", type=int, default=16)
+    p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--transient", type=int, default=10)
+    p.add_argument("--window", type=int, default=4)
+    p.add_argument("--samples", type=int, default=64)
+    p.add_argument("--standard", action="store_true", help="50 + 16 periods, 256 samples")
+    p.add_argument("--clusters", default="1x1,1xall,2x1",
+                   help="LocalCluster rows, WORKERSxDEVICES (all = every core / workers)")
+    p.add_argument("--round-trips", type=int, default=20)
+    return p.parse_args()
+
+
+def _noop_chunk(disk, chunk, options, features):
+    """What a chunk task costs without the solve: its arguments in, a Features out."""
+    return features
+
+
+def main():
+    args = _parse()
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import bladejax as bj
+    from bladejax import _batch, _devices
+    from bladejax._executor import local_cluster
+
+    if args.standard:
+        args.transient, args.window, args.samples = 50, 16, 256
+    options = bj.SolveOptions(args.transient, args.window, args.samples)
+    disk = bj.Disk()
+    n = args.cases
+    cases = dict(depths=np.full(n, 1.3e-3), locations=np.full(n, 0.065), seeds=np.arange(n),
+                 blades=np.zeros(n, int))
+    cores = _devices.local_cores()
+    n_chunks = -(-n // args.chunk)
+    print(f"bladejax scale benchmark {time.strftime('%Y-%m-%d %H:%M:%S')}; {cores} cores, "
+          f"{len(jax.local_devices())} local devices; {n} cases in {n_chunks} chunks of "
+          f"{args.chunk}; {args.transient} + {args.window} periods, {args.samples}/period; "
+          f"load {os.getloadavg()}", flush=True)
+
+    def timed(**kw):
+        start = time.perf_counter()
+        out = bj.run_cases(disk, options=options, chunk_size=args.chunk, progress=False,
+                           **cases, **kw)
+        first = time.perf_counter() - start
+        best = np.inf
+        for _ in range(args.repeats):
+            start = time.perf_counter()
+            out = bj.run_cases(disk, options=options, chunk_size=args.chunk, progress=False,
+                               **cases, **kw)
+            best = min(best, time.perf_counter() - start)
+        return best, first, out
+
+    rows, results = [], {}
+
+    def add(name, best, first, out, key):
+        results[key] = out
+        rows.append((name, best, first))
+        print(f"  {name:28s} {n / best:8.3f} cases/s  {best / n:8.4f} s/case  first call "
+              f"{first:7.1f} s  load {os.getloadavg()[0]:.2f}", flush=True)
+
+    best, first, out = timed(devices=1)
+    add("in-process, 1 device", best, first, out, 1)
+    best, first, out = timed()
+    add(f"in-process, {len(jax.local_devices())} devices", best, first, out,
+        len(jax.local_devices()))
+
+    overhead = {}
+    for spec in args.clusters.split(","):
+        w, d = spec.split("x")
+        w = int(w)
+        d = max(1, cores // w) if d == "all" else int(d)
+        start = time.perf_counter()
+        client = local_cluster(w, devices_per_worker=d)
+        client.wait_for_workers(w)
+        up = time.perf_counter() - start
+        try:
+            best, first, out = timed(executor=client)
+            add(f"LocalCluster {w} x {d} device(s)", best, first, out, f"{w}x{d}")
+            print(f"    cluster start {up:.1f} s; identical to in-process on {d} device(s): "
+                  f"{_identical(out, results.get(d))}", flush=True)
+            if (w, d) == (1, 1):
+                overhead["diff"] = (best - rows[0][1]) / n_chunks
+                # Round trip of a chunk's payload without the solve.
+                flat = {"depth": cases["depths"], "location": cases["locations"],
+                        "seed": cases["seeds"], "blade": cases["blades"]}
+                chunk = _batch._chunk_cases(flat, 0, args.chunk, args.chunk)
+                piece = jax.tree.map(lambda a: a[: args.chunk], results[1])
+                client.submit(_noop_chunk, disk, chunk, options, piece, pure=False).result()
+                start = time.perf_counter()
+                for _ in range(args.round_trips):
+                    client.submit(_noop_chunk, disk, chunk, options, piece, pure=False).result()
+                overhead["round_trip"] = (time.perf_counter() - start) / args.round_trips
+        finally:
+            cluster = client.cluster
+            client.close()
+            cluster.close()
+
+    print("\n| row | cases/s | s/case | vs in-process 1 device | first call s |")
+    print("|---|---|---|---|---|")
+    for name, best, first in rows:
+        print(f"| {name} | {n / best:.3f} | {best / n:.4f} | {rows[0][1] / best:.2f}x | "
+              f"{first:.1f} |")
+    if overhead:
+        print(f"\nper-chunk executor overhead: round trip of a no-op chunk task "
+              f"{overhead['round_trip'] * 1e3:.1f} ms; (LocalCluster 1x1 − in-process 1 device)"
+              f" / {n_chunks} chunks = {overhead['diff'] * 1e3:.0f} ms")
+    print(f"load at the end {os.getloadavg()}")
+
+
+def _identical(a, b):
+    if b is None:
+        return "n/a"
+    return all(np.array_equal(np.asarray(getattr(a, k)), np.asarray(getattr(b, k)))
+               for k in ("amplitude", "harmonics", "spectrum", "num_steps"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,102 @@
+"""Warm starts: a cracked case starts from its seed's uncracked disk in steady state.
+
+A sweep solves every seed's uncracked disk anyway (the reference of its changes). A crack only
+perturbs the disk's stiffness a little, so the uncracked steady state is close to the cracked
+one, and a cracked case started there needs fewer transient periods than one started from
+rest. The state handed over is the reference's at the end of its window, t = (transient +
+window) periods: a whole number of excitation periods (the forcing cos(ωt + φ) has period
+T = 2π/ω), so the cracked case restarts at t = 0 in the same phase.
+
+The reference's own features are unchanged (its solve is the cold one); the end state comes
+from one more solve of each reference to that time, which saves no window.
+"""
+
+import diffrax as dfx
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._disk import Disk
+from ._dynamics import assemble, equations_of_motion
+from ._integrators import IMEX
+from ._solve import SolveOptions, zero_state
+
+
+def _end_state(system, y0, period, options: SolveOptions):
+    t_window = options.transient_periods * period
+    t_end = (options.transient_periods + options.window_periods) * period
+    if isinstance(options.solver, IMEX):
+        out = options.solver.steady_window(
+            system, y0, jnp.asarray([t_window, t_end], y0.dtype), rtol=options.rtol,
+            atol=options.atol, max_steps=options.max_steps, save_rows=(0, 1, 2, 3, 4))
+        return out.ys[-1], out.status
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(equations_of_motion), options.solver, t0=0.0, t1=t_end,
+        dt0=period / options.samples_per_period, y0=y0, args=system,
+        saveat=dfx.SaveAt(t1=True),
+        stepsize_controller=dfx.PIDController(rtol=options.rtol, atol=options.atol,
+                                              dtmin=1e-9 * period, force_dtmin=False),
+        max_steps=options.max_steps, throw=False)
+    return sol.ys[-1], jnp.where(sol.result == dfx.RESULTS.successful, 0, 3)
+
+
+@eqx.filter_jit
+def _end_states(disk, seeds, y0, period, options):
+    def one(seed):
+        return _end_state(assemble(disk, None, seed), y0, period, options)
+
+    return jax.vmap(one)(seeds)
+
+
+def reference_end_states(disk: Disk, seeds, options: SolveOptions) -> np.ndarray:
+    """The uncracked disk of each seed at the end of its window, from rest: (seeds, 5, N).
+
+    A seed whose solve failed gets the state at rest (its cracked cases then start cold).
+    """
+    dtype = jnp.result_type(float)
+    seeds = np.asarray(seeds, dtype=np.int64)
+    # Two copies at least: a batch of one compiles differently (see _batch.MIN_WIDTH).
+    padded = np.concatenate([seeds, seeds[-1:]]) if seeds.size == 1 else seeds
+    states, status = _end_states(disk, jnp.asarray(padded),
+                                 jnp.asarray(zero_state(disk), dtype), float(disk.period),
+                                 options)
+    states, status = np.asarray(states)[: seeds.size], np.asarray(status)[: seeds.size]
+    ok = (status == 0) & np.all(np.isfinite(states), axis=(1, 2))
+    return np.where(ok[:, None, None], states, zero_state(disk)[None])
+
+
+def check_warm_start(value) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"warm_start = {value!r} is out of range: allowed None (every case "
+                         "from rest) or an integer >= 0 (transient periods of a cracked case "
+                         "started from its seed's uncracked steady state).")
+    return int(value)
+
+
+def run_warm(disk: Disk, *, n_ref: int, depths, locations, seeds, blades,
+             options: SolveOptions, warm_start: int, checkpoint_dir=None, **run_kwargs):
+    """`run_cases` over a flat case list whose first `n_ref` cases are the references (depth
+    0, one per seed): those from rest with `options`, then the others from their seed's
+    reference end state with `warm_start` transient periods. Same order, same Features."""
+    from pathlib import Path
+
+    from ._batch import run_cases
+
+    seeds = np.asarray(seeds, dtype=np.int64)
+    folder = (lambda name: None) if checkpoint_dir is None else (
+        lambda name: Path(checkpoint_dir) / name)
+    ref = run_cases(disk, depths=depths[:n_ref], locations=locations[:n_ref],
+                    seeds=seeds[:n_ref], blades=blades[:n_ref], options=options,
+                    checkpoint_dir=folder("references"), **run_kwargs)
+    ends = reference_end_states(disk, seeds[:n_ref], options)
+    row = {int(s): i for i, s in enumerate(seeds[:n_ref])}
+    y0 = ends[[row[int(s)] for s in seeds[n_ref:]]]
+    warm = SolveOptions(warm_start, options.window_periods, options.samples_per_period,
+                        options.solver, options.rtol, options.atol, options.max_steps)
+    cracked = run_cases(disk, depths=depths[n_ref:], locations=locations[n_ref:],
+                        seeds=seeds[n_ref:], blades=blades[n_ref:], options=warm, y0=y0,
+                        checkpoint_dir=folder(f"warm-{warm_start}"), **run_kwargs)
+    return jax.tree.map(lambda a, b: np.concatenate([a, b], axis=0), ref, cracked)

@@ -1,0 +1,44 @@
+"""Warm starts (_warmstart.py): a cracked case from its seed's uncracked steady state."""
+
+import numpy as np
+import pytest
+
+import bladejax as bj
+from bladejax._warmstart import reference_end_states
+
+SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
+DISK = bj.Disk()
+
+
+def test_warm_start_is_checked():
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match=f"warm_start = {bad!r} is out of range"):
+            bj.sweep(DISK, depths=[1e-3], locations=[0.05], progress=False, warm_start=bad,
+                     **SMALL)
+
+
+@pytest.mark.slow  # three programs of its own to compile (~40 s on 2 cores)
+def test_warm_cracked_case_is_simulate_from_the_reference_end_state():
+    kw = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3], chunk_size=4,
+              progress=False, **SMALL)
+    cold = bj.sweep(DISK, **kw)
+    warm = bj.sweep(DISK, warm_start=2, **kw)
+    # The references are the cold ones, bit for bit.
+    np.testing.assert_array_equal(np.asarray(warm.reference.harmonics),
+                                  np.asarray(cold.reference.harmonics))
+    ends = reference_end_states(DISK, [0, 3], bj.SolveOptions(**SMALL))
+    for k, seed in enumerate((0, 3)):
+        # The end state is the uncracked disk at a whole number of periods: one period before
+        # it (the window's last period starts there) the response is nearly the same (9 %
+        # of the amplitude after 6 + 2 periods: the transient still decays); a quarter period
+        # off, it is not.
+        intact = bj.simulate(DISK, None, seed=seed, **SMALL)
+        x_b = np.asarray(intact.blade_displacement)
+        amp = np.asarray(intact.amplitude)
+        spp = SMALL["samples_per_period"]
+        assert np.max(np.abs(ends[k, 1] - x_b[-spp]) / amp) < 0.15
+        assert np.max(np.abs(ends[k, 1] - x_b[-spp + spp // 4]) / amp) > 0.5
+        for i, depth in enumerate((0.8e-3, 1.3e-3)):
+            one = bj.simulate(DISK, bj.Crack(blade=0, depth=depth, location=0.065), seed=seed,
+                              y0=ends[k], **{**SMALL, "transient_periods": 2})
+            np.testing.assert_allclose(warm.harmonics[i, 0, k], one.harmonics, rtol=1e-12)
