@@ -52,23 +52,33 @@ def main():
     cold = bj.sweep(disk, transient_periods=args.cold, **grid)
     print(f"cold {args.cold}: {time.perf_counter() - start:.1f} s (with compile), "
           f"status {np.unique(np.asarray(cold.status))}", flush=True)
-    ref_h = np.asarray(cold.harmonics)  # (depth, location, seed, N, 5)
-    allowed = np.maximum(1e-3 * np.abs(ref_h), 1e-5 * np.abs(ref_h[..., :1]))
-    print("\n| warm transient periods | worst error / allowed | cases failing | "
-          "worst case (depth mm, location mm, seed) | sweep s (with compile) | load |")
-    print("|---|---|---|---|---|---|")
+    def worst(warm, name, per_1x):
+        a, b = np.asarray(getattr(warm, name)), np.asarray(getattr(cold, name))
+        allowed = 1e-3 * np.abs(b)
+        if per_1x:  # harmonics (…, N, 5): or 1e-5 of that blade's 1x
+            allowed = np.maximum(allowed, 1e-5 * np.abs(b[..., :1]))
+        return (np.abs(a - b) / allowed).reshape(b.shape[:3] + (-1,)).max(axis=-1)
+
+    print("\n| warm transient periods | worst error / allowed: harmonics | amplitude | tenon "
+          "harmonics | cases failing (any) | worst case (depth mm, location mm, seed) | "
+          "detected / located_by_1x same | sweep s (with compile) | load |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for k in [int(v) for v in args.periods.split(",")]:
         start = time.perf_counter()
         warm = bj.sweep(disk, transient_periods=args.cold, warm_start=k, **grid)
         dt = time.perf_counter() - start
         np.testing.assert_array_equal(np.asarray(warm.reference.harmonics),
                                       np.asarray(cold.reference.harmonics))
-        ratio = np.abs(np.asarray(warm.harmonics) - ref_h) / allowed
-        per_case = ratio.max(axis=(-1, -2))
+        h, a, t = (worst(warm, "harmonics", True), worst(warm, "amplitude", False),
+                   worst(warm, "tenon_harmonics", True))
+        per_case = np.maximum(np.maximum(h, a), t)
         i, j, s = np.unravel_index(np.argmax(per_case), per_case.shape)
-        print(f"| {k} | {per_case.max():.3g} | {int((per_case > 1).sum())} of {per_case.size} "
-              f"| ({args.depths_mm[i]}, {args.locations_mm[j]}, {grid['seeds'][s]}) | {dt:.1f} "
-              f"| {os.getloadavg()[0]:.1f} |", flush=True)
+        same = (np.array_equal(warm.detected, cold.detected)
+                and np.array_equal(warm.located_by_1x, cold.located_by_1x))
+        print(f"| {k} | {h.max():.3g} | {a.max():.3g} | {t.max():.3g} | "
+              f"{int((per_case > 1).sum())} of {per_case.size} "
+              f"| ({args.depths_mm[i]}, {args.locations_mm[j]}, {grid['seeds'][s]}) | {same} | "
+              f"{dt:.1f} | {os.getloadavg()[0]:.1f} |", flush=True)
 
 
 if __name__ == "__main__":

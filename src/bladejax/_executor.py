@@ -28,9 +28,10 @@ except ImportError:  # Dask is optional; _distributed() says how to get it
 class WorkerDevices(_WorkerPlugin):
     """Give each worker's jax CPU backend `n` devices, before its first task starts it.
 
-    An environment variable cannot do this alone: a spawned worker imports the client's main
-    module (and so bladejax, which picks every core) before the nanny applies its environment.
-    A plugin also configures the workers a nanny restarts after a crash.
+    Not an environment variable (XLA_FLAGS): a spawned worker imports the client's main module
+    (and so, often, bladejax, which picks every core) before the nanny applies its environment,
+    and the config bladejax sets wins over the flag. A plugin also configures the workers a
+    nanny restarts after a crash.
     """
 
     name = "bladejax-devices"
@@ -135,13 +136,10 @@ def local_cluster(n_workers: int, devices_per_worker: int | None = None):
     if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
         raise ValueError(f"workers = {n_workers!r} is out of range: allowed integers >= 1.")
     k = devices_per_worker or max(1, local_cores() // n_workers)
-    # Drop a count the client may have in XLA_FLAGS; each worker gets its own.
-    flags = [f for f in os.environ.get("XLA_FLAGS", "").split()
-             if "xla_force_host_platform_device_count" not in f]
-    env = {"XLA_FLAGS": " ".join(flags + [f"--xla_force_host_platform_device_count={k}"])}
     with dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}):
         cluster = distributed.LocalCluster(n_workers=n_workers, threads_per_worker=1,
-                                           processes=True, env=env, dashboard_address=None)
+                                           processes=True, dashboard_address=None)
     client = distributed.Client(cluster, set_as_default=False)
+    # Before anything runs on the workers (their jax backends have not started): k devices.
     client.register_plugin(WorkerDevices(k))
     return client
