@@ -55,14 +55,18 @@ def main():
     def worst(warm, name, per_1x):
         a, b = np.asarray(getattr(warm, name)), np.asarray(getattr(cold, name))
         allowed = 1e-3 * np.abs(b)
-        if per_1x:  # harmonics (…, N, 5): or 1e-5 of that blade's 1x
-            allowed = np.maximum(allowed, 1e-5 * np.abs(b[..., :1]))
+        if per_1x:  # (…, N, k): or 1e-5 of that blade's 1x (of the blade or of the tenon)
+            one_x = np.asarray(cold.tenon_harmonics if "tenon" in name else cold.harmonics)
+            allowed = np.maximum(allowed, 1e-5 * np.abs(one_x[..., :1]))
         return (np.abs(a - b) / allowed).reshape(b.shape[:3] + (-1,)).max(axis=-1)
 
+    steps = float(np.mean(np.asarray(cold.num_steps)))
+    print(f"cold cracked cases: {steps:.0f} accepted steps per case")
     print("\n| warm transient periods | worst error / allowed: harmonics | amplitude | tenon "
-          "harmonics | cases failing (any) | worst case (depth mm, location mm, seed) | "
-          "detected / located_by_1x same | sweep s (with compile) | load |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "harmonics | spectrum | cases failing (any) | worst case (depth mm, location mm, seed) | "
+          "detected / located_by_1x same | accepted steps per cracked case (cold) | "
+          "sweep s (with compile) | load |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for k in [int(v) for v in args.periods.split(",")]:
         start = time.perf_counter()
         warm = bj.sweep(disk, transient_periods=args.cold, warm_start=k, **grid)
@@ -71,13 +75,15 @@ def main():
                                       np.asarray(cold.reference.harmonics))
         h, a, t = (worst(warm, "harmonics", True), worst(warm, "amplitude", False),
                    worst(warm, "tenon_harmonics", True))
-        per_case = np.maximum(np.maximum(h, a), t)
+        sp = worst(warm, "spectrum", True)
+        per_case = np.maximum(np.maximum(np.maximum(h, a), t), sp)
         i, j, s = np.unravel_index(np.argmax(per_case), per_case.shape)
         same = (np.array_equal(warm.detected, cold.detected)
                 and np.array_equal(warm.located_by_1x, cold.located_by_1x))
-        print(f"| {k} | {h.max():.3g} | {a.max():.3g} | {t.max():.3g} | "
+        print(f"| {k} | {h.max():.3g} | {a.max():.3g} | {t.max():.3g} | {sp.max():.3g} | "
               f"{int((per_case > 1).sum())} of {per_case.size} "
               f"| ({args.depths_mm[i]}, {args.locations_mm[j]}, {grid['seeds'][s]}) | {same} | "
+              f"{np.mean(np.asarray(warm.num_steps)):.0f} ({steps:.0f}) | "
               f"{dt:.1f} | {os.getloadavg()[0]:.1f} |", flush=True)
 
 

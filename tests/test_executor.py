@@ -99,6 +99,7 @@ def test_wrong_scheduler_address_fails_within_seconds():
         bj.sweep(DISK, executor="tcp://127.0.0.1:9", devices="x", **SWEEP)
 
 
+@pytest.mark.slow  # a fresh interpreter (10-70 s here); the message is checked above
 def test_cli_wrong_scheduler_is_a_clear_error(tmp_path):
     config = tmp_path / "s.toml"
     config.write_text("[sweep]\ndepths = [1e-3]\nlocations = [0.065]\n")
