@@ -7,9 +7,9 @@ files, sha256 per chunk, the code's version and source hash, one run at a time, 
 with the same arguments loads those chunks instead of solving them again, so an interrupted sweep
 loses nothing it had computed, and a different chunk size or a resume gives the same numbers.
 
-With several local devices (GPUs, or CPU cores exposed as host devices by
-`XLA_FLAGS=--xla_force_host_platform_device_count=N`, which the command line sets) each chunk is
-split evenly over them (`jax.shard_map`): each device runs the same vmapped solve on its share.
+With several local devices (GPUs, or CPU cores exposed as host devices: `import bladejax` does
+it before jax starts, see `_devices.py`; or `XLA_FLAGS=--xla_force_host_platform_device_count=N`)
+each chunk is split evenly over them (`jax.shard_map`): each device runs the same vmapped solve on its share.
 XLA compiles that program differently from the one-device program, so the numbers then agree
 with a one-device run (and with `simulate`) to the solver's tolerance, not to the last bit; for
 a given number of devices they still do not depend on the chunk size. The number of devices is
@@ -19,6 +19,7 @@ part of a checkpoint's fingerprint.
 import contextlib
 import hashlib
 import os
+from pathlib import Path
 
 import equinox as eqx
 import jax
@@ -29,6 +30,7 @@ from ._checkpoint import Checkpoint
 from ._disk import Crack, Disk, _host_bound
 from ._dynamics import _assemble
 from ._features import Features
+from ._devices import resolve_devices
 from ._solve import SolveOptions, solve_features, solve_window, traced_disk, zero_state
 from ._validate import boolean, folder, instance, integer, real_array
 
@@ -65,34 +67,42 @@ def _sharded(disk, depths, locations, seeds, blades, y0, period, options, device
     from jax.sharding import Mesh, PartitionSpec
 
     def local(depths, locations, seeds, blades, y0):
-        def one(depth, location, seed, blade):
+        def one(depth, location, seed, blade, y0):
             system = _case_system(disk, depth, location, seed, blade)
             solve = solve_window if windows else solve_features
             return solve(system, y0, period, options)
 
-        return jax.vmap(one)(depths, locations, seeds, blades)
+        return jax.vmap(one, in_axes=(0, 0, 0, 0, _y0_axis(y0)))(depths, locations, seeds,
+                                                                 blades, y0)
 
     per_case = PartitionSpec("cases")
+    y0_spec = per_case if _y0_axis(y0) == 0 else PartitionSpec()
     return jax.shard_map(local, mesh=Mesh(np.asarray(devices), ("cases",)),
-                         in_specs=(per_case,) * 4 + (PartitionSpec(),), out_specs=per_case,
+                         in_specs=(per_case,) * 4 + (y0_spec,), out_specs=per_case,
                          check_vma=False)(depths, locations, seeds, blades, y0)
+
+
+def _y0_axis(y0):
+    """0 if every case has its own initial state (a warm start), None if they share one."""
+    return 0 if y0.ndim == 3 else None
 
 
 @eqx.filter_jit
 def _vmapped_features(disk, depths, locations, seeds, blades, y0, period, options, measurement,
                       keys):
+    axes = (0, 0, 0, 0, _y0_axis(y0))
     if measurement is None:
-        def one(depth, location, seed, blade):
+        def one(depth, location, seed, blade, y0):
             system = _case_system(disk, depth, location, seed, blade)
             return solve_features(system, y0, period, options)
 
-        return jax.vmap(one)(depths, locations, seeds, blades)
+        return jax.vmap(one, in_axes=axes)(depths, locations, seeds, blades, y0)
 
-    def window(depth, location, seed, blade):
+    def window(depth, location, seed, blade, y0):
         return solve_window(_case_system(disk, depth, location, seed, blade), y0, period,
                             options)
 
-    ys, status, steps = jax.vmap(window)(depths, locations, seeds, blades)
+    ys, status, steps = jax.vmap(window, in_axes=axes)(depths, locations, seeds, blades, y0)
     return _measure(ys, status, steps, keys, measurement, period, options)
 
 
@@ -138,10 +148,57 @@ def _progress(total: int, enabled: bool):
     return tqdm(total=total, unit="case", desc="bladejax", smoothing=0.0)
 
 
+def _chunk_cases(cases: dict, start: int, stop: int, width: int) -> dict:
+    """The cases of chunk [start, stop), padded with its last case to `width` (compile once)."""
+    idx = np.arange(start, start + width).clip(max=stop - 1)
+    return {"index": idx, "n": stop - start, **{k: v[idx] for k, v in cases.items()}}
+
+
+def solve_chunk(disk: Disk, chunk: dict, options: SolveOptions, measurement, measurement_seed,
+                devices: tuple) -> Features:
+    """The Features (numpy, trimmed to the chunk) of one chunk from `_chunk_cases`."""
+    dtype = jnp.result_type(float)
+    with jax.default_device(devices[0]):
+        # Per-case initial states (a warm start) or every case from rest.
+        y0 = chunk["y0"] if "y0" in chunk else zero_state(disk)
+        args = (traced_disk(disk), jnp.asarray(chunk["depth"], dtype),
+                jnp.asarray(chunk["location"], dtype),
+                jnp.asarray(chunk["seed"]), jnp.asarray(chunk["blade"]),
+                jnp.asarray(y0, dtype), float(disk.period), options)
+        if measurement is not None:
+            root = jax.random.PRNGKey(int(measurement_seed))
+            keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(
+                jnp.asarray(chunk["index"], dtype=jnp.uint32))
+        else:
+            keys = None
+        out = _chunk_features(*args, measurement, keys, devices)
+    return jax.tree.map(lambda a: np.asarray(a)[: chunk["n"]], out)
+
+
+def _save_chunk(path: Path, piece: Features) -> None:
+    # A name of this process's own: two workers given the same chunk (a worker presumed dead
+    # that was not) never write into one file; os.replace then makes the chunk appear whole.
+    tmp = path.with_suffix(f".partial-{os.getpid()}.npz")
+    np.savez(tmp, **{k: getattr(piece, k) for k in Features.__dataclass_fields__})
+    os.replace(tmp, path)  # atomic: a killed run never leaves a half chunk
+
+
+def _chunk_task(disk, chunk, options, measurement, measurement_seed, n_devices, x64, path):
+    """One chunk on a Dask worker: the same solve as in process, on `n_devices` of its local
+    devices; writes the chunk's checkpoint (if `path`) before returning it."""
+    jax.config.update("jax_enable_x64", x64)  # a worker process starts with jax's default
+    piece = solve_chunk(disk, chunk, options, measurement, measurement_seed,
+                        resolve_devices(n_devices))
+    if path is not None:
+        _save_chunk(Path(path), piece)
+    return piece
+
+
 def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOptions,
               chunk_size: int = 64, progress: bool = True,
               checkpoint_dir: str | os.PathLike | None = None, measurement=None,
-              measurement_seed: int = 0, recompute_stale: bool = False) -> Features:
+              measurement_seed: int = 0, recompute_stale: bool = False, devices=None,
+              executor=None, y0=None) -> Features:
     """Solve a flat list of cases and return their Features with a leading case axis.
 
     **Arguments:**
@@ -154,6 +211,7 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     - `checkpoint_dir`: folder for finished chunks (resumable), or None. It must be writable
       (checked, with a probe file, before anything is solved); see `_checkpoint.py` for what
       survives a kill, a full disk, a damaged chunk and a second run on the same folder.
+      With an `executor`, a folder every worker can write (a shared file system).
     - `measurement`: None (the features of the exact windows), or a sensor model applied to the
       windows inside the batched solve, before the features: an equinox Module (static, part of
       the fingerprint) with a method `features(blade, tenon, key, *, period, options, status,
@@ -161,6 +219,15 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
       (see `bladejax.WhiteNoise`, `bladejax.TipTiming`). Its leaves may add leading axes.
     - `measurement_seed`: case i gets the key `fold_in(PRNGKey(measurement_seed), i)`, i its
       index in the flat case list: a chunk size or a resume does not change the noise.
+    - `devices`: the devices every chunk is split over: None (every local device; bladejax
+      exposes each CPU core as one when imported before jax starts), a count n (the first n),
+      or a sequence of jax devices. The numbers depend on how many (not on which). With an
+      `executor`: None or a count, per worker.
+    - `executor`: None (this process), or a `dask.distributed.Client` or a scheduler address
+      ("tcp://host:8786"): each chunk is then a task on the cluster's workers; the result is
+      the same as in process on the same number of devices (`_executor.py`).
+    - `y0`: None (every case from rest), or each case's initial state, shape (cases, 5, N)
+      (rows x_t, x_b (m), v_t, v_b (m/s), w (m); a warm start, `_warmstart.py`).
     - `recompute_stale`: a `checkpoint_dir` written by other code (another bladejax version or
       source) is refused unless this is True; then its chunks are discarded and solved again.
 
@@ -193,23 +260,43 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     boolean("recompute_stale", recompute_stale)
     dtype = jnp.result_type(float)
     chunk_size = int(min(chunk_size, max(n, 1)))
+    if y0 is not None:  # part of the cases (and so of the fingerprint) only when given
+        cases["y0"] = np.asarray(y0, dtype=float)
+        if cases["y0"].shape != (n, 5, disk.n_blades):
+            raise ValueError(f"y0 has shape {cases['y0'].shape}; allowed ({n}, 5, "
+                             f"{disk.n_blades}) (cases, state rows, blades).")
+
+    # --- scale hook: where the chunks run (_devices.py, _executor.py) ---
+    client = owned = None
+    if executor is None:
+        devices = resolve_devices(devices)
+        n_devices = len(devices)
+    else:
+        from ._executor import connect, devices_per_worker
+
+        if devices is not None and (isinstance(devices, bool) or not isinstance(
+                devices, (int, np.integer))):
+            raise ValueError(f"devices = {devices!r} is not allowed with an executor: None or "
+                             "a number of devices per worker.")
+        client, owned = connect(executor)
+        n_devices = devices_per_worker(client, None if devices is None else int(devices))
+    # --- end scale hook ---
 
     store = None
     if checkpoint_dir is not None:
         # Before any solve: the folder is writable, not in use, and holds this study or nothing.
         store = Checkpoint(checkpoint_dir, _fingerprint(
-            disk, cases, options, measurement, measurement_seed, len(jax.local_devices())), n,
+            disk, cases, options, measurement, measurement_seed, n_devices), n,
             recompute_stale=recompute_stale)
 
-    devices = tuple(jax.local_devices())
     # Every device gets the same share of at least MIN_WIDTH cases (padding the chunk if needed).
-    width = max(chunk_size, MIN_WIDTH * len(devices))
-    width = -(-width // len(devices)) * len(devices)
-    y0 = jnp.asarray(zero_state(disk), dtype)
-    period = float(disk.period)
+    # The width is at least MIN_WIDTH: XLA compiles a batch of one differently (other reduction
+    # order in the step-size controller), and batched results must not depend on the batch.
+    width = max(chunk_size, MIN_WIDTH * n_devices)
+    width = -(-width // n_devices) * n_devices
     bar = _progress(n, progress)
-    pieces = []
     fields = tuple(Features.__dataclass_fields__)
+    pieces, todo = {}, {}
     with store if store is not None else contextlib.nullcontext():
         for start in range(0, n, chunk_size):
             stop = min(start + chunk_size, n)
@@ -217,32 +304,50 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
             name = f"cases_{start:08d}_{stop:08d}.npz"
             saved = None if store is None else store.load(name, fields, stop - start)
             if saved is not None:
-                piece = Features(**saved)
+                pieces[start] = Features(**saved)
+                if bar is not None:
+                    bar.update(stop - start)
             else:
-                # Pad with the last case to the fixed width (compile once). The width is at
-                # least MIN_WIDTH: XLA compiles a batch of one differently (other reduction
-                # order in the step-size controller), and batched results must not depend on
-                # the batch.
-                idx = np.arange(start, start + width).clip(max=stop - 1)
-                args = (traced_disk(disk), jnp.asarray(cases["depth"][idx], dtype),
-                        jnp.asarray(cases["location"][idx], dtype),
-                        jnp.asarray(cases["seed"][idx]), jnp.asarray(cases["blade"][idx]), y0,
-                        period, options)
-                if measurement is not None:
-                    root = jax.random.PRNGKey(int(measurement_seed))
-                    keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(
-                        jnp.asarray(idx, dtype=jnp.uint32))
-                else:
-                    keys = None
-                out = _chunk_features(*args, measurement, keys, devices)
-                piece = jax.tree.map(lambda a: np.asarray(a)[: stop - start], out)
+                todo[start] = (stop, name)
+
+        if client is None:
+            for start, (stop, name) in todo.items():
+                pieces[start] = solve_chunk(disk, _chunk_cases(cases, start, stop, width),
+                                            options, measurement, measurement_seed, devices)
                 if store is not None:
-                    store.save(name, {k: getattr(piece, k) for k in fields})
-            pieces.append(piece)
-            if bar is not None:
-                bar.update(stop - start)
-            if store is not None:
-                store.stop_if_asked(stop, n)
+                    store.save(name, {k: getattr(pieces[start], k) for k in fields})
+                if bar is not None:
+                    bar.update(stop - start)
+                if store is not None:
+                    store.stop_if_asked(stop, n)
+        else:
+            from ._executor import map_chunks
+
+            x64 = dtype == jnp.float64
+            tag = _fingerprint(disk, cases, options, measurement, measurement_seed,
+                               n_devices)[:16]
+            # Workers write their chunk files too (atomically), so a killed client resumes
+            # from them (the checkpoint adopts a whole chunk the manifest does not list yet).
+            tasks = {f"bladejax-{tag}-{start}-{stop}": (
+                disk, _chunk_cases(cases, start, stop, width), options, measurement,
+                measurement_seed, n_devices, x64,
+                None if store is None else str(store.folder / name))
+                for start, (stop, name) in todo.items()}
+            starts = {k: start for k, start in zip(tasks, todo)}
+            try:
+                for k, piece in map_chunks(client, _chunk_task, tasks):
+                    start = starts[k]
+                    pieces[start] = piece
+                    if store is not None:
+                        store.save(todo[start][1], {f: getattr(piece, f) for f in fields})
+                    if bar is not None:
+                        bar.update(todo[start][0] - start)
+                    if store is not None:
+                        store.stop_if_asked(todo[start][0], n)
+            finally:
+                if owned:
+                    client.close()
     if bar is not None:
         bar.close()
-    return jax.tree.map(lambda *xs: np.concatenate(xs, axis=0), *pieces)
+    return jax.tree.map(lambda *xs: np.concatenate(xs, axis=0),
+                        *(pieces[start] for start in sorted(pieces)))

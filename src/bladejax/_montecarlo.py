@@ -688,7 +688,7 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_
                transient_periods: int = 50,
                window_periods: int = 16, samples_per_period: int = 256, solver=None,
                rtol: float | None = None, atol: float | None = None,
-               max_steps: int = 2_000_000) -> MonteCarloResult:
+               max_steps: int = 2_000_000, devices=None, executor=None) -> MonteCarloResult:
     """A Monte Carlo mistuning study of crack detection, localisation and POD.
 
     **Arguments:**
@@ -713,6 +713,8 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_
       `AbstractPODLink`.
     - `chunk_size`, `progress`, `checkpoint_dir`, `recompute_stale`: see `run_cases`
       (resumable with a folder).
+    - `devices`, `executor`: where the chunks run (every local device by default; Dask
+      workers with an executor): see `run_cases`.
     - The rest: see `SolveOptions`.
 
     `depths` and `locations` are batches: non-empty 1-D lists, tuples or arrays of numbers.
@@ -777,7 +779,8 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, noise=None, base_
     feats = run_cases(disk, depths=all_depth, locations=all_loc, seeds=all_seed,
                       blades=all_blade, options=options, chunk_size=chunk_size,
                       progress=progress, checkpoint_dir=checkpoint_dir, measurement=panel,
-                      measurement_seed=noise_seed, recompute_stale=recompute_stale)
+                      measurement_seed=noise_seed, recompute_stale=recompute_stale,
+                      devices=devices, executor=executor)  # scale hook
 
     # feats leaves: (case, sensor, draw, ...). Move the sensor axis first.
     def part(lo, hi, draw, shape):
@@ -1201,7 +1204,8 @@ def run_cli(args) -> int:
 
     out = output_folder(config, args, str(args.config))  # writable, checked before the solve
     t0 = time.perf_counter()
-    result = montecarlo(disk, progress=not args.no_progress, **kwargs)
+    result = montecarlo(disk, progress=not args.no_progress, **kwargs,
+                        **getattr(args, "scale", {}))  # scale hook: devices, executor
     elapsed = time.perf_counter() - t0
     result.save(out / "results.nc")
     figures = plot_montecarlo(result, out / "figures")
