@@ -153,3 +153,78 @@ def test_tip_timing_input_checks():
     with pytest.raises(ValueError, match="time, blades"):
         tip_timing_samples(window[:, 0], period=PERIOD, window_periods=WINDOW_PERIODS,
                            probe_angles=[0.0])
+
+
+# ---- tip timing by hand: passage times, samples, amplitude and harmonics in plain numpy -----
+
+
+def _passages_by_hand(n_blades, probes, period, engine_order, t_start, window_periods):
+    """Every passage of blade i under probe p, found by brute force: blade i sits at
+    2πi/N + Ω·t, Ω = 2π/(E0·T), so it is under θ_p whenever Ω·t = θ_p − 2πi/N + 2πk; keep the
+    first window_periods // E0 of them at or after t_start (one per revolution)."""
+    omega = 2 * np.pi / (engine_order * period)
+    n_rev = window_periods // engine_order
+    k = np.arange(-50, 200)
+    out = np.empty((n_blades, len(probes), n_rev))
+    for i in range(n_blades):
+        for p, theta in enumerate(probes):
+            t = (theta - 2 * np.pi * i / n_blades + 2 * np.pi * k) / omega
+            out[i, p] = np.sort(t[t >= t_start])[:n_rev]
+    return out
+
+
+def _lstsq_amplitudes(times, values, period, n_harmonics=5):
+    """Harmonic amplitudes √(a_h² + b_h²) by numpy least squares on [1, cos hψ, sin hψ]."""
+    psi = 2 * np.pi * np.ravel(times) / period
+    cols = [np.ones_like(psi)]
+    for h in range(1, n_harmonics + 1):
+        cols += [np.cos(h * psi), np.sin(h * psi)]
+    coef = np.linalg.lstsq(np.stack(cols, axis=1), np.ravel(values), rcond=None)[0]
+    return np.hypot(coef[1::2], coef[2::2])
+
+
+@pytest.mark.parametrize("engine_order", [1, 2])
+@pytest.mark.parametrize("std", [0.0, 3e-6], ids=["noise-free", "noisy"])
+def test_tip_timing_sensor_against_hand_computation(engine_order, std):
+    """`TipTiming.measure` (what a Monte Carlo study calls) on a closed-form steady window:
+    passage times found by brute force, the closed-form signal evaluated there, the noise of the
+    documented key added per passage, amplitude (max − min)/2 over every passage of a blade, and
+    harmonics by numpy least squares — all written here, none from the library."""
+    from bladejax import SolveOptions, TipTiming
+
+    window, signal, amps = _harmonic_signal(seed=5)
+    # 12 probes whose phases E0·θ_p are distinct at E0 = 1 and 2 (12 phases ≥ 2·5 + 1)
+    probes = np.array([0.05, 0.31, 0.9, 1.2, 1.9, 2.3, 2.8, 3.3, 4.0, 4.6, 5.1, 5.9]) / engine_order
+    sensor = TipTiming(probe_angles=probes, std=std)
+    options = SolveOptions(transient_periods=3, window_periods=WINDOW_PERIODS,
+                           samples_per_period=SPP)
+    key = jax.random.key(11)
+    amp, harm, tenon_amp, tenon_harm, spec = (np.asarray(a) for a in sensor.measure(
+        jnp.asarray(window), jnp.asarray(window), key, period=PERIOD, options=options,
+        engine_order=engine_order))
+    times = _passages_by_hand(N_BLADES, probes, PERIOD, engine_order, T_START, WINDOW_PERIODS)
+    assert times.max() < T_START + WINDOW_PERIODS * PERIOD
+    samples = np.stack([signal(times[i], i) for i in range(N_BLADES)])
+    # the noise model: one N(0, std²) draw per passage, from the key given to the sensor
+    samples = samples + std * np.asarray(jax.random.normal(key, samples.shape))
+    np.testing.assert_allclose(amp, 0.5 * (samples.max(axis=(1, 2)) - samples.min(axis=(1, 2))),
+                               rtol=1e-10, atol=1e-15)
+    hand = np.stack([_lstsq_amplitudes(times[i], samples[i], PERIOD) for i in range(N_BLADES)])
+    np.testing.assert_allclose(harm, hand, rtol=1e-8, atol=1e-13)
+    if std == 0.0:  # noise-free: the closed-form amplitudes themselves
+        np.testing.assert_allclose(harm, np.broadcast_to(amps, harm.shape), atol=1e-10 * amps.max())
+    assert np.all(np.isnan(tenon_amp)) and np.all(np.isnan(tenon_harm)) and np.all(np.isnan(spec))
+
+
+def test_tip_timing_samples_passage_times_by_hand():
+    """The passage times themselves equal the brute-force ones (E0 = 1 and 2, a window that
+    does not start at a whole revolution)."""
+    window, _, _ = _harmonic_signal()
+    probes = np.array([0.1, 0.9, 2.0, 4.4, 6.2])
+    t_start = T_START + 0.37 * PERIOD  # the first passages are not at k = 0 of the window
+    for engine_order in (1, 2):
+        times, _ = tip_timing_samples(window, period=PERIOD, window_periods=WINDOW_PERIODS,
+                                      probe_angles=probes, engine_order=engine_order,
+                                      t_start=t_start)
+        hand = _passages_by_hand(N_BLADES, probes, PERIOD, engine_order, t_start, WINDOW_PERIODS)
+        np.testing.assert_allclose(np.asarray(times), hand, rtol=1e-13, atol=0)
