@@ -159,3 +159,15 @@ def test_unwritten_samples_are_nan():
     assert int(sol.status) == 1
     ys = np.asarray(sol.ys)
     assert np.all(np.isnan(ys[-1])) and np.all(np.isfinite(ys[0]))
+
+
+def test_implicit_slider_every_sample_matches_tight_solve(standard_tight):
+    """`IMEX(implicit_slider=True)` (the shroud slider rate implicit too) on the standard cracked
+    case, reduced window: the features within the documented allowance of the tight Dopri8 solve
+    (max(0.1 %, 1e-5 of 1x); measured 0.57 of it) and every sample of both fields within 1e-3
+    (measured 1.5e-4, as the default's 2.2e-4)."""
+    result = bj.simulate(bj.Disk(), bj.Crack(), solver=bj.IMEX(implicit_slider=True), **REDUCED)
+    assert int(result.status) == 0
+    assert _within_feature_tolerance(result, standard_tight) < 1.0
+    np.testing.assert_allclose(result.amplitude, standard_tight.amplitude, rtol=1e-3)
+    assert _sample_error(result, standard_tight) < 1e-3
