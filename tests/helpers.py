@@ -1,8 +1,12 @@
-"""Shared helpers of the physics tests: a plain diffrax integration of the right-hand side and
-FFT harmonics over a steady window (MODEL.md §7).
+"""Shared helpers of the physics tests: a plain diffrax integration of the right-hand side, FFT
+harmonics over a steady window (MODEL.md §7), exact references (the linear limit's
+frequency-domain solve, the harmonic balance of a breathing crack in the linear limit, the crack
+flexibility by quadrature) and tip timing written by hand (passage times by brute force, least
+squares in numpy).
 
-These helpers use only `bladejax.equations_of_motion` and diffrax, so the tests do not depend on the
-library's own solve / feature code.
+These helpers use only `bladejax.equations_of_motion`, the mistuned stiffnesses of
+`bladejax.assemble`, numpy/scipy and diffrax, so the tests do not depend on the library's own
+solve / feature / sensor code.
 """
 
 import diffrax
@@ -130,3 +134,110 @@ def linear_steady_state(disk, seed):
 
 
 LINEAR = dict(tenon_friction=0.0, gap_left=1.0, gap_right=1.0, shroud_stiffness=0.0)
+
+
+def crack_flexibility_reference(disk, crack):
+    """ΔC = c_θ(a)·l_c² (m/N, MODEL.md §3) by scipy quadrature of Tada's pure-bending F(γ)
+    (Tada, Paris & Irwin), written here independently of `bladejax._crack`."""
+    import math
+
+    from scipy.integrate import quad
+
+    def tada(g):
+        g = math.pi * g / 2
+        return math.sqrt(math.tan(g) / g) * (0.923 + 0.199 * (1 - math.sin(g)) ** 4) / math.cos(g)
+
+    gamma = crack.depth / disk.thickness
+    integral = quad(lambda s: s * tada(s) ** 2 if s > 0 else 0.0, 0.0, gamma, epsabs=0.0,
+                    epsrel=1e-13, limit=400)[0]
+    c_theta = (72 * math.pi * (1 - disk.poisson_ratio**2)
+               / (disk.youngs_modulus * disk.width * disk.thickness**2) * integral)
+    return c_theta * crack.location**2
+
+
+def breathing_steady_state(disk, crack, seed, n_harmonics=12):
+    """Exact periodic response of the cracked blade of the linear-limit disk (LINEAR: no tenon
+    friction, open gaps, no shroud, so every blade is on its own) under the cosine breathing law
+    k(t) = k_i − ½(k_i − k_c)(1 − cos(ωt + φ)), φ = 2πE0·i/N (MODEL.md §3), by harmonic
+    balance of the linear time-periodic 2-DOF blade: the harmonics −H … H of
+    M ẍ + C ẋ + K(t) x = F(t), coupled through k(t)'s e^{±iωt} terms (a block-tridiagonal
+    solve). k_c = 1/(1/k_i + ΔC) with ΔC by `crack_flexibility_reference`; k_i, the mistuned
+    trunk stiffness, is taken from the library's assembly.
+
+    **Returns** `(n, X)`: harmonic orders −H … H and X (2H+1, 2) complex, so that
+    [x_t, x_b](t) = Σ_n X_n e^{inωt} (m)."""
+    import math
+
+    system = bladejax.assemble(disk, None, seed=seed)
+    omega = 2 * math.pi * disk.engine_order * disk.rpm / 60
+    m_t, c_t, k_t = disk.tenon_mass, disk.tenon_damping, disk.tenon_stiffness
+    m_b = 33 / 140 * disk.density * disk.width * disk.thickness * disk.length
+    c_b = 2 * disk.damping_ratio * math.sqrt(float(bladejax.rotating_stiffness(disk)) * m_b)
+    mass = np.diag([m_t, m_b])
+    damping = np.array([[c_t + c_b, -c_b], [-c_b, c_b]])
+    bending = np.array([[1.0, -1.0], [-1.0, 1.0]])  # k(t) acts on x_b − x_t
+    k_i = float(system.blade_stiffness[crack.blade])
+    dk = k_i - 1.0 / (1.0 / k_i + crack_flexibility_reference(disk, crack))
+    phi = 2 * math.pi * disk.engine_order * crack.blade / disk.n_blades
+    k_mean = np.array([[k_t, 0.0], [0.0, 0.0]]) + (k_i - dk / 2) * bending
+    orders = np.arange(-n_harmonics, n_harmonics + 1)
+    size = 2 * orders.size
+    a = np.zeros((size, size), complex)
+    f = np.zeros(size, complex)
+    for row, n in enumerate(orders):
+        block = slice(2 * row, 2 * row + 2)
+        a[block, block] = -(n * omega) ** 2 * mass + 1j * n * omega * damping + k_mean
+        if row > 0:  # (Δk/4)e^{iφ}·e^{iωt} times X_{n−1} e^{i(n−1)ωt}
+            a[block, 2 * row - 2:2 * row] = dk / 4 * np.exp(1j * phi) * bending
+        if row < orders.size - 1:
+            a[block, 2 * row + 2:2 * row + 4] = dk / 4 * np.exp(-1j * phi) * bending
+        if abs(n) == 1:  # f0 cos(ωt + φ) on the trunk
+            f[2 * row + 1] = 0.5 * disk.force_amplitude * np.exp(1j * n * phi)
+    return orders, np.linalg.solve(a, f).reshape(orders.size, 2)
+
+
+def tip_timing_passages(n_blades, probes, period, engine_order, t_start, window_periods):
+    """Every passage of blade i under probe p, found by brute force: blade i sits at
+    2πi/N + Ω·t, Ω = 2π/(E0·T), so it is under θ_p whenever Ω·t = θ_p − 2πi/N + 2πk; keep the
+    first window_periods // E0 of them at or after t_start (one per revolution)."""
+    omega = 2 * np.pi / (engine_order * period)
+    n_rev = window_periods // engine_order
+    k = np.arange(-50, 200)
+    out = np.empty((n_blades, len(probes), n_rev))
+    for i in range(n_blades):
+        for p, theta in enumerate(probes):
+            t = (theta - 2 * np.pi * i / n_blades + 2 * np.pi * k) / omega
+            out[i, p] = np.sort(t[t >= t_start])[:n_rev]
+    return out
+
+
+def harmonics_lstsq(times, values, period, n_harmonics=5):
+    """Harmonic amplitudes √(a_h² + b_h²) by numpy least squares on [1, cos hψ, sin hψ]."""
+    psi = 2 * np.pi * np.ravel(times) / period
+    cols = [np.ones_like(psi)]
+    for h in range(1, n_harmonics + 1):
+        cols += [np.cos(h * psi), np.sin(h * psi)]
+    coef = np.linalg.lstsq(np.stack(cols, axis=1), np.ravel(values), rcond=None)[0]
+    return np.hypot(coef[1::2], coef[2::2])
+
+
+def tip_timing_by_hand(window, period, window_periods, probes, engine_order, t_start,
+                       noise=None):
+    """What tip-timing probes read from a simulated window, written from the sensor's
+    documented model (MODEL.md §7, `_measurement.py`): the window's T-periodic part (the mean
+    over its periods) evaluated at each brute-force passage time by trigonometric
+    interpolation of its DFT (phase measured from the window's first sample), plus `noise`
+    (same shape as the passages) if given. Returns (times, samples), each (blades, probes,
+    revolutions)."""
+    window = np.asarray(window)
+    n_time, n_blades = window.shape
+    spp = n_time // window_periods
+    times = tip_timing_passages(n_blades, probes, period, engine_order, t_start, window_periods)
+    folded = window.reshape(window_periods, spp, n_blades).mean(axis=0)
+    coeffs = np.fft.rfft(folded, axis=0) / spp  # (K, blades)
+    k = np.arange(coeffs.shape[0])
+    weights = np.where((k == 0) | (2 * k == spp), 1.0, 2.0)
+    psi = 2 * np.pi * (times - t_start) / period  # (blades, probes, revolutions)
+    samples = np.real(np.einsum("bprk,kb->bpr", np.exp(1j * psi[..., None] * k),
+                                weights[:, None] * coeffs))
+    return times, samples if noise is None else samples + np.asarray(noise)

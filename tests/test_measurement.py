@@ -16,6 +16,8 @@ from bladejax._measurement import (
     tip_timing_samples,
 )
 
+from helpers import harmonics_lstsq, tip_timing_passages
+
 PERIOD = 0.012  # s (E0 = 1 at 5000 rpm)
 N_BLADES = 12
 WINDOW_PERIODS = 4
@@ -158,31 +160,6 @@ def test_tip_timing_input_checks():
 # ---- tip timing by hand: passage times, samples, amplitude and harmonics in plain numpy -----
 
 
-def _passages_by_hand(n_blades, probes, period, engine_order, t_start, window_periods):
-    """Every passage of blade i under probe p, found by brute force: blade i sits at
-    2πi/N + Ω·t, Ω = 2π/(E0·T), so it is under θ_p whenever Ω·t = θ_p − 2πi/N + 2πk; keep the
-    first window_periods // E0 of them at or after t_start (one per revolution)."""
-    omega = 2 * np.pi / (engine_order * period)
-    n_rev = window_periods // engine_order
-    k = np.arange(-50, 200)
-    out = np.empty((n_blades, len(probes), n_rev))
-    for i in range(n_blades):
-        for p, theta in enumerate(probes):
-            t = (theta - 2 * np.pi * i / n_blades + 2 * np.pi * k) / omega
-            out[i, p] = np.sort(t[t >= t_start])[:n_rev]
-    return out
-
-
-def _lstsq_amplitudes(times, values, period, n_harmonics=5):
-    """Harmonic amplitudes √(a_h² + b_h²) by numpy least squares on [1, cos hψ, sin hψ]."""
-    psi = 2 * np.pi * np.ravel(times) / period
-    cols = [np.ones_like(psi)]
-    for h in range(1, n_harmonics + 1):
-        cols += [np.cos(h * psi), np.sin(h * psi)]
-    coef = np.linalg.lstsq(np.stack(cols, axis=1), np.ravel(values), rcond=None)[0]
-    return np.hypot(coef[1::2], coef[2::2])
-
-
 @pytest.mark.parametrize("engine_order", [1, 2])
 @pytest.mark.parametrize("std", [0.0, 3e-6], ids=["noise-free", "noisy"])
 def test_tip_timing_sensor_against_hand_computation(engine_order, std):
@@ -202,14 +179,14 @@ def test_tip_timing_sensor_against_hand_computation(engine_order, std):
     amp, harm, tenon_amp, tenon_harm, spec = (np.asarray(a) for a in sensor.measure(
         jnp.asarray(window), jnp.asarray(window), key, period=PERIOD, options=options,
         engine_order=engine_order))
-    times = _passages_by_hand(N_BLADES, probes, PERIOD, engine_order, T_START, WINDOW_PERIODS)
+    times = tip_timing_passages(N_BLADES, probes, PERIOD, engine_order, T_START, WINDOW_PERIODS)
     assert times.max() < T_START + WINDOW_PERIODS * PERIOD
     samples = np.stack([signal(times[i], i) for i in range(N_BLADES)])
     # the noise model: one N(0, std²) draw per passage, from the key given to the sensor
     samples = samples + std * np.asarray(jax.random.normal(key, samples.shape))
     np.testing.assert_allclose(amp, 0.5 * (samples.max(axis=(1, 2)) - samples.min(axis=(1, 2))),
                                rtol=1e-10, atol=1e-15)
-    hand = np.stack([_lstsq_amplitudes(times[i], samples[i], PERIOD) for i in range(N_BLADES)])
+    hand = np.stack([harmonics_lstsq(times[i], samples[i], PERIOD) for i in range(N_BLADES)])
     np.testing.assert_allclose(harm, hand, rtol=1e-8, atol=1e-13)
     if std == 0.0:  # noise-free: the closed-form amplitudes themselves
         np.testing.assert_allclose(harm, np.broadcast_to(amps, harm.shape), atol=1e-10 * amps.max())
@@ -226,5 +203,5 @@ def test_tip_timing_samples_passage_times_by_hand():
         times, _ = tip_timing_samples(window, period=PERIOD, window_periods=WINDOW_PERIODS,
                                       probe_angles=probes, engine_order=engine_order,
                                       t_start=t_start)
-        hand = _passages_by_hand(N_BLADES, probes, PERIOD, engine_order, t_start, WINDOW_PERIODS)
+        hand = tip_timing_passages(N_BLADES, probes, PERIOD, engine_order, t_start, WINDOW_PERIODS)
         np.testing.assert_allclose(np.asarray(times), hand, rtol=1e-13, atol=0)
