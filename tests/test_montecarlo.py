@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import equinox as eqx
 import jax
 import numpy as np
 import pytest
@@ -15,6 +16,8 @@ import bladejax as bj
 from bladejax import _batch, _montecarlo, cli
 from bladejax._features import Features
 from bladejax._pod import LogLogisticLink
+
+from helpers import amplitude, harmonics, harmonics_lstsq, tip_timing_by_hand, tip_timing_passages
 
 # Tiny solve: the numbers are not physical (the transient is not over); the checks are about the
 # study machinery. 10 cases per study.
@@ -69,30 +72,103 @@ def test_other_chunk_size_and_same_seed_give_identical_results(study):
     _assert_same_features(_study(chunk_size=3), study)
 
 
-def test_sensors_read_the_exact_windows_with_per_case_keys(study):
-    """The exact sensor gives simulate's features; the noise of case i, sensor s, draw d is
-    drawn from fold_in(fold_in(fold_in(PRNGKey(noise_seed), i), s), d) and added to the window
-    before the features are taken (reproduced here on the host)."""
-    # the cases are 3 references, 1 hold-out, then (depth, location, realisation): the crack of
-    # 1.3 mm in realisation 2 is case 4 + 3 + 2 = 9.
-    cases = [(2, bj.Crack(blade=0, depth=1.3e-3, location=0.065), 9)]
-    options = bj.SolveOptions(**TINY)
-    for r, crack, index in cases:
-        one = bj.simulate(DISK, crack, seed=r, **TINY)
-        got = (study.reference if crack is None else study.cracked)
-        pick = (lambda a: np.asarray(a)[:, r]) if crack is None else (
-            lambda a: np.asarray(a)[:, 1, 0, r])
-        np.testing.assert_allclose(pick(got.harmonics)[0], one.harmonics, rtol=1e-12, atol=0)
-        np.testing.assert_allclose(pick(got.amplitude)[0], one.amplitude, rtol=1e-12, atol=0)
-        key = jax.random.fold_in(jax.random.PRNGKey(STUDY["noise_seed"]), index)
-        for s in (1, 2):
-            expected = SENSORS[s].measure(
-                one.blade_displacement, one.tenon_displacement,
-                jax.random.fold_in(jax.random.fold_in(key, s), 0), period=DISK.period,
-                options=options, engine_order=DISK.engine_order)
-            np.testing.assert_allclose(pick(got.harmonics)[s], expected[1], rtol=1e-9,
-                                       atol=1e-15)
-            np.testing.assert_allclose(pick(got.amplitude)[s], expected[0], rtol=1e-9)
+def _case_key(index, sensor, draw=0):
+    """The documented key of case `index`, sensor `sensor`, draw `draw`."""
+    key = jax.random.fold_in(jax.random.PRNGKey(STUDY["noise_seed"]), index)
+    return jax.random.fold_in(jax.random.fold_in(key, sensor), draw)
+
+
+def _fft_features(window, n_periods):
+    """(amplitude (N,), 1x … 5x (N, 5)) of a (time, N) window by numpy's FFT (helpers)."""
+    window = np.asarray(window)
+    return amplitude(window.T), np.abs(harmonics(window.T, n_periods, [1, 2, 3, 4, 5]))
+
+
+@pytest.fixture(scope="module")
+def case_9():
+    """Case 9 of the study solved alone: the cases are 3 references, 1 hold-out, then
+    (depth, location, realisation), so the 1.3 mm crack in realisation 2 is 4 + 3 + 2 = 9."""
+    return bj.simulate(DISK, bj.Crack(blade=0, depth=1.3e-3, location=0.065), seed=2, **TINY)
+
+
+def test_sensors_read_the_exact_windows_with_per_case_keys(study, case_9):
+    """Each sensor's reading of case 9, rebuilt here from `simulate`'s window without the
+    sensors' code: the exact sensor is simulate's features; white noise is N(0, std²) from the
+    documented key fold_in(fold_in(fold_in(PRNGKey(noise_seed), i), s), d) (split into blade
+    and tenon keys) on every sample, then numpy FFT features; tip timing is the window's
+    periodic part at the brute-force passage times, one noise draw per passage, amplitude
+    (max − min)/2 and harmonics by numpy least squares (helpers.tip_timing_by_hand)."""
+    one, index, wp = case_9, 9, TINY["window_periods"]
+    pick = lambda a: np.asarray(a)[:, 1, 0, 2]  # noqa: E731  (sensor, 1.3 mm, 65 mm, r = 2)
+    got = study.cracked
+    np.testing.assert_allclose(pick(got.harmonics)[0], one.harmonics, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(pick(got.amplitude)[0], one.amplitude, rtol=1e-12, atol=0)
+    blade = np.asarray(one.blade_displacement)
+    scale = np.max(np.asarray(one.harmonics)[:, 0])
+    # white noise 5 um
+    k_blade, k_tenon = jax.random.split(_case_key(index, 1))
+    noisy = blade + 5e-6 * np.asarray(jax.random.normal(k_blade, blade.shape))
+    amp, harm = _fft_features(noisy, wp)
+    np.testing.assert_allclose(pick(got.amplitude)[1], amp, rtol=1e-12)
+    np.testing.assert_allclose(pick(got.harmonics)[1], harm, rtol=0, atol=1e-12 * scale)
+    tenon = np.asarray(one.tenon_displacement)
+    noisy_tenon = tenon + 5e-6 * np.asarray(jax.random.normal(k_tenon, tenon.shape))
+    np.testing.assert_allclose(pick(got.tenon_harmonics)[1], _fft_features(noisy_tenon, wp)[1],
+                               rtol=0, atol=1e-12 * scale)
+    # tip timing, 12 equally spaced probes, 5 um per passage
+    probes = 2 * np.pi * np.arange(12) / 12
+    shape = (DISK.n_blades, 12, wp)
+    times, samples = tip_timing_by_hand(
+        blade, DISK.period, wp, probes, 1, TINY["transient_periods"] * DISK.period,
+        noise=5e-6 * np.asarray(jax.random.normal(_case_key(index, 2), shape)))
+    np.testing.assert_allclose(pick(got.amplitude)[2],
+                               0.5 * (samples.max(axis=(1, 2)) - samples.min(axis=(1, 2))),
+                               rtol=1e-10)
+    hand = np.stack([harmonics_lstsq(times[i], samples[i], DISK.period)
+                     for i in range(DISK.n_blades)])
+    np.testing.assert_allclose(pick(got.harmonics)[2], hand, rtol=0, atol=1e-10 * scale)
+
+
+def test_noise_free_tip_timing_is_the_exact_harmonics_plus_their_aliases(case_9):
+    """Noise-free tip timing with P = 12 equally spaced probes against the exact sensor on the
+    same window: probe p sees blade i at ψ_p = ψ_0 + 2πp/P, where e^{ik'ψ_p} = e^{ikψ_p}·e^{imPψ_0}
+    for k' = k + mP, and its conjugate for k' = mP − k; so the fit of harmonic k returns
+    C_k + Σ C_{k+mP} e^{imPψ_0} + Σ conj(C_{mP−k} e^{imPψ_0}), with C the complex harmonics of the
+    window's FFT (the exact sensor's). Checked exactly."""
+    one, wp = case_9, TINY["window_periods"]
+    blade = np.asarray(one.blade_displacement)
+    n_time, n_blades = blade.shape
+    spp = n_time // wp
+    fft = np.fft.rfft(blade, axis=0) / n_time
+    orders = np.arange(spp // 2 + 1)
+    c = np.where((orders == 0) | (2 * orders == spp), 1.0, 2.0)[:, None] * fft[orders * wp]
+    np.testing.assert_allclose(np.abs(c[1:6]).T, one.harmonics, rtol=1e-10)  # the exact sensor
+    period, t_start, p = DISK.period, TINY["transient_periods"] * DISK.period, 12
+    psi0 = 2 * np.pi * (tip_timing_passages(n_blades, [0.0], period, 1, t_start, wp)[:, 0, 0]
+                        - t_start) / period
+    predicted, alias_sum = np.empty((n_blades, 5)), np.zeros((n_blades, 5))
+    for k in range(1, 6):
+        total = c[k].astype(complex)
+        for m in (1, 2):
+            rot = np.exp(1j * m * p * psi0)
+            if k + m * p <= spp // 2:
+                total = total + c[k + m * p] * rot
+                alias_sum[:, k - 1] += np.abs(c[k + m * p])
+            if 0 < m * p - k <= spp // 2 and m * p - k != k:
+                total = total + np.conj(c[m * p - k] * rot)
+                alias_sum[:, k - 1] += np.abs(c[m * p - k])
+        predicted[:, k - 1] = np.abs(total)
+    sensor = bj.TipTiming.equally_spaced(p)  # std = 0
+    _, harm, *_ = sensor.measure(one.blade_displacement, one.tenon_displacement,
+                                 jax.random.PRNGKey(0), period=period,
+                                 options=bj.SolveOptions(**TINY), engine_order=1)
+    scale = np.max(np.asarray(one.harmonics)[:, 0])
+    np.testing.assert_allclose(np.asarray(harm), predicted, rtol=0, atol=1e-10 * scale)
+    # So tip timing reads the exact sensor's 1x … 5x up to the window's 7x … 16x content. (In
+    # this 2-period window from rest that content is ~1 % of 1x, more than the 2x itself.)
+    error = np.abs(np.asarray(harm) - np.asarray(one.harmonics))
+    assert np.all(error <= alias_sum + 1e-10 * scale)
+    assert not np.allclose(error, 0.0, atol=1e-3 * alias_sum.max())  # the aliases are there
 
 
 def test_killed_cli_run_resumes_to_the_uninterrupted_result(tmp_path, study):
@@ -236,6 +312,31 @@ def test_case_list_and_random_blade(monkeypatch, tmp_path):
                      "montecarlo_rates_location.png", "montecarlo_roc.png"]
 
 
+def test_engine_order_reaches_the_sensors(monkeypatch):
+    """At E0 = 2 the study hands the sensors the disk's engine order (no solve: run_cases is
+    faked); the tip-timing sensor then samples the phases 2θ_p (test_end_to_end.py runs that
+    sensor on a solved E0 = 2 window against an exact reference)."""
+    seen = {}
+
+    def fake_run_cases(disk, *, depths, measurement, **kw):
+        seen["panel"] = measurement
+        n, lead = len(depths), (len(depths), len(measurement.sensors), 2)
+        harm = np.ones(lead + (12, 5))
+        return Features(amplitude=np.ones(lead + (12,)), harmonics=harm,
+                        tenon_amplitude=np.ones(lead + (12,)), tenon_harmonics=harm,
+                        spectrum=np.zeros(lead + (12, 3)), steadiness=np.zeros(lead),
+                        status=np.zeros(lead, np.int64), num_steps=np.zeros(lead, np.int64))
+
+    monkeypatch.setattr(_montecarlo, "run_cases", fake_run_cases)
+    probes = np.pi * np.array([0.0, 0.07, 0.18, 0.26, 0.35, 0.47, 0.55, 0.63, 0.74, 0.82, 0.93])
+    bj.montecarlo(bj.Disk(engine_order=2), depths=[1e-3], locations=[0.065], n_seeds=2,
+                  noise=bj.TipTiming(probe_angles=probes), progress=False, **TINY)
+    assert seen["panel"].engine_order == 2
+    with pytest.raises(ValueError, match="6 distinct phases"):  # 12 equally spaced at E0 = 2
+        bj.montecarlo(bj.Disk(engine_order=2), depths=[1e-3], locations=[0.065], n_seeds=2,
+                      noise=bj.TipTiming.equally_spaced(12), progress=False, **TINY)
+
+
 def test_fingerprint_without_measurement_is_unchanged():
     cases = {"depth": np.zeros(2), "location": np.zeros(2), "seed": np.arange(2),
              "blade": np.zeros(2, np.int64)}
@@ -369,3 +470,119 @@ def test_localisation_rates_and_failed_cases():
                         blades=blades, status=np.array([0, 0, 0, 1]))
     assert failed.localisation_rate_amplitude[0, 0, 0] == 1.0  # the failed case is left out
     assert failed.n_ok[0, 0, 0] == 3 and failed.located_by_amplitude[0, 0, 0, 3] == -1
+
+
+# ---- the statistics recomputed from the raw features, in numpy -------------------------------
+
+
+def _indicator_np(harm):
+    harm = np.asarray(harm, float)
+    return np.max(harm[..., 1] / harm[..., 0], axis=-1)
+
+
+def test_statistics_recomputed_from_the_raw_features(study):
+    """Every per-case verdict and rate of the solved study against a numpy recomputation from
+    its raw features (MODEL.md §7, STUDIES.md): the 2x indicator max_i 2x/1x; the population
+    criterion against the 95 % quantile of the references; the per-disk criterion against 2 × the
+    same disk's uncracked indicator; localisation by the largest |Δ1x| and |Δ amplitude|; the
+    rates over the realisations; the POD rows' hit counts; the ROC areas (Mann–Whitney by
+    pairwise comparison with every uncracked disk)."""
+    h_c = np.asarray(study.cracked.harmonics)  # (sensor, depth, location, r, N, 5)
+    h_r = np.asarray(study.reference.harmonics)  # (sensor, r, N, 5)
+    ind_c, ind_r = _indicator_np(h_c), _indicator_np(h_r)
+    ind_h = _indicator_np(study.healthy.harmonics)
+    assert np.all(np.isfinite(ind_c)) and study.n_failed == 0
+    np.testing.assert_array_equal(study.indicator, ind_c)
+    thr = np.array([np.quantile(v, 0.95) for v in ind_r])
+    population = ind_c > thr[:, None, None, None]
+    per_disk = ind_c > 2.0 * ind_r[:, None, None, :]
+    np.testing.assert_array_equal(study.detected, population)
+    np.testing.assert_array_equal(study.detected_per_disk, per_disk)
+    np.testing.assert_array_equal(study.detection_rate, population.mean(axis=-1))
+    np.testing.assert_array_equal(study.detection_rate_per_disk, per_disk.mean(axis=-1))
+    d1x = np.abs(h_c[..., 0] - h_r[:, None, None, :, :, 0])
+    damp = np.abs(np.asarray(study.cracked.amplitude)
+                  - np.asarray(study.reference.amplitude)[:, None, None])
+    by_1x, by_amp = np.argmax(d1x, axis=-1), np.argmax(damp, axis=-1)
+    np.testing.assert_array_equal(study.located_by_1x, by_1x)
+    np.testing.assert_array_equal(study.located_by_amplitude, by_amp)
+    np.testing.assert_array_equal(study.localisation_rate_1x, (by_1x == 0).mean(axis=-1))
+    np.testing.assert_array_equal(study.localisation_rate_amplitude, (by_amp == 0).mean(axis=-1))
+    # second inspection: the per-disk false alarms
+    ind_rr = _indicator_np(study.reference_repeat.harmonics)
+    np.testing.assert_array_equal(study.false_alarm_per_disk, (ind_rr > 2 * ind_r).mean(axis=-1))
+    np.testing.assert_array_equal(study.false_alarm_healthy, (ind_h > thr[:, None]).mean(axis=-1))
+    # POD rows: the hits and inspections behind each fit, per criterion
+    table = study.pod_table()
+    for c_i, hits in enumerate((population, per_disk)):
+        np.testing.assert_array_equal(table["n_hits"][:, c_i, 0], hits.sum(axis=(1, 2, 3)))
+        np.testing.assert_array_equal(table["n_inspections"][:, c_i, 0], 6)
+    # ROC: P(cracked > uncracked) + P(equal)/2 over all pairs, per sensor and depth
+    auc = study.roc()["auc"]
+    for s in range(3):
+        neg = np.concatenate([ind_r[s], ind_h[s]])
+        for i in range(2):
+            pos = ind_c[s, i, 0]
+            want = np.mean([(a > b) + 0.5 * (a == b) for a in pos for b in neg])
+            assert auc[s, i, 0] == pytest.approx(want, abs=1e-15)
+
+
+def test_per_disk_rates_pod_and_localisation_by_1x_on_synthetic_features():
+    """Synthetic features with known answers where the two criteria and the two localisations
+    disagree: hits of the per-disk criterion drawn from a known log-logistic POD, the population
+    threshold set so that it flags other cases, and a 1x change on the cracked blade while the
+    amplitude changes most elsewhere. The per-disk POD row is checked against an independent
+    maximum-likelihood fit (scipy Nelder–Mead on the binomial log-likelihood)."""
+    from scipy import optimize, special
+
+    rng = np.random.default_rng(3)
+    n_r, n_blades = 300, 4
+    depths = np.geomspace(0.3e-3, 1.2e-3, 6)
+    mu, sigma = np.log(0.6e-3), 0.25
+    pod = special.expit((np.log(depths) - mu) / sigma)
+    hits = rng.random((depths.size, n_r)) < pod[:, None]
+    ref = rng.uniform(1.0e-3, 1.2e-3, n_r)  # the same disk's uncracked indicator
+    # per-disk hit: 2.5 × its own reference; miss: 1.5 ×. The population threshold (the 95 %
+    # quantile of ref, ≈ 1.19e-3) flags every cracked case whose indicator exceeds it.
+    cracked = np.where(hits, 2.5, 1.5) * ref[None, :]
+    blades = rng.integers(0, n_blades, n_r)
+    res = _synthetic(ref, cracked, depths, blades=blades, n_blades=n_blades)
+    # 1x changes: the cracked blade by +1e-3, another blade by −5e-4 (|Δ| smaller) — except in
+    # the first 30 realisations, where the other blade changes more (−2e-3).
+    h1 = np.ones((1, depths.size, 1, n_r, n_blades))
+    other = (blades + 1) % n_blades
+    h1[0, :, 0, np.arange(n_r), blades] += 1e-3
+    h1[0, :, 0, np.arange(n_r), other] -= np.where(np.arange(n_r) < 30, 2e-3, 5e-4)[:, None]
+    harm = np.asarray(res.cracked.harmonics).copy()
+    harm[..., 1] *= h1  # keep each blade's 2x/1x ratio, hence the indicators
+    harm[..., 0] = h1
+    res = eqx.tree_at(lambda r: r.cracked.harmonics, res, harm)
+
+    per_disk = cracked > 2 * ref[None, :]
+    np.testing.assert_array_equal(res.detected_per_disk[0, :, 0], per_disk)
+    np.testing.assert_array_equal(res.detection_rate_per_disk[0, :, 0], per_disk.mean(axis=1))
+    population = cracked > np.quantile(ref, 0.95)
+    np.testing.assert_array_equal(res.detection_rate[0, :, 0], population.mean(axis=1))
+    assert not np.array_equal(per_disk, population)  # the two criteria really differ here
+    located = np.where(np.arange(n_r) < 30, other, blades)
+    np.testing.assert_array_equal(res.located_by_1x[0, :, 0], np.broadcast_to(located, hits.shape))
+    np.testing.assert_allclose(res.localisation_rate_1x[0, :, 0], 1 - 30 / n_r)
+    assert np.all(res.localisation_rate_amplitude[0, :, 0] < 0.5)  # amplitudes do not change
+
+    table = res.pod_table()
+    c_i = _montecarlo.CRITERIA.index("per_disk")
+    assert table["message"][0, c_i, 0] == "ok"
+    assert table["n_hits"][0, c_i, 0] == hits.sum()
+    x = np.log(np.repeat(depths, n_r))
+    y = hits.ravel().astype(float)
+
+    def nll(beta):
+        eta = beta[0] + beta[1] * x
+        return -np.sum(y * special.log_expit(eta) + (1 - y) * special.log_expit(-eta))
+
+    beta = optimize.minimize(nll, [-mu / sigma, 1 / sigma], method="Nelder-Mead",
+                             options={"xatol": 1e-10, "fatol": 1e-12, "maxiter": 20000}).x
+    a50, a90 = np.exp(-beta[0] / beta[1]), np.exp((np.log(9) - beta[0]) / beta[1])
+    assert table["a50"][0, c_i, 0] == pytest.approx(a50, rel=1e-6)
+    assert table["a90"][0, c_i, 0] == pytest.approx(a90, rel=1e-6)
+    assert abs(np.log(a50 / 0.6e-3)) < 0.1  # and the known POD comes back
