@@ -76,7 +76,10 @@ def plot_amplitudes(result, path: str | os.PathLike, *, depth_index: int = -1,
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.6))
     ax1.bar(blades - 0.2, ref, 0.4, label="no crack")
     ax1.bar(blades + 0.2, cracked, 0.4, label="breathing crack")
-    ax1.set_ylim(0.9 * min(ref.min(), cracked.min()), 1.05 * max(ref.max(), cracked.max()))
+    shown = np.concatenate([ref, cracked])
+    shown = shown[np.isfinite(shown)]  # a failed case has NaN features: nothing to scale to
+    if shown.size:
+        ax1.set_ylim(0.9 * shown.min(), 1.05 * shown.max())
     ax1.set_ylabel("amplitude (mm)")
     ax1.legend(fontsize=8)
     colors = ["C3" if b == result.crack_blade else "C0" for b in range(n)]
