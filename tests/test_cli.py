@@ -1,14 +1,17 @@
 """The command line end to end, at reduced size, through the installed entry point."""
 
+import os
 import shutil
 import subprocess
 import sys
 
+import jax
 import numpy as np
 import pytest
 import xarray as xr
 
 import bladejax as bj
+from bladejax import cli
 
 SMALL = ["--transient-periods", "5", "--window-periods", "2", "--samples-per-period", "32",
          "--no-progress"]
@@ -20,22 +23,183 @@ def _bladejax(*args, cwd=None):
     return subprocess.run(cmd + list(args), capture_output=True, text=True, cwd=cwd, timeout=600)
 
 
+def _summary_rows(text):
+    """The per-case rows of a sweep summary: (depth mm, loc mm, seed, detected, by amp, by 1x,
+    status) as printed."""
+    rows = []
+    for line in text.splitlines():
+        parts = line.split()
+        if len(parts) >= 9 and parts[5] in ("yes", "no"):
+            rows.append((float(parts[0]), float(parts[1]), int(parts[2]), parts[5] == "yes",
+                         int(parts[6].rstrip("*")), int(parts[7].rstrip("*")),
+                         " ".join(parts[8:])))
+    return rows
+
+
+def _check_summary_against_file(stdout, ds):
+    """The printed verdicts are the results file's, and those are the criterion applied to the
+    file's raw harmonics (2x indicator > 2 × the same seed's uncracked one; argmax |Δ1x|)."""
+    rows = _summary_rows(stdout)
+    h, ref = ds["harmonics"].values, ds["reference_harmonics"].values
+    indicator = np.max(h[..., 1] / h[..., 0], axis=-1)  # (depth, location, seed)
+    ref_indicator = np.max(ref[..., 1] / ref[..., 0], axis=-1)  # (seed,)
+    by_1x = np.argmax(np.abs(h[..., 0] - ref[None, None, ..., 0]), axis=-1)
+    expected = []
+    for i, d in enumerate(ds["depth"].values):
+        for j, loc in enumerate(ds["location"].values):
+            for k, seed in enumerate(ds["seed"].values):
+                assert ds["detected"].values[i, j, k] == (indicator[i, j, k]
+                                                          > 2 * ref_indicator[k])
+                assert ds["located_by_1x"].values[i, j, k] == by_1x[i, j, k]
+                expected.append((round(d * 1e3, 2), round(loc * 1e3, 1), int(seed),
+                                 bool(ds["detected"].values[i, j, k]),
+                                 int(ds["located_by_amplitude"].values[i, j, k]),
+                                 int(by_1x[i, j, k]), "ok"))
+    assert rows == expected
+
+
 def test_run_writes_readable_results_and_figures(tmp_path):
     out = tmp_path / "out"
     proc = _bladejax("run", "--depths-mm", "1.3", "--locations-mm", "40,65", "--out", str(out),
                      *SMALL)
     assert proc.returncode == 0, proc.stderr
-    assert "detected" in proc.stdout and "3 cases solved" in proc.stdout
+    assert "3 cases solved" in proc.stdout and "0 failed" in proc.stdout
     ds = xr.load_dataset(out / "results.nc")
+    # the cracks asked for in mm are in the file in m (a mm/m slip of any factor fails)
+    np.testing.assert_allclose(ds["depth"].values, [1.3e-3], rtol=1e-12)
+    np.testing.assert_allclose(ds["location"].values, [0.040, 0.065], rtol=1e-12)
+    assert ds["depth"].attrs["units"] == "m" and ds["location"].attrs["units"] == "m"
+    assert ds["seed"].values.tolist() == [0] and ds.attrs["crack_blade"] == 0
     assert ds["amplitude"].shape == (1, 2, 1, 12)
-    assert np.all(np.isfinite(ds["delta_harmonics"].values))
-    assert ds["depth"].attrs["units"] == "m"
+    assert ds.attrs["options.transient_periods"] == 5 and ds.attrs["options.window_periods"] == 2
+    assert np.all(ds["status"].values == 0) and np.all(ds["reference_status"].values == 0)
+    np.testing.assert_array_equal(ds["delta_harmonics"].values,
+                                  ds["harmonics"].values - ds["reference_harmonics"].values[None, None])
+    _check_summary_against_file(proc.stdout, ds)
+    assert (out / "summary.txt").read_text().strip() in proc.stdout
     loaded = bj.load(out / "results.nc")
     assert loaded.disk == bj.Disk()
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert "spectra.png" in figures and "amplitudes.png" in figures
     assert all((out / "figures" / f).stat().st_size > 10_000 for f in figures)
     assert (out / "summary.txt").read_text().startswith("depth mm")
+
+
+# ---- in process, on the shapes test_sweep.py compiles (one device, no new compile) --------
+
+#: test_sweep.SMALL: 6 + 2 periods, 64 samples/period; with chunks of 4 cases and one device
+#: these runs reuse the programs test_sweep.py compiles (jit cache, same process).
+SWEEP_SMALL = ["--transient-periods", "6", "--window-periods", "2", "--samples-per-period", "64",
+               "--no-progress"]
+
+
+@pytest.fixture
+def in_process(monkeypatch):
+    """Run `bladejax.cli.main` in this process: jax's backend is started first (one device,
+    like the rest of the session: the CLI's XLA_FLAGS come too late to change it) and the
+    environment variable the CLI sets is restored afterwards."""
+    jax.devices()
+    monkeypatch.setenv("XLA_FLAGS", os.environ.get("XLA_FLAGS", ""))
+    return cli.main
+
+
+def test_run_results_are_the_cracks_asked_for(tmp_path, in_process, capsys):
+    """`bladejax run` with three locations in mm: the results file holds them in m, and its
+    numbers are those of `simulate` of a crack at that many metres (one case at a time)."""
+    out = tmp_path / "out"
+    code = in_process(["run", "--depths-mm", "1.3", "--locations-mm", "35,65,85", "--seeds", "0",
+                       "--chunk-size", "4", "--out", str(out), *SWEEP_SMALL])
+    stdout = capsys.readouterr().out
+    assert code == 0
+    ds = xr.load_dataset(out / "results.nc")
+    np.testing.assert_allclose(ds["location"].values, [0.035, 0.065, 0.085], rtol=1e-12)
+    np.testing.assert_allclose(ds["depth"].values, [1.3e-3], rtol=1e-12)
+    small = dict(transient_periods=6, window_periods=2, samples_per_period=64)
+    for j, loc_mm in enumerate((35.0, 65.0, 85.0)):
+        one = bj.simulate(bj.Disk(), bj.Crack(blade=0, depth=1.3e-3, location=loc_mm * 1e-3),
+                          seed=0, **small)
+        np.testing.assert_allclose(ds["harmonics"].values[0, j, 0], one.harmonics, rtol=1e-12)
+        np.testing.assert_allclose(ds["amplitude"].values[0, j, 0], one.amplitude, rtol=1e-12)
+    intact = bj.simulate(bj.Disk(), None, seed=0, **small)
+    np.testing.assert_allclose(ds["reference_harmonics"].values[0], intact.harmonics, rtol=1e-12)
+    _check_summary_against_file(stdout, ds)
+
+
+def test_failed_cases_exit_1_and_are_reported(tmp_path, in_process, capsys):
+    """max_steps = 50 in the TOML [solve]: every case fails; the run still writes its results
+    (status 1 per case, NaN changes), says so per case and in the last line, and exits 1."""
+    config = tmp_path / "fail.toml"
+    config.write_text('[sweep]\ndepths = [1e-3]\nlocations = [0.05]\nseeds = [0]\n'
+                      '[solve]\ntransient_periods = 6\nwindow_periods = 2\n'
+                      'samples_per_period = 64\nmax_steps = 50\n')
+    out = tmp_path / "o"
+    code = in_process(["sweep", str(config), "--out", str(out), "--no-progress"])
+    stdout = capsys.readouterr().out
+    assert code == 1
+    # "failed" counts the cracked cases without a valid change (here 1: its solve and its
+    # reference's both failed)
+    assert "2 cases solved" in stdout and "; 1 failed." in stdout
+    ds = xr.load_dataset(out / "results.nc")
+    assert ds.attrs["options.max_steps"] == 50
+    assert ds["status"].values.tolist() == [[[1]]] and ds["reference_status"].values.tolist() == [1]
+    assert np.all(np.isnan(ds["delta_harmonics"].values))
+    rows = _summary_rows(stdout)
+    assert len(rows) == 1 and rows[0][3] is False and rows[0][6] == "solver reached max_steps"
+
+
+def _sweep_toml(extra="", sweep="depths = [1e-3]\nlocations = [0.05]\n"):
+    return f"[sweep]\n{sweep}{extra}"
+
+
+_MC = "[montecarlo]\ndepths = [1e-3]\nlocations = [0.065]\nn_seeds = 3\n"
+
+
+@pytest.mark.parametrize("command,text,message", [
+    ("sweep", "[sweeps]\ndepths = [1e-3]\n", "unknown tables ['sweeps']"),
+    ("sweep", "[sweep]\ndepths = [1e-3]\n", "[sweep] needs depths and locations (m)"),
+    ("sweep", _sweep_toml("seed = [1]\n"), "got ['depths', 'locations', 'seed']"),
+    ("sweep", _sweep_toml("detection_factor = -1.0\n"), "detection_factor = -1.0"),
+    ("sweep", _sweep_toml(sweep="depths = [3e-3]\nlocations = [0.05]\n"),
+     "Crack.depth = 0.003 m is out of range: allowed [0, 0.0025)"),
+    ("sweep", _sweep_toml(sweep="depths = [1e-3]\nlocations = [65.0]\n"),
+     "Crack.location = 65.0 m is out of range: allowed [0, 0.095] m"),
+    ("sweep", _sweep_toml("[solve]\nrtoll = 1e-3\n"), "[solve] has unknown keys ['rtoll']"),
+    ("sweep", _sweep_toml("[solve]\nsolver = \"Bogus\"\n"), "solver = 'Bogus' is not allowed"),
+    ("sweep", _sweep_toml("[solve]\nwindow_periods = 0\n"),
+     "window_periods = 0 is out of range: allowed integers >= 1"),
+    ("sweep", "[disk.shroud_law]\ntype = \"Coulomb\"\n" + _sweep_toml(),
+     "[disk.shroud_law] type = 'Coulomb': allowed"),
+    ("sweep", "[disk]\ngap_left = -1e-6\n" + _sweep_toml(), "Disk.gap_left = -1e-06 m"),
+    ("sweep", "[sweep\ndepths = [1e-3]\n", "bladejax sweep: error:"),  # not TOML
+    ("montecarlo", "[sensor]\n" + _MC, "unknown tables ['sensor']"),
+    ("montecarlo", "[montecarlo]\ndepths = [1e-3]\nlocations = [0.065]\n",
+     "[montecarlo] needs depths and locations (m) and n_seeds"),
+    ("montecarlo", _MC.replace("n_seeds = 3", "n_seeds = 1"),
+     "n_seeds = 1 is out of range: allowed integers >= 2"),
+    ("montecarlo", _MC + "pod_link = \"weibull\"\n", "pod_link = 'weibull'"),
+    ("montecarlo", _MC + "false_alarm_target = 1.5\n", "false_alarm_target = 1.5: allowed (0, 1)"),
+    ("montecarlo", _MC + "[[sensors]]\ntype = \"laser\"\n", "sensor type = 'laser'"),
+    ("montecarlo", _MC + "[[sensors]]\ntype = \"white_noise\"\nstd = -1e-6\n",
+     "WhiteNoise.std = -1e-06 is out of range: allowed [0, inf) m"),
+    ("montecarlo", _MC + "[[sensors]]\ntype = \"tip_timing\"\nprobes = 4\n",
+     "4 distinct phases"),
+    ("montecarlo", _MC + "[solve]\nsamples_per_period = 8\n",
+     "samples_per_period = 8 is out of range: allowed integers >= 16"),
+])
+def test_config_errors_exit_2_naming_the_value(tmp_path, in_process, capsys, command, text,
+                                               message):
+    config = tmp_path / "bad.toml"
+    config.write_text(text)
+    assert in_process([command, str(config), "--no-progress", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"bladejax {command}: error:") and message in err, err
+    assert not (tmp_path / "o" / "results.nc").exists()
+
+
+def test_missing_config_file_exits_2_naming_it(tmp_path, in_process, capsys):
+    missing = tmp_path / "nowhere.toml"
+    assert in_process(["sweep", str(missing)]) == 2
+    assert str(missing) in capsys.readouterr().err
 
 
 def test_sweep_config(tmp_path):
@@ -51,6 +215,11 @@ def test_sweep_config(tmp_path):
     assert result.disk.mistuning_std == 0.02
     assert isinstance(result.disk.shroud_law, bj.MemorylessFriction)
     assert list(result.seeds) == [2]
+    np.testing.assert_allclose(result.depths, [1.0e-3], rtol=1e-12)  # [sweep] is in m
+    np.testing.assert_allclose(result.locations, [0.05], rtol=1e-12)
+    assert (result.options.transient_periods, result.options.window_periods,
+            result.options.samples_per_period) == (5, 2, 32)
+    assert result.ok.all() and np.all(np.isfinite(result.delta_harmonics))
     assert any((tmp_path / "ckpt").glob("cases_*.npz"))
 
 
