@@ -42,6 +42,29 @@ def test_batched_equals_one_at_a_time(reference_sweep):
         np.testing.assert_allclose(r.reference.harmonics[k], intact.harmonics, rtol=1e-12)
 
 
+def test_two_locations_against_one_at_a_time(reference_sweep):
+    """A sweep over two locations and two seeds (chunks of 4, the compiled shape of the module):
+    every case is the one-at-a-time `simulate` of that crack and seed, so the location axis
+    holds the asked locations in order, each against its own seed's reference."""
+    r = _sweep(depths=[1.3e-3], locations=[0.035, 0.065], chunk_size=4)
+    assert r.harmonics.shape == (1, 2, 2, 12, 5)
+    np.testing.assert_array_equal(r.locations, [0.035, 0.065])
+    for k, seed in enumerate(r.seeds):
+        one = bj.simulate(DISK, bj.Crack(blade=0, depth=1.3e-3, location=0.035), seed=int(seed),
+                          **SMALL)
+        np.testing.assert_allclose(r.harmonics[0, 0, k], one.harmonics, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(r.amplitude[0, 0, k], one.amplitude, rtol=1e-12, atol=0)
+        # 65 mm: the same cases as the module's sweep (checked there against simulate)
+        np.testing.assert_allclose(r.harmonics[0, 1, k], reference_sweep.harmonics[1, 0, k],
+                                   rtol=1e-12, atol=0)
+        np.testing.assert_allclose(r.reference.harmonics[k], reference_sweep.reference.harmonics[k],
+                                   rtol=1e-12, atol=0)
+    expected = np.asarray(r.amplitude) - np.asarray(r.reference.amplitude)[None, None]
+    np.testing.assert_array_equal(r.delta_amplitude, expected)
+    # ΔC ∝ l_c²: the crack nearer the root changes the cracked blade's 1x more, for each seed
+    assert np.all(np.abs(r.delta_harmonics[0, 1, :, 0, 0]) > np.abs(r.delta_harmonics[0, 0, :, 0, 0]))
+
+
 def test_chunk_size_does_not_change_results(reference_sweep):
     other = _sweep(chunk_size=1)
     for name in ("amplitude", "harmonics", "tenon_harmonics", "spectrum", "num_steps"):
