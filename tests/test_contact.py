@@ -210,8 +210,10 @@ def test_zero_tenon_friction_gives_zero_friction_force():
 
 
 def test_sharp_jenkins_element_does_not_stall_the_solver():
-    # Regression: with exponent 200 a trial step overshooting |P| = μN made |P/μN|^n explode
-    # and the step size collapse (status 1 after < 1000 accepted steps).
+    """Regression guard (no physics reference): with exponent 200 a trial step overshooting
+    |P| = μN made |P/μN|^n explode and the step size collapse (status 1 after < 1000 accepted
+    steps); the Jenkins law itself is checked against the exact elastic–perfectly-plastic loop
+    above."""
     disk = bladejax.Disk(shroud_law=bladejax.JenkinsElement(exponent=200.0))
     result = bladejax.simulate(disk, None, seed=2, transient_periods=10, window_periods=2,
                                max_steps=60_000)

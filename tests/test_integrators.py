@@ -192,6 +192,21 @@ def test_steady_window_switches_tolerance_at_the_window():
     assert int(loose.status) == 0 and loose.ys.shape == (64, 2, N)
     assert np.all(np.isfinite(loose.ys))
     assert int(loose.num_accepted) < int(tight.num_accepted)  # a cheaper transient
+    # ... and the values: against a tight diffrax Dopri8 solve of the same equations, the run
+    # whose transient is at the window's rtol 1e-3 is within 2e-4 of each field's largest value
+    # (measured 2.5e-5) and the loose transient's error is larger but within its rtol 3e-2
+    # (measured 9.3e-3: 2 periods from rest are not enough for it to decay).
+    ref = diffrax.diffeqsolve(
+        diffrax.ODETerm(bladejax.equations_of_motion), diffrax.Dopri8(), 0.0, ts[-1], 1e-6,
+        _zero(), args=_system(0), saveat=diffrax.SaveAt(ts=ts, fn=lambda t, y, args: y[:2]),
+        stepsize_controller=diffrax.PIDController(rtol=1e-10, atol=1e-13),
+        max_steps=1_000_000).ys
+    ref = np.asarray(ref)
+    scale = np.max(np.abs(ref), axis=(0, 2))
+    error = {name: np.max(np.abs(np.asarray(run.ys) - ref), axis=(0, 2)) / scale
+             for name, run in (("loose", loose), ("tight", tight))}
+    assert np.all(error["tight"] < 2e-4), error
+    assert np.all(error["loose"] < 3e-2) and np.all(error["loose"] > error["tight"]), error
     short = solve(_system(0), _zero(), int(loose.num_steps) // 2, 3e-2)
     assert int(short.status) == 1 and int(short.num_steps) == int(loose.num_steps) // 2
     bad = solve(_system(0), _zero().at[1, 3].set(jnp.nan), 100_000, 3e-2)
