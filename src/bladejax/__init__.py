@@ -51,6 +51,11 @@ from ._features import (
     steadiness as steadiness,
 )
 from ._integrators import IMEX as IMEX
+from ._harmonic import (
+    HarmonicBalance as HarmonicBalance,
+    PeriodicSolution as PeriodicSolution,
+    solve_periodic as solve_periodic,
+)
 from ._solve import (
     STATUS_MESSAGES as STATUS_MESSAGES,
     Result as Result,

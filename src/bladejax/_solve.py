@@ -18,6 +18,7 @@ from jaxtyping import Array, Float, Int
 from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem, assemble, equations_of_motion
 from ._features import Features, window_features
+from ._harmonic import NOT_CONVERGED, HarmonicBalance, periodic_window, solve_periodic
 from ._integrators import IMEX
 
 STATUS_MESSAGES = {
@@ -25,6 +26,7 @@ STATUS_MESSAGES = {
     1: "solver reached max_steps",
     2: "non-finite state (NaN or inf)",
     3: "solver failed (step size or other diffrax error)",
+    NOT_CONVERGED: "harmonic balance: Newton did not converge",
 }
 
 
@@ -50,19 +52,21 @@ class SolveOptions(eqx.Module):
     transient_periods: int = eqx.field(static=True)
     window_periods: int = eqx.field(static=True)
     samples_per_period: int = eqx.field(static=True)
-    solver: IMEX | dfx.AbstractSolver = eqx.field(static=True)
+    solver: IMEX | HarmonicBalance | dfx.AbstractSolver = eqx.field(static=True)
     rtol: float = eqx.field(static=True)
     atol: float = eqx.field(static=True)
     max_steps: int = eqx.field(static=True)
 
     def __init__(self, transient_periods: int = 50, window_periods: int = 16,
-                 samples_per_period: int = 256, solver: IMEX | dfx.AbstractSolver | None = None,
+                 samples_per_period: int = 256,
+                 solver: IMEX | HarmonicBalance | dfx.AbstractSolver | None = None,
                  rtol: float | None = None, atol: float | None = None,
                  max_steps: int = 2_000_000):
         solver = IMEX() if solver is None else solver
-        if not isinstance(solver, (IMEX, dfx.AbstractSolver)):
-            raise ValueError(f"solver = {solver!r} is not allowed: use bladejax.IMEX() or a "
-                             "diffrax solver (e.g. diffrax.Tsit5()).")
+        if not isinstance(solver, (IMEX, HarmonicBalance, dfx.AbstractSolver)):
+            raise ValueError(f"solver = {solver!r} is not allowed: use bladejax.IMEX(), "
+                             "bladejax.HarmonicBalance() or a diffrax solver (e.g. "
+                             "diffrax.Tsit5()).")
         default_rtol, default_atol = (1e-3, 1e-6) if isinstance(solver, IMEX) else (1e-6, 1e-9)
         self.transient_periods = transient_periods
         self.window_periods = window_periods
@@ -92,9 +96,10 @@ class SolveOptions(eqx.Module):
                  "samples_per_period": self.samples_per_period,
                  "solver": type(self.solver).__name__, "rtol": self.rtol, "atol": self.atol,
                  "max_steps": self.max_steps}
-        if isinstance(self.solver, IMEX):
-            # netCDF has no boolean attributes: flags are written as 0/1.
-            attrs.update({f"solver.{f.name}": (int(v) if isinstance(v, bool) else v)
+        if isinstance(self.solver, (IMEX, HarmonicBalance)):
+            # netCDF has no boolean attributes: flags are written as 0/1 (tuples as lists).
+            attrs.update({f"solver.{f.name}": (int(v) if isinstance(v, bool) else
+                                               list(v) if isinstance(v, tuple) else v)
                           for f in dataclasses.fields(self.solver)
                           for v in [getattr(self.solver, f.name)]})
         return attrs
@@ -102,8 +107,10 @@ class SolveOptions(eqx.Module):
     @classmethod
     def from_attributes(cls, attrs: dict) -> "SolveOptions":
         """Inverse of `attributes` (values as read back from a file)."""
-        kinds = {f.name: f.type for f in dataclasses.fields(IMEX)}
-        cast = {float: float, int: int, bool: lambda v: bool(int(v))}
+        owner = HarmonicBalance if str(attrs["solver"]) == "HarmonicBalance" else IMEX
+        kinds = {f.name: f.type for f in dataclasses.fields(owner)}
+        cast = {float: float, int: int, bool: lambda v: bool(int(v)),
+                tuple[float, ...]: lambda v: tuple(float(x) for x in np.atleast_1d(v))}
         settings = {k: cast[kinds[k]](attrs[f"solver.{k}"]) for k in kinds
                     if f"solver.{k}" in attrs}
         solver = solver_named(str(attrs["solver"]), **settings)
@@ -117,11 +124,14 @@ class SolveOptions(eqx.Module):
         return (self.transient_periods + np.arange(n) / self.samples_per_period) * period
 
 
-def solver_named(name: str, **settings) -> IMEX | dfx.AbstractSolver:
-    """The solver called `name`: "IMEX" (any case; `settings` are its fields) or the name of a
-    diffrax solver class ("Tsit5", "Dopri8", ...)."""
+def solver_named(name: str, **settings) -> IMEX | HarmonicBalance | dfx.AbstractSolver:
+    """The solver called `name`: "IMEX" (any case; `settings` are its fields),
+    "HarmonicBalance" (any case; `settings` are its fields) or the name of a diffrax solver
+    class ("Tsit5", "Dopri8", ...)."""
     if name.upper() == "IMEX":
         return IMEX(**settings)
+    if name.lower() == "harmonicbalance":
+        return HarmonicBalance(**settings)
     cls = getattr(dfx, name, None)
     if not (isinstance(cls, type) and issubclass(cls, dfx.AbstractSolver)) or settings:
         raise ValueError(f"solver = {name!r} is not allowed: use 'IMEX' or a diffrax solver "
@@ -137,6 +147,10 @@ def solve_window(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period:
     Pure and vmappable over `system` and `y0`; `period` (s) and `options` are static.
     """
     ts = jnp.asarray(options.window_times(period), dtype=y0.dtype)
+    # --- harmonic balance (issue 13; _harmonic.py): the periodic steady state, y0 unused ---
+    if isinstance(options.solver, HarmonicBalance):
+        return _harmonic_window(system, options)
+    # --- end harmonic balance ---
     if isinstance(options.solver, IMEX):
         out = options.solver.steady_window(system, y0, ts, rtol=options.rtol, atol=options.atol,
                                            max_steps=options.max_steps)
@@ -157,6 +171,24 @@ def solve_window(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period:
         sol.result == dfx.RESULTS.successful, jnp.where(finite, 0, 2),
         jnp.where(sol.result == dfx.RESULTS.max_steps_reached, 1, jnp.where(finite, 3, 2)))
     return ys, status, sol.stats["num_accepted_steps"]
+
+
+def _harmonic_window(system: BladedDiskSystem, options: SolveOptions):
+    """The window synthesised from the harmonic balance solution, at the window's times.
+
+    The window starts after whole periods, so sample j has the phase 2π·(j mod spp)/spp; its
+    FFT harmonics are the solution's own as long as the window resolves them (spp > 2H).
+    """
+    hb = options.solver
+    if options.samples_per_period <= 2 * hb.harmonics:
+        raise ValueError(f"samples_per_period = {options.samples_per_period} cannot hold the "
+                         f"{hb.harmonics} harmonics of the harmonic balance: allowed > "
+                         f"{2 * hb.harmonics}.")
+    spp = options.samples_per_period
+    j = np.arange(options.window_periods * spp) % spp
+    phases = jnp.asarray(2.0 * np.pi * j / spp, dtype=system.blade_stiffness.dtype)
+    solution = solve_periodic(system, hb)
+    return periodic_window(solution, phases), solution.status, solution.iterations
 
 
 def solve_features(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period: float,

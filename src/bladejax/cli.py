@@ -33,7 +33,8 @@ def _add_solve_flags(p: argparse.ArgumentParser) -> None:
     g.add_argument("--window-periods", type=int, help="periods in the steady window (default 16)")
     g.add_argument("--samples-per-period", type=int, help="samples per period (default 256)")
     g.add_argument("--solver", help="time integrator: IMEX (default) or a diffrax solver class "
-                   "name such as Tsit5 or Dopri8")
+                   "name such as Tsit5 or Dopri8; or HarmonicBalance (the periodic steady "
+                   "state directly, default settings)")
     g.add_argument("--rtol", type=float, help="relative tolerance over the window (default "
                    "1e-3 with IMEX, 1e-6 with a diffrax solver)")
     g.add_argument("--chunk-size", type=int, help="cases per vmapped solve (default 64)")

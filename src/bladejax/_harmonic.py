@@ -1,0 +1,358 @@
+"""Harmonic balance: the T-periodic steady state of the disk, directly (issue 13).
+
+The unknowns are the Fourier coefficients (`_fourier.py`: K = 2H + 1 per signal) of x_t and x_b of
+every blade, shape (2, N, K). The residual is the Galerkin projection of MODEL.md §6 onto the
+first H harmonics, in newtons:
+
+    R = m ⊙ (D² c) − project(m ⊙ a(t_j, y(t_j))),
+
+with a the accelerations of `equations_of_motion` (the very same function the time integration
+integrates: every force law, regularisation and breathing law is reused, none re-derived),
+evaluated at M = `samples_per_period` instants of the period (alternating frequency–time, AFT).
+The shroud slider state w has memory: it is marched along the period (RK4, `slider_substeps`
+steps per AFT interval, d(t) and ḋ(t) synthesised exactly at every stage) from w = 0 through
+`slider_periods` periods, and the last period is used (a slider that slips once a period has
+forgotten its start by then).
+
+The Jacobian is assembled from its structure, never by differentiating the whole residual:
+the accelerations at each instant depend on the state of a blade and its two neighbours, so a
+few colour-grouped jvps give every pointwise derivative, and the projected block of
+"multiply by ∂a/∂y(t)" is a gather of the harmonics of ∂a/∂y (`_fourier.product_block`); the
+slider's memory enters through the jvp of the march (K directions); the result is a cyclic
+block-tridiagonal matrix with blocks of 2K (`_cyclic.py`). Newton with a backtracking line
+search starts from c = 0, so its first step is the linear (stuck, gaps open) solution.
+"""
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+from ._cyclic import cyclic_block_solve
+from ._dynamics import BladedDiskSystem, equations_of_motion
+from ._fourier import derivative, n_coefficients, product_block, project, synthesize
+
+NOT_CONVERGED = 4  # status code of a case whose Newton iteration did not converge
+CONTINUATION_TOLERANCE = 1e-6  # max|R|/f0 of the smoothed solves that start the next one
+
+
+class HarmonicBalance(eqx.Module):
+    """The harmonic balance method with AFT: a solver for the T-periodic steady state.
+
+    Pass it as `solver=` to `simulate`, `sweep`, `montecarlo` (or `--solver HarmonicBalance`).
+    The steady window is then synthesised from the Fourier coefficients at the window's sample
+    times, so its 1x…Hx harmonics are exactly those of the solution; `num_steps` reports Newton
+    iterations (residual evaluations) and status 4 a case that did not converge.
+
+    **Arguments:**
+
+    - `harmonics`: H, harmonics kept (1x … Hx plus the mean), ≥ 1.
+    - `samples_per_period`: M, AFT time samples per period, > 4H (products of two truncated
+      series must not alias in the Jacobian) and even.
+    - `tolerance`: Newton stops when max|R| ≤ tolerance · f0 (R the projected force residual in
+      N, f0 the airflow force amplitude), in (0, 1).
+    - `max_iterations`: residual evaluations per Newton solve (each continuation level and the
+      final one) before a case is declared not converged, ≥ 1.
+    - `continuation`: factors (> 1, decreasing) by which the tenon friction's slip velocity is
+      first enlarged, one Newton solve each, to reach the sharp default law (empty: none).
+    - `slider_substeps`: RK4 steps of the shroud slider march per AFT interval, ≥ 1.
+    - `slider_periods`: periods the slider is marched (the last one is used), ≥ 2.
+    """
+
+    harmonics: int = eqx.field(default=20, static=True)
+    samples_per_period: int = eqx.field(default=256, static=True)
+    tolerance: float = eqx.field(default=1e-9, static=True)
+    max_iterations: int = eqx.field(default=40, static=True)
+    slider_substeps: int = eqx.field(default=4, static=True)
+    slider_periods: int = eqx.field(default=2, static=True)
+    continuation: tuple[float, ...] = eqx.field(default=(10.0,), static=True)
+
+    def __check_init__(self):
+        for name, low in (("harmonics", 1), ("max_iterations", 1), ("slider_substeps", 1),
+                          ("slider_periods", 2), ("samples_per_period", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise TypeError(f"HarmonicBalance.{name} = {value!r} must be an integer "
+                                f"(allowed [{low}, inf)).")
+            if value < low:
+                raise ValueError(f"HarmonicBalance.{name} = {value!r} is out of range: allowed "
+                                 f"[{low}, inf).")
+        m, h = self.samples_per_period, self.harmonics
+        if m <= 4 * h or m % 2:
+            raise ValueError(f"HarmonicBalance.samples_per_period = {m!r} is out of range: "
+                             f"allowed even integers > 4·harmonics = {4 * h}.")
+        steps = self.continuation
+        if not isinstance(steps, tuple) or not all(
+                isinstance(f, (float, int, np.floating, np.integer)) and not isinstance(f, bool)
+                for f in steps):
+            raise TypeError(f"HarmonicBalance.continuation = {steps!r} must be a tuple of "
+                            "numbers (allowed: each > 1, decreasing).")
+        if any(not (np.isfinite(f) and f > 1) for f in steps) or list(steps) != sorted(
+                steps, reverse=True) or len(set(steps)) != len(steps):
+            raise ValueError(f"HarmonicBalance.continuation = {steps!r} is out of range: "
+                             "allowed factors > 1, strictly decreasing.")
+        tol = self.tolerance
+        if isinstance(tol, bool) or not isinstance(tol, (float, int, np.floating, np.integer)):
+            raise TypeError(f"HarmonicBalance.tolerance = {tol!r} must be a number "
+                            "(allowed (0, 1)).")
+        if not (np.isfinite(tol) and 0 < tol < 1):
+            raise ValueError(f"HarmonicBalance.tolerance = {tol!r} is out of range: "
+                             "allowed (0, 1).")
+
+
+class PeriodicSolution(eqx.Module):
+    """A harmonic balance solution of one case (leading batch axes allowed).
+
+    `coefficients` (m), shape (2, N, K): rows x_t, x_b, real Fourier coefficients
+    `[a_0, a_1 … a_H, b_1 … b_H]` of x(ωt); `residual` max|R| / f0 (dimensionless);
+    `iterations` residual evaluations; `status` 0 ok, 2 non-finite, 4 not converged.
+    """
+
+    coefficients: Float[Array, "... 2 blades K"]
+    residual: Float[Array, "..."]
+    iterations: Int[Array, "..."]
+    status: Int[Array, "..."]
+
+
+def _sample_times(system: BladedDiskSystem, n: int) -> Array:
+    return 2.0 * jnp.pi * jnp.arange(n) / n / system.frequency
+
+
+def _colours(n_blades: int) -> np.ndarray:
+    """A colouring of the blades in which blades up to two apart differ (cyclic): then one jvp per
+    colour gives every blade's derivative with respect to itself and its two neighbours."""
+    if n_blades <= 3:
+        return np.arange(n_blades)
+    n_colours = next(c for c in range(3, n_blades + 1) if n_blades % c == 0)
+    return np.arange(n_blades) % n_colours
+
+
+def _march(system: BladedDiskSystem, d_coef: Array, hb: HarmonicBalance) -> Array:
+    """Slider states w(t_j) (m), shape (M, N), along the last of `slider_periods` periods.
+
+    d_coef (N, K): coefficients of d_i = x_b,i − x_b,i+1. RK4 on ẇ from the shroud law itself
+    (`shroud_law.force`, the rate ẇ), with d and ḋ synthesised at every stage time.
+    """
+    m, s = hb.samples_per_period, hb.slider_substeps
+    fine = 2 * m * s  # step ends and midpoints
+    d = synthesize(d_coef, fine)
+    v = synthesize(derivative(d_coef, system.frequency), fine)
+    h = 2.0 * jnp.pi / system.frequency / (m * s)
+
+    def stage(i):  # (M, S, N) inputs of the stages at step start, middle, end
+        idx = (2 * np.arange(m * s) + i) % fine
+        return d[idx].reshape(m, s, -1), v[idx].reshape(m, s, -1)
+
+    (d0, v0), (d1, v1), (d2, v2) = stage(0), stage(1), stage(2)
+
+    def rate(dd, vv, w):
+        return system.shroud_law.force(dd, vv, w, system.shroud_stiffness,
+                                       system.shroud_limit)[1]
+
+    def substep(w, x):
+        a0, b0, a1, b1, a2, b2 = x
+        k1 = rate(a0, b0, w)
+        k2 = rate(a1, b1, w + 0.5 * h * k1)
+        k3 = rate(a1, b1, w + 0.5 * h * k2)
+        k4 = rate(a2, b2, w + h * k3)
+        return w + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), None
+
+    def interval(w, x):
+        w_end, _ = jax.lax.scan(substep, w, x)
+        return w_end, w
+
+    xs = (d0, v0, d1, v1, d2, v2)  # scanned over the M intervals, then their S substeps
+    w = jnp.zeros(d_coef.shape[0], d_coef.dtype)
+    for _ in range(hb.slider_periods - 1):
+        w, _ = jax.lax.scan(interval, w, xs)
+    _, ws = jax.lax.scan(interval, w, xs)
+    return ws
+
+
+def _states(system, c, w, m):
+    """States y(t_j), shape (M, 5, N), from coefficients c (2, N, K) and slider states w (M, N)."""
+    x = synthesize(c, m)
+    v = synthesize(derivative(c, system.frequency), m)
+    return jnp.concatenate([x, v, w[:, None, :]], axis=1)
+
+
+def _masses(system):
+    return jnp.stack([system.tenon_mass, system.blade_mass])[:, None, None]
+
+
+def _acceleration(system):
+    return lambda t, y: equations_of_motion(t, y, system)[2:4]
+
+
+def residual(system: BladedDiskSystem, c: Float[Array, "2 blades K"],
+             hb: HarmonicBalance) -> Float[Array, "2 blades K"]:
+    """The harmonic balance residual R(c) (N): projected inertia minus projected forces."""
+    m = hb.samples_per_period
+    h = (c.shape[-1] - 1) // 2
+    ts = _sample_times(system, m)
+    w = _march(system, c[1] - jnp.roll(c[1], -1, axis=0), hb)
+    acc = jax.vmap(_acceleration(system))(ts, _states(system, c, w, m))
+    inertia = derivative(derivative(c, system.frequency), system.frequency)
+    return _masses(system) * (inertia - project(acc, h))
+
+
+def _residual_and_jacobian(system, c, hb):
+    """R(c) (2, N, K) and the Jacobian's blocks (N, 3, 2K, 2K) for neighbours −1, 0, +1."""
+    m = hb.samples_per_period
+    n, k = c.shape[1], c.shape[2]
+    h = (k - 1) // 2
+    ts = _sample_times(system, m)
+    omega = system.frequency
+
+    # Slider march and its derivative with respect to each coefficient of d (all sliders at once:
+    # w_i depends on d_i alone, by the shroud law's contract).
+    d_coef = c[1] - jnp.roll(c[1], -1, axis=0)
+    w, march_jvp = jax.linearize(lambda dc: _march(system, dc, hb), d_coef)
+    eye = jnp.eye(k, dtype=c.dtype)
+    dw = jax.vmap(march_jvp)(jnp.broadcast_to(eye[:, None, :], (k, n, k)))  # (K, M, N)
+
+    # Pointwise derivatives of the accelerations, one jvp per (state row, colour).
+    colours = _colours(n)
+    n_col = int(colours.max()) + 1
+    tangents = np.zeros((5, n_col, 5, n))
+    for r in range(5):
+        for q in range(n_col):
+            tangents[r, q, r] = colours == q
+    tangents = jnp.asarray(tangents.reshape(5 * n_col, 5, n), c.dtype)
+    ys = _states(system, c, w, m)
+    accel = _acceleration(system)
+
+    def at_sample(t, y):
+        f = lambda yy: accel(t, yy)  # noqa: E731
+        a, lin = jax.linearize(f, y)
+        return a, jax.vmap(lin)(tangents)
+
+    acc, da = jax.vmap(at_sample)(ts, ys)  # (M, 2, N), (M, 5·colours, 2, N)
+    da = da.reshape(m, 5, n_col, 2, n)
+    blades = np.arange(n)
+    offsets = (-1, 0, 1)
+    # sel[j, out, i, in, o] = ∂a_out,i(t_j)/∂y_in,(i+o)
+    sel = jnp.stack([da[:, :, colours[(blades + o) % n], :, blades] for o in offsets], axis=-1)
+    sel = jnp.moveaxis(sel, 0, 1)  # after fancy indexing: (N, M, 5, 2, 3) -> (M, N, 5, 2, 3)
+    sel = jnp.transpose(sel, (0, 3, 1, 2, 4))  # (M, 2 out, N, 5 in, 3)
+    if n == 2:  # both neighbours are the other blade: count its derivative once
+        sel = sel.at[..., 2].set(0.0)
+
+    # Projected blocks of the pointwise part: displacement rows directly, velocity rows times D.
+    bx = product_block(sel[:, :, :, 0:2], h)  # (2, N, 2, 3, K, K)
+    bv = product_block(sel[:, :, :, 2:4], h)
+    dmat = derivative(jnp.eye(k, dtype=c.dtype), omega).T  # v coefficients = dmat @ x coefficients
+    blocks = bx + bv @ dmat
+
+    # Memory: a_out,i depends on w_{i−1} (+P_{i−1}) and w_i (−P_i); w_j on x_b,j − x_b,j+1.
+    aw = sel[:, :, :, 4]  # (M, 2, N, 3): ∂a_out,i/∂w_{i+o}
+    dw_prev = jnp.roll(dw, 1, axis=2)  # dw of slider i−1 at blade i: (K, M, N)
+    dw_own = dw
+    g_prev = aw[..., 0][None] * dw_prev[:, :, None, :]  # (K, M, 2, N)
+    g_own = aw[..., 1][None] * dw_own[:, :, None, :]
+    mem = jnp.stack([g_prev, g_own - g_prev, -g_own], axis=-1)  # targets x_b,i−1 / i / i+1
+    mem = project(jnp.moveaxis(mem, 0, -1), h)  # (M, 2, N, 3, Kin) -> (2, N, 3, Kin, Kout)
+    mem = jnp.swapaxes(mem, -1, -2)  # (2, N, 3, Kout, Kin)
+    blocks = blocks.at[:, :, 1].add(mem)  # only the x_b columns
+
+    masses = _masses(system)[..., None, None]  # (2, 1, 1, 1, 1)
+    jac = -masses[:, :, None] * blocks  # (2 out, N, 2 in, 3, K, K)
+    inertia = -(jnp.concatenate([jnp.zeros(1), jnp.arange(1, h + 1), jnp.arange(1, h + 1)])
+                * omega) ** 2
+    mvec = jnp.stack([system.tenon_mass, system.blade_mass])
+    own = (jnp.eye(2) * mvec[:, None])[:, None, :, None, None] * jnp.diag(inertia)
+    jac = jac.at[:, :, :, 1].add(own)
+    jac = jnp.transpose(jac, (1, 3, 0, 4, 2, 5)).reshape(n, 3, 2 * k, 2 * k)
+
+    res = masses[..., 0, 0] * (derivative(derivative(c, omega), omega) - project(acc, h))
+    return res, jac
+
+
+def _relaxed(system: BladedDiskSystem, factor: float) -> BladedDiskSystem:
+    """The system with the tenon friction regularised `factor` times more smoothly."""
+    law = system.tenon_law  # a static field: replaced, not tree_at
+    return dataclasses.replace(
+        system, tenon_law=dataclasses.replace(law, slip_velocity=law.slip_velocity * factor))
+
+
+def _newton(system, c0, hb, tolerance, max_iterations):
+    """Damped Newton from c0; returns (c, max|R|/f0, residual evaluations). vmappable.
+
+    Each iteration evaluates R and the Jacobian at a trial point c + α·Δ. The trial is accepted
+    if it lowers the RMS residual (Armijo, the norm Newton's step descends), or once α has reached
+    1/64 (to leave a plateau); on acceptance Δ is the new Newton step and α = 1, otherwise α is
+    halved. It stops when max|R| ≤ tolerance·f0 or after `max_iterations` evaluations.
+    """
+    n, k = c0.shape[1], c0.shape[2]
+    dtype = c0.dtype
+    scale = jnp.where(system.force_amplitude > 0, system.force_amplitude, 1.0)
+
+    def newton_step(res, jac):
+        rhs = -jnp.transpose(res, (1, 0, 2)).reshape(n, 2 * k)
+        step = cyclic_block_solve(jac[:, 0], jac[:, 1], jac[:, 2], rhs)
+        return jnp.transpose(step.reshape(n, 2, k), (1, 0, 2))
+
+    def norms(res):
+        return jnp.max(jnp.abs(res)) / scale, jnp.sqrt(jnp.mean(res**2)) / scale
+
+    res0, jac0 = _residual_and_jacobian(system, c0, hb)
+    top0, rms0 = norms(res0)
+    init = dict(c=c0, top=top0, rms=rms0, step=newton_step(res0, jac0),
+                alpha=jnp.ones((), dtype), it=jnp.ones((), jnp.int32), done=top0 <= tolerance)
+
+    def cond(s):
+        return ~s["done"] & (s["it"] < max_iterations)
+
+    def body(s):
+        trial = s["c"] + s["alpha"] * s["step"]
+        res, jac = _residual_and_jacobian(system, trial, hb)
+        top, rms = norms(res)
+        accept = (rms < (1.0 - 1e-4 * s["alpha"]) * s["rms"]) | (s["alpha"] <= 1.0 / 64)
+        accept = accept & jnp.isfinite(rms)
+        new_step = newton_step(res, jac)
+        pick = lambda a, b: jnp.where(accept, a, b)  # noqa: E731
+        return dict(c=pick(trial, s["c"]), top=pick(top, s["top"]), rms=pick(rms, s["rms"]),
+                    step=pick(new_step, s["step"]),
+                    alpha=pick(jnp.ones((), dtype), 0.5 * s["alpha"]), it=s["it"] + 1,
+                    done=accept & (top <= tolerance))
+
+    out = jax.lax.while_loop(cond, body, init)
+    return out["c"], out["top"], out["it"]
+
+
+def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance) -> PeriodicSolution:
+    """The periodic steady state of one case (vmappable over `system`), MODEL.md §6.
+
+    Newton starts from c = 0, whose first step is the linear solution (tenon stuck in the
+    viscous part of its regularised friction, gaps open, shroud sliders stuck). With the sharp
+    default tenon friction (slip velocity 1 mm/s against tenon velocities of ~40 mm/s) Newton
+    from there wanders: it is first solved with that friction regularised `continuation` times
+    more smoothly (to `CONTINUATION_TOLERANCE`), each solution starting the next, down to the
+    disk's own law. Only the last solve, with the disk's own laws, decides the status.
+    """
+    n, k = system.n_blades, n_coefficients(hb.harmonics)
+    c = jnp.zeros((2, n, k), system.blade_stiffness.dtype)
+    total = jnp.zeros((), jnp.int32)
+    for factor in hb.continuation:
+        c, _, it = _newton(_relaxed(system, factor), c, hb, CONTINUATION_TOLERANCE,
+                           hb.max_iterations)
+        total = total + it
+    c, top, it = _newton(system, c, hb, hb.tolerance, hb.max_iterations)
+    finite = jnp.all(jnp.isfinite(c)) & jnp.isfinite(top)
+    status = jnp.where(finite, jnp.where(top <= hb.tolerance, 0, NOT_CONVERGED), 2)
+    return PeriodicSolution(coefficients=c, residual=top, iterations=total + it,
+                            status=status.astype(jnp.int32))
+
+
+def periodic_window(solution: PeriodicSolution, sample_phases: Float[Array, " time"]
+                    ) -> Float[Array, "time 2 blades"]:
+    """x_t and x_b (m) of a periodic solution at phases θ = ωt (rad) of the window's times."""
+    c = solution.coefficients
+    h = (c.shape[-1] - 1) // 2
+    kth = jnp.arange(1, h + 1) * sample_phases[:, None]
+    basis = jnp.concatenate([jnp.ones_like(sample_phases)[:, None], jnp.cos(kth), jnp.sin(kth)],
+                            axis=1)  # (time, K)
+    return jnp.einsum("tk,rnk->trn", basis, c)
