@@ -62,13 +62,13 @@ class HarmonicBalance(eqx.Module):
     - `slider_periods`: periods the slider is marched (the last one is used), ≥ 2.
     """
 
-    harmonics: int = eqx.field(default=20, static=True)
+    harmonics: int = eqx.field(default=30, static=True)
     samples_per_period: int = eqx.field(default=256, static=True)
     tolerance: float = eqx.field(default=1e-9, static=True)
     max_iterations: int = eqx.field(default=40, static=True)
     slider_substeps: int = eqx.field(default=4, static=True)
     slider_periods: int = eqx.field(default=2, static=True)
-    continuation: tuple[float, ...] = eqx.field(default=(10.0,), static=True)
+    continuation: tuple[float, ...] = eqx.field(default=(10.0, 3.16), static=True)
 
     def __check_init__(self):
         for name, low in (("harmonics", 1), ("max_iterations", 1), ("slider_substeps", 1),

@@ -1,0 +1,172 @@
+"""The harmonic balance solver (issue 13) against exact and independent references.
+
+- the Fourier pieces (`_fourier.py`) against explicit sums;
+- the structured Jacobian against `jax.jacfwd` of the whole AFT residual;
+- the linear limit (no friction, gaps never closing, no shroud, no crack) against a complex
+  frequency-domain solve per blade written here from MODEL.md §6 (1e-8);
+- the standard case against the time integration (diffrax Dopri8, tight): see the slow tests
+  and `sweeps/hb_validation.py` for the grid.
+"""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import bladejax
+from bladejax import _fourier, _harmonic
+from bladejax._cyclic import cyclic_block_solve, inverse
+
+
+def test_validation_names_field_value_and_range():
+    with pytest.raises(ValueError, match=r"harmonics = 0 .*\[1, inf\)"):
+        bladejax.HarmonicBalance(harmonics=0)
+    with pytest.raises(TypeError, match=r"harmonics = 2.5"):
+        bladejax.HarmonicBalance(harmonics=2.5)
+    with pytest.raises(ValueError, match=r"samples_per_period = 40 .*> 4·harmonics = 40"):
+        bladejax.HarmonicBalance(harmonics=10, samples_per_period=40)
+    with pytest.raises(ValueError, match=r"tolerance = 0.0 .*\(0, 1\)"):
+        bladejax.HarmonicBalance(tolerance=0.0)
+    with pytest.raises(ValueError, match=r"slider_periods = 1 "):
+        bladejax.HarmonicBalance(slider_periods=1)
+    with pytest.raises(ValueError, match=r"continuation = \(3.0, 10.0\)"):
+        bladejax.HarmonicBalance(continuation=(3.0, 10.0))
+    with pytest.raises(TypeError, match=r"continuation = \[10.0\]"):
+        bladejax.HarmonicBalance(continuation=[10.0])
+
+
+def test_options_round_trip_and_lookup():
+    hb = bladejax.HarmonicBalance(harmonics=7, samples_per_period=64, continuation=(5.0,))
+    options = bladejax.SolveOptions(solver=hb)
+    assert bladejax.SolveOptions.from_attributes(options.attributes()) == options
+    assert bladejax._solve.solver_named("HarmonicBalance") == bladejax.HarmonicBalance()
+    assert bladejax.STATUS_MESSAGES[_harmonic.NOT_CONVERGED].startswith("harmonic balance")
+
+
+def test_fourier_pieces_match_explicit_sums():
+    h, n = 4, 32
+    rng = np.random.default_rng(0)
+    c = rng.normal(size=(3, 2 * h + 1))
+    theta = 2 * np.pi * np.arange(n) / n
+    k = np.arange(1, h + 1)
+    explicit = (c[:, :1] + c[:, 1:h + 1] @ np.cos(np.outer(k, theta))
+                + c[:, h + 1:] @ np.sin(np.outer(k, theta))).T
+    np.testing.assert_allclose(_fourier.synthesize(jnp.asarray(c), n), explicit, atol=1e-13)
+    np.testing.assert_allclose(_fourier.project(jnp.asarray(explicit), h), c, atol=1e-13)
+    # d/dθ of the series, sampled, against the synthesised derivative (ω = 1)
+    dx = (-c[:, 1:h + 1] * k @ np.sin(np.outer(k, theta))
+          + c[:, h + 1:] * k @ np.cos(np.outer(k, theta))).T
+    np.testing.assert_allclose(_fourier.synthesize(_fourier.derivative(jnp.asarray(c), 1.0), n),
+                               dx, atol=1e-12)
+    # product block: project(a · synthesize(e_l)) column by column
+    a = rng.normal(size=(n, 2))
+    block = _fourier.product_block(jnp.asarray(a), h)
+    for col in range(2 * h + 1):
+        e = np.zeros(2 * h + 1)
+        e[col] = 1.0
+        expected = _fourier.project(jnp.asarray(a * np.asarray(_fourier.synthesize(
+            jnp.asarray(e), n))[:, None]), h)
+        np.testing.assert_allclose(block[..., col], expected, atol=1e-13)
+
+
+def test_cyclic_block_solve_and_inverse_against_dense():
+    rng = np.random.default_rng(1)
+    for n in (2, 3, 7):
+        b = 5
+        lower, diag, upper = (rng.normal(size=(n, b, b)) for _ in range(3))
+        diag += 4 * np.eye(b)
+        rhs = rng.normal(size=(n, b))
+        dense = np.zeros((n * b, n * b))
+        for i in range(n):
+            dense[i * b:(i + 1) * b, i * b:(i + 1) * b] += diag[i]
+            j = (i - 1) % n
+            dense[i * b:(i + 1) * b, j * b:(j + 1) * b] += lower[i]
+            if n > 2:
+                j = (i + 1) % n
+                dense[i * b:(i + 1) * b, j * b:(j + 1) * b] += upper[i]
+        if n == 2:
+            upper = np.zeros_like(upper)
+        x = cyclic_block_solve(*map(jnp.asarray, (lower, diag, upper, rhs)))
+        np.testing.assert_allclose(x.reshape(-1), np.linalg.solve(dense, rhs.reshape(-1)),
+                                   rtol=1e-11, atol=1e-12)
+    a = rng.normal(size=(19, 19))
+    np.testing.assert_allclose(inverse(jnp.asarray(a)) @ a, np.eye(19), atol=1e-11)
+
+
+@pytest.mark.parametrize("n_blades, shroud, breathing", [
+    (4, bladejax.JenkinsElement(), bladejax.CosineBreathing()),
+    (5, bladejax.MemorylessFriction(), bladejax.ResponseBreathing()),
+])
+def test_structured_jacobian_equals_jacfwd(n_blades, shroud, breathing):
+    """Every piece of the assembled Jacobian (colour jvps, product blocks, the slider march's
+    memory, the cyclic layout) against forward-mode differentiation of the whole residual,
+    at a state where gaps close, sliders slip and the crack breathes."""
+    disk = bladejax.Disk(n_blades=n_blades, shroud_law=shroud, breathing_law=breathing)
+    system = bladejax.assemble(disk, bladejax.Crack(blade=1, depth=1.3e-3, location=0.065), 0)
+    h = 2
+    hb = bladejax.HarmonicBalance(harmonics=h, samples_per_period=16, slider_substeps=1)
+    rng = np.random.default_rng(0)
+    scale = np.array([2e-5, 1e-3])[:, None, None] / (1.0 + np.arange(2 * h + 1))
+    c = jnp.asarray(rng.normal(size=(2, n_blades, 2 * h + 1)) * scale)
+    res, blocks = jax.jit(lambda c: _harmonic._residual_and_jacobian(system, c, hb))(c)
+    np.testing.assert_allclose(res, _harmonic.residual(system, c, hb), rtol=1e-12, atol=1e-10)
+    full = jax.jit(jax.jacfwd(lambda c: _harmonic.residual(system, c, hb)))(c)
+    k = 2 * h + 1
+    full = np.transpose(np.asarray(full), (1, 0, 2, 4, 3, 5)).reshape(n_blades, 2 * k,
+                                                                       n_blades, 2 * k)
+    assembled = np.zeros_like(full)
+    for i in range(n_blades):
+        for o in range(3):
+            assembled[i, :, (i + o - 1) % n_blades] += np.asarray(blocks[i, o])
+    np.testing.assert_allclose(assembled, full, rtol=0, atol=1e-9 * np.abs(full).max())
+    # the memory part is not zero here (it is what a pointwise Jacobian would miss)
+    assert np.abs(full).max() > 0
+
+
+def _linear_reference(disk, seed):
+    """Complex amplitudes X_t, X_b (m) of the linear disk, x = Re(X e^{iωt}), MODEL.md §6."""
+    w = disk.excitation_frequency
+    k = np.asarray(bladejax.mistuned_stiffness(disk, seed))
+    mb, cb = float(bladejax.blade_mass(disk)), float(bladejax.blade_damping(disk))
+    mt, ct, kt = disk.tenon_mass, disk.tenon_damping, disk.tenon_stiffness
+    phase = 2 * np.pi * disk.engine_order * np.arange(disk.n_blades) / disk.n_blades
+    out = np.zeros((2, disk.n_blades), complex)
+    for i in range(disk.n_blades):
+        trunk = k[i] + 1j * w * cb
+        a = np.array([[-w**2 * mt + 1j * w * ct + kt + trunk, -trunk],
+                      [-trunk, -w**2 * mb + trunk]])
+        out[:, i] = np.linalg.solve(a, [0.0, disk.force_amplitude * np.exp(1j * phase[i])])
+    return out
+
+
+def test_linear_limit_matches_frequency_domain_solve():
+    """No tenon friction, gaps of 1 m (never closed), no shroud spring, no crack: the disk is
+    linear and time-invariant, so its response is the 1x complex solve alone (1e-8)."""
+    disk = bladejax.Disk(tenon_friction=0.0, gap_left=1.0, gap_right=1.0, shroud_stiffness=0.0)
+    hb = bladejax.HarmonicBalance(harmonics=3, samples_per_period=16, continuation=())
+    result = bladejax.simulate(disk, None, seed=3, solver=hb, window_periods=2,
+                               samples_per_period=16)
+    assert int(result.status) == 0
+    exact = _linear_reference(disk, 3)
+    np.testing.assert_allclose(result.harmonics[:, 0], np.abs(exact[1]), rtol=1e-8)
+    np.testing.assert_allclose(result.tenon_harmonics[:, 0], np.abs(exact[0]), rtol=1e-8)
+    assert np.all(result.harmonics[:, 1:] < 1e-12 * result.harmonics[:, :1])
+    # the phases too: the window is Re(X e^{iωt}) sample by sample
+    t = np.asarray(result.time)
+    expected = np.real(exact[1][None, :] * np.exp(1j * disk.excitation_frequency * t[:, None]))
+    np.testing.assert_allclose(result.blade_displacement, expected,
+                               atol=1e-8 * np.abs(exact[1]).max())
+
+
+# Dopri8 harmonics (m) of the standard case, seed 0 (`simulate(disk, crack, seed=0,
+# solver=diffrax.Dopri8(), rtol=1e-10, atol=1e-13)`), computed in the slow test below.
+@pytest.mark.slow
+@pytest.mark.parametrize("crack", [None, bladejax.Crack(blade=0, depth=1.3e-3, location=0.065)])
+def test_standard_case_against_time_integration(crack):
+    disk = bladejax.Disk()
+    ref = bladejax.simulate(disk, crack, seed=0, solver=diffrax.Dopri8(), rtol=1e-10, atol=1e-13)
+    hb = bladejax.simulate(disk, crack, seed=0, solver=bladejax.HarmonicBalance())
+    assert int(hb.status) == 0
+    allowance = np.maximum(1e-3 * ref.harmonics, 1e-5 * ref.harmonics[:, :1])
+    assert np.all(np.abs(hb.harmonics - ref.harmonics) <= allowance)
