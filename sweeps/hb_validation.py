@@ -89,8 +89,9 @@ def main():
              f"worst err/allowance 1x 2x 3x 4x 5x | pass | HB/TI amplitude (min–max over blades) |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for shroud, breathing, d, l, s, st, it, ratio, amp, _, _ in rows:
-        lines.append(f"| {shroud} | {breathing} | {'—' if d is None else d * 1e3:g} | "
-                     f"{'—' if l is None else l * 1e3:g} | {s} | {st} | {it} | "
+        depth = "—" if d is None else f"{d * 1e3:g}"
+        location = "—" if l is None else f"{l * 1e3:g}"
+        lines.append(f"| {shroud} | {breathing} | {depth} | {location} | {s} | {st} | {it} | "
                      + " ".join(f"{r:.3g}" for r in ratio)
                      + f" | {'yes' if st == 0 and ratio.max() <= 1 else 'no'} | "
                      f"{amp.min():.5f}–{amp.max():.5f} |")
