@@ -323,7 +323,8 @@ def _newton(system, c0, hb, tolerance, max_iterations):
     return out["c"], out["top"], out["it"]
 
 
-def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance) -> PeriodicSolution:
+def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
+                   initial: Float[Array, "2 blades K"] | None = None) -> PeriodicSolution:
     """The periodic steady state of one case (vmappable over `system`), MODEL.md §6.
 
     Newton starts from c = 0, whose first step is the linear solution (tenon stuck in the
@@ -332,11 +333,16 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance) -> PeriodicSol
     from there wanders: it is first solved with that friction regularised `continuation` times
     more smoothly (to `CONTINUATION_TOLERANCE`), each solution starting the next, down to the
     disk's own law. Only the last solve, with the disk's own laws, decides the status.
+
+    With `initial` (coefficients (2, N, K) in m, e.g. the `coefficients` of the same seed's
+    uncracked disk) Newton starts there, on the disk's own laws, without continuation.
     """
     n, k = system.n_blades, n_coefficients(hb.harmonics)
-    c = jnp.zeros((2, n, k), system.blade_stiffness.dtype)
+    warm = initial is not None
+    c = (jnp.asarray(initial, system.blade_stiffness.dtype) if warm
+         else jnp.zeros((2, n, k), system.blade_stiffness.dtype))
     total = jnp.zeros((), jnp.int32)
-    for factor in hb.continuation:
+    for factor in () if warm else hb.continuation:
         c, _, it = _newton(_relaxed(system, factor), c, hb, CONTINUATION_TOLERANCE,
                            hb.max_iterations)
         total = total + it

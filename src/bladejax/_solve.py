@@ -97,9 +97,11 @@ class SolveOptions(eqx.Module):
                  "solver": type(self.solver).__name__, "rtol": self.rtol, "atol": self.atol,
                  "max_steps": self.max_steps}
         if isinstance(self.solver, (IMEX, HarmonicBalance)):
-            # netCDF has no boolean attributes: flags are written as 0/1 (tuples as lists).
+            # netCDF has no boolean attributes: flags are written as 0/1; tuples (the harmonic
+            # balance's continuation factors) as comma-separated text, "" when empty.
             attrs.update({f"solver.{f.name}": (int(v) if isinstance(v, bool) else
-                                               list(v) if isinstance(v, tuple) else v)
+                                               ",".join(map(repr, v)) if isinstance(v, tuple)
+                                               else v)
                           for f in dataclasses.fields(self.solver)
                           for v in [getattr(self.solver, f.name)]})
         return attrs
@@ -110,7 +112,7 @@ class SolveOptions(eqx.Module):
         owner = HarmonicBalance if str(attrs["solver"]) == "HarmonicBalance" else IMEX
         kinds = {f.name: f.type for f in dataclasses.fields(owner)}
         cast = {float: float, int: int, bool: lambda v: bool(int(v)),
-                tuple[float, ...]: lambda v: tuple(float(x) for x in np.atleast_1d(v))}
+                tuple[float, ...]: lambda v: tuple(float(x) for x in str(v).split(",") if x)}
         settings = {k: cast[kinds[k]](attrs[f"solver.{k}"]) for k in kinds
                     if f"solver.{k}" in attrs}
         solver = solver_named(str(attrs["solver"]), **settings)
