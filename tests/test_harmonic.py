@@ -161,6 +161,20 @@ def test_linear_limit_matches_frequency_domain_solve():
                                atol=1e-8 * np.abs(exact[1]).max())
 
 
+def test_sweep_with_harmonic_balance_saves_and_loads(tmp_path):
+    """`sweep` accepts the solver, and its results file round-trips the solver's settings."""
+    disk = bladejax.Disk(tenon_friction=0.0, gap_left=1.0, gap_right=1.0, shroud_stiffness=0.0)
+    hb = bladejax.HarmonicBalance(harmonics=3, samples_per_period=16, continuation=())
+    result = bladejax.sweep(disk, depths=[0.0], locations=[0.05], seeds=[3], solver=hb,
+                            window_periods=2, samples_per_period=16, progress=False)
+    path = tmp_path / "hb.nc"
+    result.save(path)
+    loaded = bladejax.load(path)
+    assert loaded.options == result.options
+    assert loaded.options.solver == hb
+    np.testing.assert_allclose(loaded.harmonics, result.harmonics)
+
+
 def test_standard_case_1x_against_time_integration():
     """The standard cracked case (Disk(), a = 1.3 mm at l_c = 65 mm in blade 0, seed 0): every
     blade's 1x within max(0.1 %, 1e-5 of 1x) of the time integration's.
