@@ -134,6 +134,8 @@ def test_chunk_written_just_before_a_kill_is_adopted(filled, solves, reference):
     last = _chunks(filled)[-1]
     del manifest["chunks"][last]
     (filled / "manifest.json").write_text(json.dumps(manifest))
+    # and the temporary file of a write that a kill -9 cut short: removed by the next run
+    (filled / f".{last}.4242.0badf00d.partial").write_bytes(b"PK\x03\x04 half")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         resumed = _sweep(filled)

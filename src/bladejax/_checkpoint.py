@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _version
-from ._files import atomic_write_bytes, writable_folder
+from ._files import _remove, atomic_write_bytes, writable_folder
 
 MANIFEST = "manifest.json"
 LOCK = ".lock"
@@ -98,6 +98,10 @@ class Checkpoint:
         self.folder = writable_folder(folder, "checkpoint_dir")
         self._lock = self._acquire_lock()
         try:
+            # Temporary files of a run that was killed mid-write (SIGKILL): with the lock held
+            # no other run is writing here, so they are nobody's and can go.
+            for stale in self.folder.glob(".*.partial"):
+                _remove(stale)
             self._manifest = self._open_manifest(fingerprint, n_cases, recompute_stale)
             self._write_manifest()
         except BaseException:

@@ -73,6 +73,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes, what: str = "file")
 
 
 def _remove(tmp: Path) -> None:
+    """Remove a temporary file or folder, if it is there."""
     if tmp.is_dir():
         shutil.rmtree(tmp, ignore_errors=True)
     else:
