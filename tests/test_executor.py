@@ -14,7 +14,7 @@ import pytest
 pytest.importorskip("distributed")
 
 import bladejax as bj  # noqa: E402
-from bladejax._executor import local_cluster  # noqa: E402
+local_cluster = bj.local_cluster
 
 # The sizes and chunk of test_sweep.py (the suite compiles that program once); 12 cases make
 # 3 chunks of 4.

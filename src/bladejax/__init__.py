@@ -12,6 +12,15 @@ from ._devices import configure_on_import as _configure_on_import
 
 _configure_on_import()
 from ._devices import compilation_cache as compilation_cache  # noqa: E402
+
+
+def __getattr__(name):
+    # `bladejax.local_cluster`: Dask is optional and slow to import, so only on first use.
+    if name == "local_cluster":
+        from ._executor import local_cluster
+
+        return local_cluster
+    raise AttributeError(f"module 'bladejax' has no attribute {name!r}")
 # --- end scale hook ---
 
 from ._beam import (
