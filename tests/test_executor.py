@@ -48,7 +48,9 @@ def in_process():
 
 
 def _chunk_files(folder):
-    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in folder.glob("cases_*.npz")}
+    # Finished chunks only (a killed worker may leave its cases_….<pid>.partial.npz behind).
+    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns)
+            for p in folder.glob("cases_*[0-9].npz")}
 
 
 def test_local_cluster_gives_the_in_process_numbers_and_survives_a_killed_worker(
@@ -90,7 +92,8 @@ def test_local_cluster_gives_the_in_process_numbers_and_survives_a_killed_worker
 
 def test_wrong_scheduler_address_fails_within_seconds():
     start = time.monotonic()
-    with pytest.raises(ValueError, match="executor = 'tcp://127.0.0.1:9': no Dask scheduler answered"):
+    with pytest.raises(ValueError,
+                       match="executor = 'tcp://127.0.0.1:9': no Dask scheduler answered"):
         bj.sweep(DISK, executor="tcp://127.0.0.1:9", **SWEEP)
     assert time.monotonic() - start < 15
     with pytest.raises(ValueError, match="executor = 3 is not allowed"):

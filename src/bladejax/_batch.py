@@ -8,8 +8,8 @@ it had computed, and a different chunk size or a resume gives the same numbers.
 
 With several local devices (GPUs, or CPU cores exposed as host devices: `import bladejax` does
 it before jax starts, see `_devices.py`; or `XLA_FLAGS=--xla_force_host_platform_device_count=N`)
-each chunk is split evenly over them (`jax.shard_map`): each device runs the same vmapped solve on its share.
-XLA compiles that program differently from the one-device program, so the numbers then agree
+each chunk is split evenly over them (`jax.shard_map`): each device runs the same vmapped solve
+on its share. XLA compiles that program differently from the one-device program, so the numbers then agree
 with a one-device run (and with `simulate`) to the solver's tolerance, not to the last bit; for
 a given number of devices they still do not depend on the chunk size. The number of devices is
 part of a checkpoint's fingerprint.
@@ -179,7 +179,7 @@ def _load_chunk(path: Path) -> Features:
 def _save_chunk(path: Path, piece: Features) -> None:
     # A name of this process's own: two workers given the same chunk (a worker presumed dead
     # that was not) never write into one file; os.replace then makes the chunk appear whole.
-    tmp = path.with_suffix(f".partial-{os.getpid()}.npz")
+    tmp = path.with_suffix(f".{os.getpid()}.partial.npz")
     np.savez(tmp, **{k: getattr(piece, k) for k in Features.__dataclass_fields__})
     os.replace(tmp, path)  # atomic: a killed run never leaves a half chunk
 

@@ -52,8 +52,8 @@ def _distributed():
     try:
         import distributed
     except ImportError as err:
-        raise ImportError("executor= needs Dask: pip install \"bladejax[dask]\" (dask[distributed])."
-                          ) from err
+        raise ImportError("executor= needs Dask: pip install \"bladejax[dask]\" "
+                          "(dask[distributed]).") from err
     return distributed
 
 
