@@ -256,7 +256,12 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
             raise ValueError(f"devices = {devices!r} is not allowed with an executor: None or "
                              "a number of devices per worker.")
         client, owned = connect(executor)
-        n_devices = devices_per_worker(client, None if devices is None else int(devices))
+        try:
+            n_devices = devices_per_worker(client, None if devices is None else int(devices))
+        except BaseException:
+            if owned:
+                client.close()
+            raise
     # --- end scale hook ---
 
     store = None
