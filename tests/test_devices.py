@@ -58,6 +58,18 @@ def _same(a, b):
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
+def test_import_gives_one_device_per_core_unless_the_user_chose():
+    script = "import jax, bladejax; print(len(jax.local_devices()))"
+    environ = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    for env, expected in (({}, CORES),
+                          ({"XLA_FLAGS": "--xla_force_host_platform_device_count=3"}, 3)):
+        proc = subprocess.run([sys.executable, "-c", script], env={**environ, **env},
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        assert int(proc.stdout.split()[-1]) == expected
+
+
+@pytest.mark.slow  # two fresh interpreters that compile (~80 s on a shared 2-core VM)
 @pytest.mark.skipif(CORES < 2, reason="needs 2 cores")
 def test_import_uses_every_core_and_counts_give_todays_bits(tmp_path):
     # No XLA_FLAGS: `import bladejax` gives jax one CPU device per core.
