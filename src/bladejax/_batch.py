@@ -9,8 +9,8 @@ loses nothing it had computed, and a different chunk size or a resume gives the 
 
 With several local devices (GPUs, or CPU cores exposed as host devices: `import bladejax` does
 it before jax starts, see `_devices.py`; or `XLA_FLAGS=--xla_force_host_platform_device_count=N`)
-each chunk is split evenly over them (`jax.shard_map`): each device runs the same vmapped solve on its share.
-XLA compiles that program differently from the one-device program, so the numbers then agree
+each chunk is split evenly over them (`jax.shard_map`): each device runs the same vmapped solve
+on its share. XLA compiles that program differently from the one-device program, so the numbers then agree
 with a one-device run (and with `simulate`) to the solver's tolerance, not to the last bit; for
 a given number of devices they still do not depend on the chunk size. The number of devices is
 part of a checkpoint's fingerprint.
@@ -178,7 +178,7 @@ def solve_chunk(disk: Disk, chunk: dict, options: SolveOptions, measurement, mea
 def _save_chunk(path: Path, piece: Features) -> None:
     # A name of this process's own: two workers given the same chunk (a worker presumed dead
     # that was not) never write into one file; os.replace then makes the chunk appear whole.
-    tmp = path.with_suffix(f".partial-{os.getpid()}.npz")
+    tmp = path.with_suffix(f".{os.getpid()}.partial.npz")
     np.savez(tmp, **{k: getattr(piece, k) for k in Features.__dataclass_fields__})
     os.replace(tmp, path)  # atomic: a killed run never leaves a half chunk
 
@@ -279,7 +279,12 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
             raise ValueError(f"devices = {devices!r} is not allowed with an executor: None or "
                              "a number of devices per worker.")
         client, owned = connect(executor)
-        n_devices = devices_per_worker(client, None if devices is None else int(devices))
+        try:
+            n_devices = devices_per_worker(client, None if devices is None else int(devices))
+        except BaseException:
+            if owned:
+                client.close()
+            raise
     # --- end scale hook ---
 
     store = None
