@@ -56,8 +56,9 @@ class HarmonicBalance(eqx.Module):
       N, f0 the airflow force amplitude), in (0, 1).
     - `max_iterations`: residual evaluations per Newton solve (each continuation level and the
       final one) before a case is declared not converged, ≥ 1.
-    - `continuation`: factors (> 1, decreasing) by which the tenon friction's slip velocity is
-      first enlarged, one Newton solve each, to reach the sharp default law (empty: none).
+    - `continuation`: factors (> 1, decreasing) by which the slip velocities of the tenon
+      friction (and of a shroud law that has one) are first enlarged, one Newton solve each,
+      to reach the sharp default laws (empty: none).
     - `slider_substeps`: RK4 steps of the shroud slider march per AFT interval, ≥ 1.
     - `slider_periods`: periods the slider is marched (the last one is used), ≥ 2.
     """
@@ -272,10 +273,15 @@ def _residual_and_jacobian(system, c, hb):
 
 
 def _relaxed(system: BladedDiskSystem, factor: float) -> BladedDiskSystem:
-    """The system with the tenon friction regularised `factor` times more smoothly."""
-    law = system.tenon_law  # a static field: replaced, not tree_at
-    return dataclasses.replace(
-        system, tenon_law=dataclasses.replace(law, slip_velocity=law.slip_velocity * factor))
+    """The system with every velocity-regularised friction `factor` times smoother: the tenon
+    law, and the shroud law too where it has a slip velocity (MemorylessFriction's sign of ḋ)."""
+    def smoother(law):  # laws are static fields: replaced, not tree_at
+        if "slip_velocity" not in {f.name for f in dataclasses.fields(law)}:
+            return law
+        return dataclasses.replace(law, slip_velocity=law.slip_velocity * factor)
+
+    return dataclasses.replace(system, tenon_law=smoother(system.tenon_law),
+                               shroud_law=smoother(system.shroud_law))
 
 
 def _newton(system, c0, hb, tolerance, max_iterations):

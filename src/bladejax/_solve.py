@@ -41,6 +41,9 @@ class SolveOptions(eqx.Module):
     - `solver`: `bladejax.IMEX()` (None: the default; the stiff tenon friction and shroud
       slider implicit, ≈ 5× fewer steps than an explicit method), or any diffrax solver
       (e.g. `diffrax.Dopri8()` for a reference solve; one leg, PID step control).
+      Or `bladejax.HarmonicBalance()`: the periodic steady state directly (issue 13;
+      `transient_periods`, `rtol`, `atol`, `max_steps` and `y0` are then unused, the window is
+      synthesised from the Fourier coefficients; status 4 if Newton did not converge).
     - `rtol`, `atol`: tolerances of the adaptive step controller over the window (atol in the
       state's units, m and m/s). None: the solver's default, 1e-3 and 1e-6 for `IMEX` (the
       loosest that keep every 1x–5x amplitude within 0.1 % of a tight solve, with margin;
