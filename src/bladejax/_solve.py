@@ -139,8 +139,8 @@ def solver_named(name: str, **settings) -> IMEX | HarmonicBalance | dfx.Abstract
         return HarmonicBalance(**settings)
     cls = getattr(dfx, name, None)
     if not (isinstance(cls, type) and issubclass(cls, dfx.AbstractSolver)) or settings:
-        raise ValueError(f"solver = {name!r} is not allowed: use 'IMEX' or a diffrax solver "
-                         "class name such as 'Tsit5' or 'Dopri8'.")
+        raise ValueError(f"solver = {name!r} is not allowed: use 'IMEX', 'HarmonicBalance' or a "
+                         "diffrax solver class name such as 'Tsit5' or 'Dopri8'.")
     return cls()
 
 
