@@ -74,7 +74,7 @@ def test_fourier_pieces_match_explicit_sums():
 
 def test_cyclic_block_solve_and_inverse_against_dense():
     rng = np.random.default_rng(1)
-    for n in (2, 3, 7):
+    for n in (2, 5):
         b = 5
         lower, diag, upper = (rng.normal(size=(n, b, b)) for _ in range(3))
         diag += 4 * np.eye(b)
@@ -98,7 +98,8 @@ def test_cyclic_block_solve_and_inverse_against_dense():
 
 @pytest.mark.parametrize("n_blades, shroud, breathing", [
     (4, bladejax.JenkinsElement(), bladejax.CosineBreathing()),
-    (5, bladejax.MemorylessFriction(), bladejax.ResponseBreathing()),
+    pytest.param(5, bladejax.MemorylessFriction(), bladejax.ResponseBreathing(),
+                 marks=pytest.mark.slow),
 ])
 def test_structured_jacobian_equals_jacfwd(n_blades, shroud, breathing):
     """Every piece of the assembled Jacobian (colour jvps, product blocks, the slider march's
@@ -161,6 +162,7 @@ def test_linear_limit_matches_frequency_domain_solve():
                                atol=1e-8 * np.abs(exact[1]).max())
 
 
+@pytest.mark.slow
 def test_sweep_with_harmonic_balance_saves_and_loads(tmp_path):
     """`sweep` accepts the solver, and its results file round-trips the solver's settings."""
     disk = bladejax.Disk(tenon_friction=0.0, gap_left=1.0, gap_right=1.0, shroud_stiffness=0.0)

@@ -33,7 +33,8 @@ from jaxtyping import Array, Float, Int
 
 from ._cyclic import cyclic_block_solve
 from ._dynamics import BladedDiskSystem, equations_of_motion
-from ._fourier import derivative, n_coefficients, product_block, project, synthesize
+from ._fourier import (derivative, derivative_matrix, n_coefficients, product_block, project,
+                       synthesize)
 
 NOT_CONVERGED = 4  # status code of a case whose Newton iteration did not converge
 CONTINUATION_TOLERANCE = 1e-6  # max|R|/f0 of the smoothed solves that start the next one
@@ -245,7 +246,7 @@ def _residual_and_jacobian(system, c, hb):
     # Projected blocks of the pointwise part: displacement rows directly, velocity rows times D.
     bx = product_block(sel[:, :, :, 0:2], h)  # (2, N, 2, 3, K, K)
     bv = product_block(sel[:, :, :, 2:4], h)
-    dmat = derivative(jnp.eye(k, dtype=c.dtype), omega).T  # v coefficients = dmat @ x coefficients
+    dmat = derivative_matrix(h, omega).astype(c.dtype)  # v coefficients = dmat @ x coefficients
     blocks = bx + bv @ dmat
 
     # Memory: a_out,i depends on w_{i−1} (+P_{i−1}) and w_i (−P_i); w_j on x_b,j − x_b,j+1.
