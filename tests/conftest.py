@@ -2,7 +2,11 @@
 
 The IMEX solve takes 10–20 s to compile on a 2-core CPU, and many tests (and the command-line
 runs they start as subprocesses) compile the same programs, so the session shares one
-persistent jax compilation cache, in a fresh temporary folder (nothing outlives the run).
+persistent jax compilation cache: the per-user folder bladejax itself uses
+(`platformdirs.user_cache_dir("bladejax")/jax`), so that a second run of the suite on a machine
+compiles almost nothing (a cached program gives the same bits as a fresh compile; jax keys it by
+the program, the jax version and the backend). `BLADEJAX_TEST_FRESH_CACHE=1` uses a new
+temporary folder instead, to time a run on a fresh machine.
 """
 
 import os
@@ -16,7 +20,13 @@ jax.config.update("jax_enable_x64", True)
 # (the command line) still get bladejax's default, every core.
 jax.config.update("jax_num_cpu_devices", 1)
 
-_CACHE = tempfile.mkdtemp(prefix="bladejax-test-jax-cache-")
+if os.environ.get("BLADEJAX_TEST_FRESH_CACHE", "").strip() not in ("", "0"):
+    _CACHE = tempfile.mkdtemp(prefix="bladejax-test-jax-cache-")
+else:
+    import platformdirs
+
+    _CACHE = os.path.join(platformdirs.user_cache_dir("bladejax"), "jax")
+    os.makedirs(_CACHE, exist_ok=True)
 os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE  # for the subprocesses
 os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
 os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"

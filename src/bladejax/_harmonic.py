@@ -33,7 +33,8 @@ from jaxtyping import Array, Float, Int
 
 from ._cyclic import cyclic_block_solve
 from ._dynamics import BladedDiskSystem, equations_of_motion
-from ._fourier import derivative, n_coefficients, product_block, project, synthesize
+from ._fourier import (derivative, derivative_matrix, n_coefficients, product_block, project,
+                       synthesize)
 
 NOT_CONVERGED = 5  # status code of a case whose Newton iteration did not converge
 CONTINUATION_TOLERANCE = 1e-6  # max|R|/f0 of the smoothed solves that start the next one
@@ -45,7 +46,7 @@ class HarmonicBalance(eqx.Module):
     Pass it as `solver=` to `simulate`, `sweep`, `montecarlo` (or `--solver HarmonicBalance`).
     The steady window is then synthesised from the Fourier coefficients at the window's sample
     times, so its 1x…Hx harmonics are exactly those of the solution; `num_steps` reports Newton
-    iterations (residual evaluations) and status 4 a case that did not converge.
+    iterations (residual evaluations) and status 5 (NOT_CONVERGED) a case that did not converge.
 
     **Arguments:**
 
@@ -56,8 +57,9 @@ class HarmonicBalance(eqx.Module):
       N, f0 the airflow force amplitude), in (0, 1).
     - `max_iterations`: residual evaluations per Newton solve (each continuation level and the
       final one) before a case is declared not converged, ≥ 1.
-    - `continuation`: factors (> 1, decreasing) by which the tenon friction's slip velocity is
-      first enlarged, one Newton solve each, to reach the sharp default law (empty: none).
+    - `continuation`: factors (> 1, decreasing) by which the slip velocities of the tenon
+      friction (and of a shroud law that has one) are first enlarged, one Newton solve each,
+      to reach the sharp default laws (empty: none).
     - `slider_substeps`: RK4 steps of the shroud slider march per AFT interval, ≥ 1.
     - `slider_periods`: periods the slider is marched (the last one is used), ≥ 2.
     """
@@ -244,7 +246,7 @@ def _residual_and_jacobian(system, c, hb):
     # Projected blocks of the pointwise part: displacement rows directly, velocity rows times D.
     bx = product_block(sel[:, :, :, 0:2], h)  # (2, N, 2, 3, K, K)
     bv = product_block(sel[:, :, :, 2:4], h)
-    dmat = derivative(jnp.eye(k, dtype=c.dtype), omega).T  # v coefficients = dmat @ x coefficients
+    dmat = derivative_matrix(h, omega).astype(c.dtype)  # v coefficients = dmat @ x coefficients
     blocks = bx + bv @ dmat
 
     # Memory: a_out,i depends on w_{i−1} (+P_{i−1}) and w_i (−P_i); w_j on x_b,j − x_b,j+1.
@@ -272,10 +274,15 @@ def _residual_and_jacobian(system, c, hb):
 
 
 def _relaxed(system: BladedDiskSystem, factor: float) -> BladedDiskSystem:
-    """The system with the tenon friction regularised `factor` times more smoothly."""
-    law = system.tenon_law  # a static field: replaced, not tree_at
-    return dataclasses.replace(
-        system, tenon_law=dataclasses.replace(law, slip_velocity=law.slip_velocity * factor))
+    """The system with every velocity-regularised friction `factor` times smoother: the tenon
+    law, and the shroud law too where it has a slip velocity (MemorylessFriction's sign of ḋ)."""
+    def smoother(law):  # laws are static fields: replaced, not tree_at
+        if "slip_velocity" not in {f.name for f in dataclasses.fields(law)}:
+            return law
+        return dataclasses.replace(law, slip_velocity=law.slip_velocity * factor)
+
+    return dataclasses.replace(system, tenon_law=smoother(system.tenon_law),
+                               shroud_law=smoother(system.shroud_law))
 
 
 def _newton(system, c0, hb, tolerance, max_iterations):

@@ -45,6 +45,9 @@ class SolveOptions(eqx.Module):
       shroud slider explicit unless `IMEX(implicit_slider=True)`; ≈ 4× fewer steps than an
       explicit method), or any diffrax solver (e.g. `diffrax.Dopri8()` for a reference solve;
       PID step control over the whole run).
+      Or `bladejax.HarmonicBalance()`: the periodic steady state directly (issue 13;
+      `transient_periods`, `rtol`, `atol`, `max_steps` and `y0` are then unused, the window is
+      synthesised from the Fourier coefficients; status 5 if Newton did not converge).
     - `rtol`, `atol`: tolerances of the adaptive step controller over the window (atol in the
       state's units, m and m/s). None: the solver's default, 1e-3 and 1e-6 for `IMEX` (the
       loosest that keep every 1x–5x amplitude within 0.1 % of a tight solve, with margin;
@@ -139,8 +142,8 @@ def solver_named(name: str, **settings) -> IMEX | HarmonicBalance | dfx.Abstract
         return HarmonicBalance(**settings)
     cls = getattr(dfx, name, None)
     if not (isinstance(cls, type) and issubclass(cls, dfx.AbstractSolver)) or settings:
-        raise ValueError(f"solver = {name!r} is not allowed: use 'IMEX' or a diffrax solver "
-                         "class name such as 'Tsit5' or 'Dopri8'.")
+        raise ValueError(f"solver = {name!r} is not allowed: use 'IMEX', 'HarmonicBalance' or a "
+                         "diffrax solver class name such as 'Tsit5' or 'Dopri8'.")
     return cls()
 
 
