@@ -109,11 +109,10 @@ def amplitude(signal):
     return 0.5 * (x.max(axis=-1) - x.min(axis=-1))
 
 
-def linear_steady_state(disk, seed):
-    """Exact steady response of the linear-limit disk (no tenon friction, open gaps, no shroud,
-    no crack): per blade, the complex 1x amplitudes (tenon, trunk) of (−ω²M + iωC + K)X = F,
-    shape (N, 2), m. Built from the closed-form blade mass and damping (MODEL.md §1–2), not
-    from the library's assembly; only the mistuned trunk stiffnesses are taken from it."""
+def _blade_matrices(disk, seed):
+    """(system, ω (rad/s), k_t (N/m), 2×2 mass (kg) and damping (N·s/m) of one blade's tenon and
+    trunk) from the closed-form blade mass 33/140·ρWHL and damping 2ζ√(k_r m_b) (MODEL.md §1–2);
+    only the mistuned trunk stiffnesses come from the library's assembly (`system`)."""
     import math
 
     system = bladejax.assemble(disk, None, seed=seed)
@@ -123,6 +122,15 @@ def linear_steady_state(disk, seed):
     c_b = 2 * disk.damping_ratio * math.sqrt(float(bladejax.rotating_stiffness(disk)) * m_b)
     mass = np.diag([m_t, m_b])
     damping = np.array([[c_t + c_b, -c_b], [-c_b, c_b]])
+    return system, omega, k_t, mass, damping
+
+
+def linear_steady_state(disk, seed):
+    """Exact steady response of the linear-limit disk (no tenon friction, open gaps, no shroud,
+    no crack): per blade, the complex 1x amplitudes (tenon, trunk) of (−ω²M + iωC + K)X = F,
+    shape (N, 2), m. Built from the closed-form blade mass and damping (MODEL.md §1–2), not
+    from the library's assembly; only the mistuned trunk stiffnesses are taken from it."""
+    system, omega, k_t, mass, damping = _blade_matrices(disk, seed)
     out = []
     for i in range(disk.n_blades):
         k = float(system.blade_stiffness[i])
@@ -168,13 +176,7 @@ def breathing_steady_state(disk, crack, seed, n_harmonics=12):
     [x_t, x_b](t) = Σ_n X_n e^{inωt} (m)."""
     import math
 
-    system = bladejax.assemble(disk, None, seed=seed)
-    omega = 2 * math.pi * disk.engine_order * disk.rpm / 60
-    m_t, c_t, k_t = disk.tenon_mass, disk.tenon_damping, disk.tenon_stiffness
-    m_b = 33 / 140 * disk.density * disk.width * disk.thickness * disk.length
-    c_b = 2 * disk.damping_ratio * math.sqrt(float(bladejax.rotating_stiffness(disk)) * m_b)
-    mass = np.diag([m_t, m_b])
-    damping = np.array([[c_t + c_b, -c_b], [-c_b, c_b]])
+    system, omega, k_t, mass, damping = _blade_matrices(disk, seed)
     bending = np.array([[1.0, -1.0], [-1.0, 1.0]])  # k(t) acts on x_b − x_t
     k_i = float(system.blade_stiffness[crack.blade])
     dk = k_i - 1.0 / (1.0 / k_i + crack_flexibility_reference(disk, crack))

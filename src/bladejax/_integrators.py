@@ -35,6 +35,7 @@ from jaxtyping import Array, ArrayLike, Float, Int
 
 from ._contact import JenkinsElement
 from ._dynamics import BladedDiskSystem, forces
+from ._validate import boolean, host_bool, host_float, host_int, integer, real
 
 XT, XB, VT, VB, W = range(5)  # rows of the state (see _dynamics.STATE_ROWS)
 
@@ -525,19 +526,17 @@ class IMEX(eqx.Module):
       always is).
     """
 
-    transient_rtol: float = eqx.field(default=1e-2, static=True)
-    newton_iterations: int = eqx.field(default=3, static=True)
-    implicit_slider: bool = eqx.field(default=False, static=True)
+    # Converters: numpy scalars become Python numbers (hashable static fields, one repr in
+    # every checkpoint fingerprint); other types are left for __check_init__ to refuse.
+    transient_rtol: float = eqx.field(default=1e-2, static=True, converter=host_float)
+    newton_iterations: int = eqx.field(default=3, static=True, converter=host_int)
+    implicit_slider: bool = eqx.field(default=False, static=True, converter=host_bool)
 
     def __check_init__(self):
-        r = self.transient_rtol
-        if not (isinstance(r, (float, int, np.floating, np.integer)) and np.isfinite(r)
-                and 0 < r < 1):
-            raise ValueError(f"transient_rtol = {r!r} is out of range: allowed (0, 1).")
-        value = self.newton_iterations
-        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
-            raise ValueError(f"newton_iterations = {value!r} is out of range: allowed "
-                             "integers >= 1.")
+        real("IMEX.transient_rtol", self.transient_rtol, low=0.0, high=1.0, low_open=True,
+             high_open=True)
+        integer("IMEX.newton_iterations", self.newton_iterations, low=1)
+        boolean("IMEX.implicit_slider", self.implicit_slider)
 
     def steady_window(self, system: BladedDiskSystem, y0, save_ts, *, rtol, atol, max_steps,
                       save_rows=(0, 1)) -> SteadyWindow:
