@@ -191,11 +191,12 @@ OPTIONS = {"transient_periods": bad_int(0), "window_periods": bad_int(1),
            # None is each one's default
            "rtol": bad_real(0.0, low_open=True).filter(lambda v: v is not None),
            "atol": bad_real(0.0, low_open=True).filter(lambda v: v is not None),
-           "solver": st.one_of(_WORDS, st.integers(), st.just(bj.Disk()),
-                               st.just(bj.IMEX(implicit_slider="no")),
-                               st.just(bj.IMEX(implicit_slider=1)))}
+           "solver": st.one_of(_WORDS, st.integers(), st.just(bj.Disk()))}
 IMEX = {"transient_rtol": bad_real(0.0, low_open=True, high=1.0, high_open=True),
-        "newton_iterations": bad_int(1)}
+        "newton_iterations": bad_int(1),
+        # a flag: anything but True/False (numpy bools are accepted)
+        "implicit_slider": st.one_of(st.just("no"), st.just(1), st.just(0.0), st.none(),
+                                     st.just([True]))}
 
 
 @pytest.mark.parametrize("field", sorted(OPTIONS))
