@@ -324,6 +324,10 @@ _SLOW_SWEEP = """
 import sys, time
 import jax
 jax.config.update("jax_enable_x64", True)
+# The devices of the parent test process (conftest: one), so that the rerun in the test resumes
+# the same study (the device count is part of its fingerprint) and the compilation comes from
+# the session's persistent cache.
+jax.config.update("jax_num_cpu_devices", 1)
 from bladejax import _batch, cli
 real = _batch._chunk_features
 def slow(*args):  # a chunk that takes a second more, so that the signal lands in chunk 2
@@ -331,9 +335,6 @@ def slow(*args):  # a chunk that takes a second more, so that the signal lands i
     time.sleep(1.0)
     return out
 _batch._chunk_features = slow
-# The devices of the parent test process (the command line would expose every core): the
-# same program, so its compilation comes from the session's persistent cache.
-cli._expose_cores = lambda: None
 sys.exit(cli.main(["sweep", sys.argv[1], "--out", sys.argv[2], "--no-progress"]))
 """
 

@@ -5,8 +5,8 @@ Reduced size (10 + 4 periods, 128 samples/period; the compiled program of the de
 tests): the window is not yet steady there, so the features' values differ from the standard
 size, but their sensitivity to each regularisation is the same to within a tenth (measured: the
 healthy 2x floor rises 7.2 % from slip velocity 1e-3 to 3e-4 at this size, 7.8 % at the standard
-size). Float law parameters are inputs of the compiled solve, so a sharper law does not
-recompile (the Jenkins exponent, which selects a fast path, does).
+size). The laws are static parts of the compiled solve, so each sharper law compiles once
+(then the per-user compilation cache holds it).
 """
 
 import functools
@@ -86,8 +86,8 @@ def test_gap_smoothing_is_converged():
 def test_jenkins_exponent_floor_converged_single_blade_2x_not():
     """Standard size (the reduced window is not steady enough for this one: there the floor
     moves 3.6 % from exponent 50 to 200, at the standard size 0.11 %). From the default 50 to
-    200: the 2x floor and the crack's indicator within 1 %, 1x and amplitude within the solver's
-    tolerance; single
+    200: the 2x floor and the crack's indicator within 1 % (plus the solver's allowance), 1x and
+    amplitude within the solver's tolerance; single
     blades' 2x/4x move by up to ≈10 % (docs/regularisation.md: 9.8 % against 400), pinned here
     below 15 % of itself (or 1e-3 of the blade's 1x) so that a change of that bias is seen."""
     runs = {}
@@ -99,7 +99,11 @@ def test_jenkins_exponent_floor_converged_single_blade_2x_not():
     base, sharp = runs[50.0], runs[200.0]
     floor = [float(detection_indicator(r["healthy"].harmonics)) for r in (base, sharp)]
     indicator = [float(detection_indicator(r["cracked"].harmonics)) for r in (base, sharp)]
-    assert abs(floor[0] / floor[1] - 1) < 1e-2 and abs(indicator[0] / indicator[1] - 1) < 1e-2
+    # 1 % for the regularisation plus the solver's allowance of two default solves: each 2x
+    # within 1e-5 of its blade's 1x, i.e. 2e-5 on a 2x/1x ratio (1.6 % of the floor; measured
+    # 1.5 % apart at the default rtol, 0.11 % at rtol 1e-5).
+    assert abs(floor[0] - floor[1]) < 1e-2 * floor[1] + 2e-5, floor
+    assert abs(indicator[0] - indicator[1]) < 1e-2 * indicator[1] + 2e-5, indicator
     worst = 0.0
     for case in ("healthy", "cracked"):
         h, hs = np.asarray(base[case].harmonics), np.asarray(sharp[case].harmonics)

@@ -15,7 +15,6 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from ._contact import JenkinsElement
 from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
 from ._features import Features, window_features
@@ -253,19 +252,17 @@ def _simulate_jit(disk, crack, seed, y0, period, options):
 
 
 def traced_disk(disk: Disk) -> Disk:
-    """The disk with its float values (fields and law parameters) as arrays, so that jitted
-    solves take them as inputs: disks that differ only in such values (friction, gaps,
-    stiffnesses, regularisations, ...) share one compiled program instead of compiling one each.
-    A Jenkins element keeps its Python float exponent (a whole number selects a fast path
-    when the program is traced)."""
+    """The disk with its scalar float fields as arrays, so that jitted solves take them as
+    inputs: disks that differ only in such values (friction, gaps, stiffnesses, ...) share one
+    compiled program instead of compiling one each. The laws keep their Python floats: they are
+    static parts of the assembled system (the Jenkins element's whole-number exponent selects
+    a fast path when the program is traced), so a new regularisation compiles anew."""
     dtype = jnp.result_type(float)
-
-    def as_array(x):
-        if isinstance(x, (float, np.floating)):
-            return jnp.asarray(x, dtype)
-        return x
-
-    return jax.tree.map(as_array, disk, is_leaf=lambda x: isinstance(x, JenkinsElement))
+    names = [f.name for f in dataclasses.fields(disk)
+             if not f.metadata.get("static", False)
+             and isinstance(getattr(disk, f.name), (float, np.floating))]
+    return eqx.tree_at(lambda d: [getattr(d, n) for n in names], disk,
+                       [jnp.asarray(getattr(disk, n), dtype) for n in names])
 
 
 def zero_state(disk: Disk) -> np.ndarray:

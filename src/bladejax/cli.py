@@ -255,7 +255,7 @@ def _run(args) -> int:
     if args.chunk_size is not None:
         sweep_kwargs["chunk_size"] = args.chunk_size
     return _execute(Disk(), sweep_kwargs, _solve_kwargs(args), args.out, not args.no_progress,
-                    args.scale)
+                    getattr(args, "scale", {}))
 
 
 def _sweep_config(args) -> int:
@@ -278,7 +278,7 @@ def _sweep_config(args) -> int:
         sweep_kwargs["recompute_stale"] = True
     solve_kwargs = _solve_kwargs(args, table_of(config, "solve", source))
     return _execute(disk, sweep_kwargs, solve_kwargs, output_folder(config, args, source),
-                    not args.no_progress, args.scale)
+                    not args.no_progress, getattr(args, "scale", {}))
 
 
 
