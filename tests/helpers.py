@@ -143,6 +143,16 @@ def linear_steady_state(disk, seed):
 
 LINEAR = dict(tenon_friction=0.0, gap_left=1.0, gap_right=1.0, shroud_stiffness=0.0)
 
+#: The softer contact regularisation of the tests of the numerical machinery (solvers, output,
+#: batching, checkpoints, executors, the harmonic balance's algebra): the library's defaults
+#: until 2026-12 (tenon slip velocity 1e-3 m/s, Jenkins exponent 50). Its small harmonics are
+#: up to 11-22 % from the converged model (docs/regularisation.md), which a test of the machinery
+#: does not care about, and it is 50x less stiff, so an explicit reference solve (Dopri8,
+#: Tsit5) stays affordable and a solve takes 1/5 of the steps. Tests of the model's features at
+#: the defaults use `bladejax.Disk()` itself (test_regularisation.py, test_reproduction.py).
+SOFT = dict(tenon_law=bladejax.MacroslipFriction(slip_velocity=1e-3),
+            shroud_law=bladejax.JenkinsElement(exponent=50.0))
+
 
 def crack_flexibility_reference(disk, crack):
     """ΔC = c_θ(a)·l_c² (m/N, MODEL.md §3) by scipy quadrature of Tada's pure-bending F(γ)

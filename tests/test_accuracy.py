@@ -9,13 +9,14 @@ import pytest
 
 import bladejax as bj
 
+from helpers import SOFT
 from test_solver_output import REDUCED, _within_feature_tolerance
 
 
 @pytest.mark.slow  # Tsit5 compiles and takes ≈ 15k steps on the reduced window
 def test_imex_takes_fewer_steps_than_an_explicit_solver():
-    imex = bj.simulate(bj.Disk(), bj.Crack(), **REDUCED)
-    tsit5 = bj.simulate(bj.Disk(), bj.Crack(), solver=dfx.Tsit5(), **REDUCED)
+    imex = bj.simulate(bj.Disk(**SOFT), bj.Crack(), **REDUCED)
+    tsit5 = bj.simulate(bj.Disk(**SOFT), bj.Crack(), solver=dfx.Tsit5(), **REDUCED)
     # Explicit steps are stability-limited (Tsit5: 81k–90k for the standard case at any rtol
     # from 1e-3 to 1e-5, benchmarks/RESULTS.md); IMEX's are accuracy-limited.
     assert 3 * int(imex.num_steps) < int(tsit5.num_steps)
@@ -27,7 +28,7 @@ def test_imex_takes_fewer_steps_than_an_explicit_solver():
 @pytest.mark.slow
 @pytest.mark.parametrize("solver", [None, dfx.Tsit5()], ids=["IMEX", "Tsit5"])
 def test_default_tolerance_against_dopri8_standard_case(solver):
-    disk, crack = bj.Disk(), bj.Crack()
+    disk, crack = bj.Disk(**SOFT), bj.Crack()  # Dopri8 can integrate the softer laws
     reference = bj.simulate(disk, crack, solver=dfx.Dopri8(), rtol=1e-10, atol=1e-13)
     default = bj.simulate(disk, crack, solver=solver)
     ratio = _within_feature_tolerance(default, reference)

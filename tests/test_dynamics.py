@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import bladejax
-from helpers import amplitude, harmonics, integrate, solve, window_times, zero_state
+from helpers import SOFT, amplitude, harmonics, integrate, solve, window_times, zero_state
 
 N = 12
 
@@ -259,7 +259,7 @@ def test_power_balance_documented_identity():
 # --- jit and vmap ----------------------------------------------------------------------------
 
 def test_jit_and_vmap_over_assembled_batch():
-    disk = bladejax.Disk()
+    disk = bladejax.Disk(**SOFT)  # a short explicit (Tsit5) integration below
     depths = np.array([0.0, 0.8e-3, 1.3e-3, 2.0e-3])
     seeds = np.array([0, 1, 2, 3])
     blades = np.array([0, 3, 5, 11])
@@ -341,7 +341,7 @@ def test_linear_limit_matches_frequency_domain():
 def test_tuned_disk_travelling_wave_symmetry():
     """Tuned, uncracked, nonlinear: blade i repeats blade 0 shifted by φ_i = 2πE0·i/N, so
     X_i^k = X_0^k·e^{ikφ_i} for every harmonic k and all amplitudes are equal."""
-    disk = bladejax.Disk(mistuning_std=0.0)
+    disk = bladejax.Disk(mistuning_std=0.0, **SOFT)  # explicit Tsit5: the softer laws
     system = bladejax.assemble(disk, None, seed=0)
     n_window = 4
     ts = window_times(disk.period, 80, n_window, 20 * N)  # the phase shift is a whole sample count
@@ -367,8 +367,9 @@ def test_tuned_disk_travelling_wave_symmetry():
 @pytest.mark.parametrize("crack", [None, bladejax.Crack()], ids=["no-crack", "breathing-crack"])
 def test_energy_balance_over_steady_period(crack):
     """Airflow work = dissipation − parametric work (∫½Σk̇b²) over one steady period, from the
-    ODE augmented with the integrals of the powers (written in this test) and of power_balance."""
-    disk = bladejax.Disk()
+    ODE augmented with the integrals of the powers (written in this test) and of power_balance.
+    Explicit Tsit5 at rtol 1e-10: on the softer laws (helpers.SOFT), 50x less stiff."""
+    disk = bladejax.Disk(**SOFT)
     system = bladejax.assemble(disk, crack, seed=0)
     period = disk.period
     n_transient = 80
@@ -411,7 +412,8 @@ def test_energy_balance_over_steady_period(crack):
 
 @functools.lru_cache(maxsize=None)
 def _features(slip_velocity, n_transient=60, n_window=6, samples=120):
-    disk = bladejax.Disk(tenon_law=bladejax.MacroslipFriction(slip_velocity=slip_velocity))
+    disk = bladejax.Disk(tenon_law=bladejax.MacroslipFriction(slip_velocity=slip_velocity),
+                         shroud_law=SOFT["shroud_law"])
     system = bladejax.assemble(disk, bladejax.Crack(), seed=0)
     ts = window_times(disk.period, n_transient, n_window, samples)
     ys, steps = integrate(system, ts[-1], ts, rtol=1e-8, atol=1e-12, return_steps=True)

@@ -19,6 +19,7 @@ import pytest
 import bladejax
 from bladejax import _fourier, _harmonic
 from bladejax._cyclic import cyclic_block_solve, inverse
+from helpers import SOFT
 
 
 def test_validation_names_field_value_and_range():
@@ -179,10 +180,10 @@ def test_sweep_with_harmonic_balance_saves_and_loads(tmp_path):
 
 @pytest.mark.slow  # 172 s wall (112 s CPU for the file) at load 5: over the default run's budget
 def test_standard_case_1x_against_time_integration():
-    """The standard cracked case (Disk(), a = 1.3 mm at l_c = 65 mm in blade 0, seed 0): every
+    """The standard cracked case (Disk(**helpers.SOFT), a = 1.3 mm at l_c = 65 mm in blade 0, seed 0): every
     blade's 1x within max(0.1 %, 1e-5 of 1x) of the time integration's.
 
-    Reference: tests/data/dopri8_standard_seed0.npz, the harmonics of `simulate(Disk(), crack,
+    Reference: tests/data/dopri8_standard_seed0.npz, the harmonics of `simulate(Disk(**SOFT), crack,
     seed=0, solver=diffrax.Dopri8(), rtol=1e-10, atol=1e-13)` (written by sweeps/hb_validation.py's
     cache; 80–110 s a case here, too slow to recompute in the default run; the slow test below
     recomputes it). H = 20, M = 128 keeps this test cheap: 1x is converged there (truncation
@@ -191,7 +192,8 @@ def test_standard_case_1x_against_time_integration():
     ref = np.load(Path(__file__).parent / "data" / "dopri8_standard_seed0.npz")["cracked"]
     crack = bladejax.Crack(blade=0, depth=1.3e-3, location=0.065)
     hb = bladejax.HarmonicBalance(harmonics=20, samples_per_period=128)
-    result = bladejax.simulate(bladejax.Disk(), crack, seed=0, solver=hb, window_periods=2)
+    result = bladejax.simulate(bladejax.Disk(**SOFT), crack, seed=0, solver=hb,
+                               window_periods=2)
     assert int(result.status) == 0
     allowance = np.maximum(1e-3 * ref[:, 0], 1e-5 * ref[:, 0])
     assert np.all(np.abs(result.harmonics[:, 0] - ref[:, 0]) <= allowance)
@@ -202,8 +204,9 @@ def test_standard_case_1x_against_time_integration():
                    "H = 30 the small 2x–4x miss max(0.1 %, 1e-5 of 1x) by up to ~6x; 1x, 5x pass")
 @pytest.mark.parametrize("crack", [None, bladejax.Crack(blade=0, depth=1.3e-3, location=0.065)])
 def test_standard_case_against_time_integration(crack):
-    """The issue's criterion on every blade's 1x–5x against Dopri8 (tight), default solver."""
-    disk = bladejax.Disk()
+    """The issue's criterion on every blade's 1x–5x against Dopri8 (tight), default solver, on
+    the softer laws (helpers.SOFT) that Dopri8 can integrate."""
+    disk = bladejax.Disk(**SOFT)
     ref = bladejax.simulate(disk, crack, seed=0, solver=diffrax.Dopri8(), rtol=1e-10, atol=1e-13)
     hb = bladejax.simulate(disk, crack, seed=0, solver=bladejax.HarmonicBalance())
     assert int(hb.status) == 0

@@ -13,10 +13,11 @@ import pytest
 
 import bladejax
 from bladejax import _integrators as integrators
+from helpers import SOFT
 
 jax.config.update("jax_enable_x64", True)
 
-DISK = bladejax.Disk()
+DISK = bladejax.Disk(**SOFT)  # compared with explicit diffrax solves: the softer laws
 CRACK = bladejax.Crack(blade=0, depth=1.3e-3, location=0.065)
 T = DISK.period
 N = DISK.n_blades

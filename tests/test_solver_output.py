@@ -14,7 +14,7 @@ import pytest
 import bladejax as bj
 from bladejax import _integrators as integrators
 
-from helpers import LINEAR, linear_steady_state
+from helpers import LINEAR, SOFT, linear_steady_state
 
 TIGHT = dict(solver=dfx.Dopri8(), rtol=1e-10, atol=1e-13)
 #: The default and two tighter settings (the transient tightened in step with the window).
@@ -94,7 +94,7 @@ def test_linear_limit_every_sample_matches_tight_solve(tolerance, linear_tight):
 
 @pytest.fixture(scope="module")
 def standard_tight():
-    return bj.simulate(bj.Disk(), bj.Crack(), **TIGHT, **REDUCED)
+    return bj.simulate(bj.Disk(**SOFT), bj.Crack(), **TIGHT, **REDUCED)
 
 
 def _within_feature_tolerance(result, reference):
@@ -109,7 +109,7 @@ def _within_feature_tolerance(result, reference):
 def test_standard_case_every_sample_matches_tight_solve(tolerance, standard_tight):
     """The standard cracked case, reduced window (10 + 4 periods, 128 samples/period): every
     sample of both fields, and the features within the documented allowance."""
-    result = bj.simulate(bj.Disk(), bj.Crack(), **TOLERANCES[tolerance], **REDUCED)
+    result = bj.simulate(bj.Disk(**SOFT), bj.Crack(), **TOLERANCES[tolerance], **REDUCED)
     assert int(result.status) == 0 and int(standard_tight.status) == 0
     assert _within_feature_tolerance(result, standard_tight) < 1.0
     np.testing.assert_allclose(result.amplitude, standard_tight.amplitude, rtol=1e-3)
@@ -169,7 +169,8 @@ def test_implicit_slider_every_sample_matches_tight_solve(standard_tight):
     case, reduced window: the features within the documented allowance of the tight Dopri8 solve
     (max(0.1 %, 1e-5 of 1x); measured 0.57 of it) and every sample of both fields within 1e-3
     (measured 1.5e-4, as the default's 2.2e-4)."""
-    result = bj.simulate(bj.Disk(), bj.Crack(), solver=bj.IMEX(implicit_slider=True), **REDUCED)
+    result = bj.simulate(bj.Disk(**SOFT), bj.Crack(), solver=bj.IMEX(implicit_slider=True),
+                         **REDUCED)
     assert int(result.status) == 0
     assert _within_feature_tolerance(result, standard_tight) < 1.0
     np.testing.assert_allclose(result.amplitude, standard_tight.amplitude, rtol=1e-3)

@@ -24,9 +24,14 @@ class MacroslipFriction(eqx.Module):
     **Arguments:**
 
     - `slip_velocity`: velocity scale of the regularisation (m/s); sharpness is its inverse.
+      The default 2e-5 m/s keeps every feature of the standard case (each blade's amplitude and
+      1x–5x, the healthy disk's 2x floor, the crack's 2x indicator) within 1 % of its limit
+      v → 0, with the Jenkins exponent 400 (docs/regularisation.md). The error is first order
+      in v: 1e-3 m/s, the default until 2026-12, left the 2x floor 11 % low at 1/5 of the
+      steps.
     """
 
-    slip_velocity: float = 1e-3
+    slip_velocity: float = 2e-5
 
     def __check_init__(self):
         real("MacroslipFriction.slip_velocity", self.slip_velocity, "m/s", low=0.0,
@@ -94,10 +99,13 @@ class JenkinsElement(AbstractShroudLaw):
 
     **Arguments:**
 
-    - `exponent`: sharpness n of the stick-to-slip transition (dimensionless, ≥ 1).
+    - `exponent`: sharpness n of the stick-to-slip transition (dimensionless, ≥ 1). The
+      default 400 keeps single blades' 2x within 0.3 % of the limit n → ∞ (50, the default
+      until 2026-12, left them up to 10 % off); a larger n costs no measurable steps
+      (docs/regularisation.md).
     """
 
-    exponent: float = 50.0
+    exponent: float = 400.0
 
     def __check_init__(self):
         real("JenkinsElement.exponent", self.exponent, "-", low=1.0, arrays=True)
