@@ -11,7 +11,6 @@ Fig 12–15 and Fig 18–20 scripts solve the same grid only once).
 """
 
 import argparse
-import hashlib
 import json
 import shutil
 import time
@@ -61,23 +60,16 @@ def parser(figure: str, description: str) -> argparse.ArgumentParser:
 
 def cached_sweep(disk, *, depths, locations, seeds=(0,), cache: Path | None, tag: str,
                  progress: bool = True, chunk_size: int = 16, **kwargs):
-    """`bladejax.sweep` with a checkpoint folder named by a hash of the study.
+    """`bladejax.sweep` with a checkpoint folder keyed by the study's fingerprint.
 
     The same study asked for by two scripts lands in the same folder, so the second one only
-    loads the finished chunks. Returns (SweepResult, wall seconds).
+    loads the finished chunks; another study gets a folder of its own (`run_cases` replaces
+    `{fingerprint}` in the path). Returns (SweepResult, wall seconds).
     """
     depths = np.atleast_1d(np.asarray(depths, float))
     locations = np.atleast_1d(np.asarray(locations, float))
     seeds = np.atleast_1d(np.asarray(seeds, np.int64))
-    checkpoint = None
-    if cache is not None:
-        h = hashlib.sha256()
-        h.update(repr(disk).encode())
-        for arr in (depths, locations, seeds):
-            h.update(np.ascontiguousarray(arr).tobytes())
-        h.update(json.dumps({"chunk": chunk_size, **{k: repr(v) for k, v in
-                                                     sorted(kwargs.items())}}).encode())
-        checkpoint = Path(cache) / f"{tag}-{h.hexdigest()[:12]}"
+    checkpoint = None if cache is None else Path(cache) / f"{tag}-{{fingerprint}}"
     t0 = time.perf_counter()
     result = bladejax.sweep(disk, depths=depths, locations=locations, seeds=seeds, crack_blade=0,
                             chunk_size=chunk_size, progress=progress, checkpoint_dir=checkpoint,

@@ -21,7 +21,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 import bladejax as bj
-from bladejax import _batch, _disk, _montecarlo, _solve, cli
+from bladejax import _batch, _disk, _solve, cli
 
 EXAMPLES = 6  # per field: the fields are many, and each example only builds objects
 SETTINGS = settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=True,
@@ -296,7 +296,7 @@ MONTECARLO = {
                            st.just(["0.1"]), st.just([])),
     "detection_factor": bad_real(0.0, low_open=True),
     "pod_link": st.one_of(_WORDS, st.integers(), st.none(), st.just(bj.ExactSensor())),
-    "noise": st.one_of(_WORDS.filter(bool), st.booleans(), st.floats(max_value=-1e-9),
+    "sensors": st.one_of(_WORDS.filter(bool), st.booleans(), st.floats(max_value=-1e-9),
                        st.just([None, None]), st.just([]), st.just({"type": "laser"}),
                        st.just(bj.TipTiming.equally_spaced(4))),
     "chunk_size": bad_int(1), "progress": BAD_BOOL, "checkpoint_dir": FOLDER,
@@ -309,7 +309,7 @@ MONTECARLO = {
 def test_montecarlo_refuses_invalid_values(field, data, invalid_inputs):
     kwargs = dict(depths=[1e-3], locations=[0.05], n_seeds=2, progress=False, **TINY)
     kwargs[field] = data.draw(MONTECARLO[field])
-    names = (field, "Crack", "noise", "sensor", "TipTiming", "WhiteNoise")
+    names = (field, "Crack", "sensor", "TipTiming", "WhiteNoise")
     _refused(lambda: bj.montecarlo(bj.Disk(), **kwargs), *names, counter=invalid_inputs,
              group="montecarlo")
 
@@ -400,7 +400,7 @@ TOML_SWEEP = {k: _toml_values(SWEEP[k]) for k in ("depths", "locations", "seeds"
 TOML_SWEEP["checkpoint_dir"] = _toml_values(FOLDER)
 TOML_SOLVE = {k: _toml_values(OPTIONS[k]) for k in OPTIONS if k != "solver"}
 TOML_SOLVE["solver"] = st.one_of(st.integers(), st.just("rk4"), st.just(["IMEX"]), st.booleans())
-TOML_MONTECARLO = {k: _toml_values(MONTECARLO[k]) for k in _montecarlo._STUDY_KEYS
+TOML_MONTECARLO = {k: _toml_values(MONTECARLO[k]) for k in cli._MONTECARLO_KEYS
                    if k in MONTECARLO}
 TOML_MONTECARLO["pod_link"] = st.one_of(_WORDS, st.integers(), st.just(["logit"]))
 TOML_SENSORS = {("white_noise", "std"): bad_real(0.0), ("white_noise", "tenon_std"): bad_real(0.0),
@@ -412,8 +412,8 @@ TOML_SENSORS = {("white_noise", "std"): bad_real(0.0), ("white_noise", "tenon_st
 
 
 def test_every_toml_key_is_covered():
-    assert set(TOML_MONTECARLO) == _montecarlo._STUDY_KEYS
-    assert set(TOML_SOLVE) == _montecarlo._SOLVE_KEYS
+    assert set(TOML_MONTECARLO) == cli._MONTECARLO_KEYS
+    assert set(TOML_SOLVE) == set(_solve.SOLVE_FIELDS)
     assert set(TOML_SWEEP) == {"depths", "locations", "seeds", "crack_blade", "chunk_size",
                                "checkpoint_dir", "detection_factor"}
     assert set(TOML_DISK) == {f.name for f in dataclasses.fields(bj.Disk)}
@@ -485,10 +485,10 @@ def test_montecarlo_toml_refuses_invalid_values(key, data, invalid_inputs):
     config = tomllib.loads(_config(MC_BASE, "montecarlo", key, value))
 
     def load_and_run():
-        disk, kwargs = _montecarlo.config_kwargs(config, "c.toml")
+        disk, kwargs = cli.montecarlo_kwargs(config, "c.toml")
         bj.montecarlo(disk, progress=False, **kwargs)
 
-    _refused(load_and_run, key, "Crack", "noise", counter=invalid_inputs, group="TOML")
+    _refused(load_and_run, key, "Crack", "sensors", counter=invalid_inputs, group="TOML")
 
 
 @pytest.mark.parametrize("kind,key", sorted(TOML_SENSORS, key=str))
@@ -503,7 +503,7 @@ def test_toml_sensor_tables_refuse_invalid_values(kind, key, data, invalid_input
         extra += "probes = 12\n"
     text = _config(MC_BASE) + f"[[sensors]]\n{extra}{key} = {_toml(value)}\n"
     config = tomllib.loads(text)
-    _refused(lambda: _montecarlo.config_kwargs(config, "c.toml"), key, "sensor",
+    _refused(lambda: cli.montecarlo_kwargs(config, "c.toml"), key, "sensor",
              counter=invalid_inputs, group="TOML")
 
 

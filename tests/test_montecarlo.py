@@ -1,19 +1,19 @@
 """Monte Carlo studies: reproducible (seed, chunk size, resume after a kill), sensors applied
 before the features, statistics measured (false alarms on uncracked cases), POD, files, CLI."""
 
+import dataclasses
 import os
 import signal
 import subprocess
 import sys
 import time
 
-import equinox as eqx
 import jax
 import numpy as np
 import pytest
 
 import bladejax as bj
-from bladejax import _batch, _montecarlo, cli
+from bladejax import _batch, _montecarlo, _sensors, _statistics, cli
 from bladejax._features import Features
 from bladejax._pod import LogLogisticLink
 
@@ -24,7 +24,7 @@ from helpers import amplitude, harmonics, harmonics_lstsq, tip_timing_by_hand, t
 TINY = dict(transient_periods=2, window_periods=2, samples_per_period=32)
 DISK = bj.Disk()
 SENSORS = (bj.ExactSensor(), bj.WhiteNoise(5e-6), bj.TipTiming.equally_spaced(12, std=5e-6))
-STUDY = dict(depths=[0.5e-3, 1.3e-3], locations=[0.065], n_seeds=3, n_healthy=1, noise=SENSORS,
+STUDY = dict(depths=[0.5e-3, 1.3e-3], locations=[0.065], n_seeds=3, n_healthy=1, sensors=SENSORS,
              noise_seed=7, **TINY)
 
 
@@ -249,7 +249,7 @@ def test_save_load_round_trip(tmp_path, study):
     assert ds["detection_rate"].dims == ("sensor", "depth", "location")
     assert ds["pod_a90"].dims == ("sensor", "criterion", "location")
     assert list(ds["criterion"].values) == ["population", "per_disk"]
-    assert ds["roc_true_positive_rate"].shape == (3, 2, 1, _montecarlo.ROC_POINTS + 1)
+    assert ds["roc_true_positive_rate"].shape == (3, 2, 1, _statistics.ROC_POINTS + 1)
     other = ds[["threshold"]].assign_attrs(kind="bladejax.SweepResult")
     other.to_netcdf(tmp_path / "sweep.nc", engine="netcdf4")
     with pytest.raises(ValueError, match="not a bladejax Monte Carlo"):
@@ -258,7 +258,7 @@ def test_save_load_round_trip(tmp_path, study):
 
 def test_bad_input_is_rejected_before_solving():
     with pytest.raises(ValueError, match="distinct phases"):
-        _study(noise=bj.TipTiming.equally_spaced(4))
+        _study(sensors=bj.TipTiming.equally_spaced(4))
     with pytest.raises(ValueError, match="n_seeds = 1"):
         _study(n_seeds=1)
     # depth 0 is the uncracked reference, solved anyway: a cracked depth is > 0
@@ -267,13 +267,13 @@ def test_bad_input_is_rejected_before_solving():
     with pytest.raises(ValueError, match="Crack.blade = 12"):
         _study(crack_blade=12)
     with pytest.raises(ValueError, match="sensors must differ"):
-        _study(noise=[None, None])
+        _study(sensors=[None, None])
     with pytest.raises(ValueError, match="WhiteNoise.std"):
         bj.WhiteNoise(-1e-6)
     with pytest.raises(ValueError, match="n_harmonics"):
         bj.TipTiming.equally_spaced(12, n_harmonics=1)
     with pytest.raises(ValueError, match="sensor type"):
-        _montecarlo.sensor_from_dict({"type": "laser"})
+        _sensors.sensor_from_dict({"type": "laser"})
     # 5 probes see 1x and 2x (5 distinct phases): enough for the 2x indicator alone
     bj.TipTiming.equally_spaced(5, n_harmonics=2).check(DISK, bj.SolveOptions(**TINY))
 
@@ -331,11 +331,11 @@ def test_engine_order_reaches_the_sensors(monkeypatch):
     monkeypatch.setattr(_montecarlo, "run_cases", fake_run_cases)
     probes = np.pi * np.array([0.0, 0.07, 0.18, 0.26, 0.35, 0.47, 0.55, 0.63, 0.74, 0.82, 0.93])
     bj.montecarlo(bj.Disk(engine_order=2), depths=[1e-3], locations=[0.065], n_seeds=2,
-                  noise=bj.TipTiming(probe_angles=probes), progress=False, **TINY)
+                  sensors=bj.TipTiming(probe_angles=probes), progress=False, **TINY)
     assert seen["panel"].engine_order == 2
     with pytest.raises(ValueError, match="6 distinct phases"):  # 12 equally spaced at E0 = 2
         bj.montecarlo(bj.Disk(engine_order=2), depths=[1e-3], locations=[0.065], n_seeds=2,
-                      noise=bj.TipTiming.equally_spaced(12), progress=False, **TINY)
+                      sensors=bj.TipTiming.equally_spaced(12), progress=False, **TINY)
 
 
 def test_fingerprint_without_measurement_is_unchanged():
@@ -344,7 +344,7 @@ def test_fingerprint_without_measurement_is_unchanged():
     options = bj.SolveOptions(**TINY)
     old = _batch._fingerprint(DISK, cases, options)
     assert _batch._fingerprint(DISK, cases, options, None, 5) == old
-    panel = _montecarlo.SensorPanel(sensors=SENSORS)
+    panel = _sensors.SensorPanel(sensors=SENSORS)
     assert _batch._fingerprint(DISK, cases, options, panel, 0) != old
     assert (_batch._fingerprint(DISK, cases, options, panel, 0)
             != _batch._fingerprint(DISK, cases, options, panel, 1))
@@ -377,7 +377,7 @@ def _synthetic(ref_ind, cracked_ind, depths, *, repeat_ind=None, healthy_ind=Non
 
     n_d = len(depths)
     amp = None if cracked_amp is None else np.asarray(cracked_amp)[None, :, None]
-    return _montecarlo.MonteCarloResult(
+    return bj.MonteCarloResult(
         depths=np.asarray(depths, float), locations=np.array([0.065]),
         seeds=np.arange(n_r), blades=np.zeros(n_r, np.int64) if blades is None else blades,
         healthy_seeds=n_r + np.arange(healthy_ind.size),
@@ -557,7 +557,8 @@ def test_per_disk_rates_pod_and_localisation_by_1x_on_synthetic_features():
     harm = np.asarray(res.cracked.harmonics).copy()
     harm[..., 1] *= h1  # keep each blade's 2x/1x ratio, hence the indicators
     harm[..., 0] = h1
-    res = eqx.tree_at(lambda r: r.cracked.harmonics, res, harm)
+    # a changed copy: replace computes the statistics again (eqx.tree_at would keep the old)
+    res = dataclasses.replace(res, cracked=dataclasses.replace(res.cracked, harmonics=harm))
 
     per_disk = cracked > 2 * ref[None, :]
     np.testing.assert_array_equal(res.detected_per_disk[0, :, 0], per_disk)
@@ -571,7 +572,7 @@ def test_per_disk_rates_pod_and_localisation_by_1x_on_synthetic_features():
     assert np.all(res.localisation_rate_amplitude[0, :, 0] < 0.5)  # amplitudes do not change
 
     table = res.pod_table()
-    c_i = _montecarlo.CRITERIA.index("per_disk")
+    c_i = _statistics.CRITERIA.index("per_disk")
     assert table["message"][0, c_i, 0] == "ok"
     assert table["n_hits"][0, c_i, 0] == hits.sum()
     x = np.log(np.repeat(depths, n_r))

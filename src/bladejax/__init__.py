@@ -82,14 +82,24 @@ from ._solve import (
     simulate as simulate,
 )
 from ._batch import run_cases as run_cases
-from ._results import load as load
-from ._sweep import SweepResult as SweepResult, sweep as sweep
-from ._montecarlo import (
+from ._sensors import (
     AbstractSensor as AbstractSensor,
     ExactSensor as ExactSensor,
-    MonteCarloResult as MonteCarloResult,
     TipTiming as TipTiming,
     WhiteNoise as WhiteNoise,
-    load_montecarlo as load_montecarlo,
-    montecarlo as montecarlo,
 )
+from ._pod import (
+    AbstractPODLink as AbstractPODLink,
+    LogLogisticLink as LogLogisticLink,
+    LogNormalLink as LogNormalLink,
+    PODFit as PODFit,
+    fit_pod as fit_pod,
+)
+from ._results import (
+    MonteCarloResult as MonteCarloResult,
+    SweepResult as SweepResult,
+    load as load,
+    load_montecarlo as load_montecarlo,
+)
+from ._sweep import sweep as sweep
+from ._montecarlo import montecarlo as montecarlo

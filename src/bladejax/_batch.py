@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checkpoint import Checkpoint
+from ._checkpoint import Checkpoint, keyed_folder
 from ._disk import Crack, Disk, _host_bound
 from ._dynamics import _assemble
 from ._features import Features
@@ -211,7 +211,9 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     - `checkpoint_dir`: folder for finished chunks (resumable), or None. It must be writable
       (checked, with a probe file, before anything is solved); see `_checkpoint.py` for what
       survives a kill, a full disk, a damaged chunk and a second run on the same folder.
-      With an `executor`, a folder every worker can write (a shared file system).
+      With an `executor`, a folder every worker can write (a shared file system). A path
+      with `{fingerprint}` in it is keyed by the study: that text is replaced by the first 16
+      hex digits of the study's fingerprint (`_checkpoint.keyed_folder`), one folder per study.
     - `measurement`: None (the features of the exact windows), or a sensor model applied to the
       windows inside the batched solve, before the features: an equinox Module (static, part of
       the fingerprint) with a method `features(blade, tenon, key, *, period, options, status,
@@ -290,9 +292,10 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     store = None
     if checkpoint_dir is not None:
         # Before any solve: the folder is writable, not in use, and holds this study or nothing.
-        store = Checkpoint(checkpoint_dir, _fingerprint(
-            disk, cases, options, measurement, measurement_seed, n_devices), n,
-            recompute_stale=recompute_stale)
+        fingerprint = _fingerprint(disk, cases, options, measurement, measurement_seed,
+                                   n_devices)
+        store = Checkpoint(keyed_folder(checkpoint_dir, fingerprint), fingerprint, n,
+                           recompute_stale=recompute_stale)
 
     # Every device gets the same share of at least MIN_WIDTH cases (padding the chunk if needed).
     # The width is at least MIN_WIDTH: XLA compiles a batch of one differently (other reduction

@@ -49,6 +49,17 @@ LOCK = ".lock"
 FORMAT = 2  # format 1 (before the code and the chunk checksums were recorded): other code
 
 
+KEY = "{fingerprint}"  # in a checkpoint_dir path: replaced by the study's fingerprint
+
+
+def keyed_folder(folder: str | os.PathLike, fingerprint: str) -> Path:
+    """`folder` with every `{fingerprint}` in its path replaced by the first 16 hex digits of
+    the study's fingerprint: a root that holds one folder per study (e.g. "cache/grid-
+    {fingerprint}"), so that asking for a study again finds its chunks, and another study gets
+    a folder of its own instead of being refused by this one's manifest."""
+    return Path(str(folder).replace(KEY, fingerprint[:16]))
+
+
 class Interrupted(RuntimeError):
     """A run stopped by SIGTERM; the chunks finished before it are kept in its folder."""
 

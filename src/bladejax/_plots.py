@@ -1,4 +1,5 @@
-"""Figures of the paper's kinds from a SweepResult (matplotlib, saved as PNG).
+"""Figures (matplotlib, saved as PNG): the paper's kinds from a SweepResult, and the POD, rate
+and ROC curves of a MonteCarloResult.
 
 Blades are labelled 1 … N on the figures, as in the paper; in code they are 0 … N−1.
 """
@@ -7,6 +8,9 @@ import os
 from pathlib import Path
 
 import numpy as np
+
+from ._statistics import CRITERIA
+from ._summary import mm
 
 
 def _pyplot():
@@ -155,4 +159,113 @@ def plot_sweep(result, folder: str | os.PathLike) -> list[Path]:
             for feature in ("amplitude", "delta_amplitude", "delta_harmonic1", "delta_harmonic2"):
                 paths.append(plot_feature_curves(result, folder / f"{feature}_vs_{along}.png",
                                                  along=along, feature=feature))
+    return paths
+
+
+def plot_montecarlo(res, folder: str | os.PathLike, *,
+                    prefix: str = "montecarlo_") -> list[Path]:
+    """PNG figures: POD curves with the 95% lower band and the hit rates; detection and
+    localisation rates vs depth (and vs location if several); ROC curves of the 2x indicator."""
+    plt = _pyplot()
+    folder = Path(folder)
+    paths = []
+    order = np.argsort(np.asarray(res.depths))  # curves by depth, whatever the input order
+    depths_mm = np.asarray(res.depths)[order] * 1e3
+    locs = np.asarray(res.locations)
+    n_s = len(res.sensors)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fits = res.pod_fits()
+
+    # POD curves
+    fig, axes = plt.subplots(1, len(CRITERIA), figsize=(5.2 * len(CRITERIA), 3.8), squeeze=False)
+    a_grid = np.geomspace(depths_mm.min() * 0.5, min(depths_mm.max() * 1.5,
+                                                     res.disk.thickness * 1e3 * 0.99), 200) * 1e-3
+    for c_i, c in enumerate(CRITERIA):
+        ax = axes[0, c_i]
+        for s in range(n_s):
+            for j in range(locs.size):
+                col = colors[(s * locs.size + j) % len(colors)]
+                name = res.sensor_labels[s] + (f", {locs[j] * 1e3:.0f} mm" if locs.size > 1 else "")
+                rate = (res.detection_rate if c == "population"
+                        else res.detection_rate_per_disk)[s, order, j]
+                # dots side by side (the sensors share depths): a small shift per curve
+                shift = 1.0 + 0.012 * (s * locs.size + j - 0.5 * (n_s * locs.size - 1))
+                ax.plot(depths_mm * shift, rate, "o", color=col, ms=4)
+                fit = fits[(s, c, j)]
+                if isinstance(fit, str):
+                    ax.plot([], [], "o", color=col, label=f"{name} (no fit)")
+                    continue
+                ax.plot(a_grid * 1e3, fit.pod(a_grid), "-", color=col,
+                        label=f"{name}: a90 {fit.a90 * 1e3:.2f}, a90/95 "
+                              f"{mm(fit.a90_95).replace(' mm', '')} mm")
+                ax.plot(a_grid * 1e3, fit.pod_lower(a_grid), "--", color=col, lw=0.8)
+        ax.axhline(0.9, color="0.5", lw=0.6, ls=":")
+        ax.set_xlabel("crack depth a (mm)")
+        ax.set_ylabel("probability of detection")
+        ax.set_ylim(-0.03, 1.03)
+        ax.set_title(f"POD, {c.replace('_', '-')} criterion (dots: rates; --: 95% lower)",
+                     fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    paths.append(_save(fig, folder / f"{prefix}pod.png"))
+
+    # rates vs depth (and location)
+    rates = (("detection (population)", res.detection_rate),
+             ("detection (per disk)", res.detection_rate_per_disk),
+             ("located by amplitude", res.localisation_rate_amplitude),
+             ("located by 1x", res.localisation_rate_1x))
+    fig, axes = plt.subplots(1, n_s, figsize=(4.6 * n_s, 3.6), squeeze=False, sharey=True)
+    for s in range(n_s):
+        ax = axes[0, s]
+        for k, (name, arr) in enumerate(rates):
+            for j in range(locs.size):
+                ax.plot(depths_mm, arr[s, order, j], marker="os^v"[k], ms=4, color=colors[k],
+                        ls=["-", "--", ":", "-."][j % 4],
+                        label=name + (f", {locs[j] * 1e3:.0f} mm" if locs.size > 1 else ""))
+        ax.set_title(res.sensor_labels[s], fontsize=9)
+        ax.set_xlabel("crack depth a (mm)")
+        ax.set_ylim(-0.03, 1.03)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("rate over realisations")
+    axes[0, 0].legend(fontsize=7)
+    paths.append(_save(fig, folder / f"{prefix}rates_depth.png"))
+    if locs.size > 1:
+        fig, axes = plt.subplots(1, n_s, figsize=(4.6 * n_s, 3.6), squeeze=False, sharey=True)
+        for s in range(n_s):
+            ax = axes[0, s]
+            for k, (name, arr) in enumerate(rates):
+                for i in range(depths_mm.size):
+                    ax.plot(locs * 1e3, arr[s, order[i], :], marker="os^v"[k], ms=4,
+                            color=colors[k], alpha=0.4 + 0.6 * (i + 1) / depths_mm.size,
+                            label=name if i == depths_mm.size - 1 else None)
+            ax.set_title(res.sensor_labels[s] + " (darker = deeper)", fontsize=9)
+            ax.set_xlabel("crack distance from tip l_c (mm)")
+            ax.set_ylim(-0.03, 1.03)
+            ax.grid(alpha=0.3)
+        axes[0, 0].set_ylabel("rate over realisations")
+        axes[0, 0].legend(fontsize=7)
+        paths.append(_save(fig, folder / f"{prefix}rates_location.png"))
+
+    # ROC
+    roc = res.roc()
+    fig, axes = plt.subplots(1, n_s, figsize=(4.0 * n_s, 3.8), squeeze=False)
+    cmap = plt.get_cmap("viridis")
+    for s in range(n_s):
+        ax = axes[0, s]
+        for j in range(locs.size):
+            for i in range(depths_mm.size):
+                ax.plot(roc["false_positive_rate"][s], roc["true_positive_rate"][s, order[i], j],
+                        color=cmap(i / max(depths_mm.size - 1, 1)), lw=1.0,
+                        ls=["-", "--", ":", "-."][j % 4],
+                        label=f"{depths_mm[i]:.2f} mm" + (f", {locs[j] * 1e3:.0f} mm"
+                                                          if locs.size > 1 else "")
+                        + f" (AUC {roc['auc'][s, order[i], j]:.2f})")
+        ax.plot([0, 1], [0, 1], color="0.6", lw=0.6, ls=":")
+        ax.axvline(res.false_alarm_target, color="0.5", lw=0.6, ls="--")
+        ax.set_xlabel("false-alarm rate (uncracked disks)")
+        ax.set_ylabel("detection rate")
+        ax.set_title(f"ROC of the 2x indicator, {res.sensor_labels[s]}", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc="lower right")
+    paths.append(_save(fig, folder / f"{prefix}roc.png"))
     return paths

@@ -1,95 +1,281 @@
-"""Results at the boundary: labelled xarray Datasets, netCDF/zarr files, text summaries."""
+"""The results of the studies, and everything at their boundary: `SweepResult` and
+`MonteCarloResult` (frozen: the Monte Carlo statistics are computed once, when the result is
+made), labelled xarray Datasets, netCDF/zarr files and `load`. Summaries are in `_summary.py`,
+figures in `_plots.py`; the studies that fill these results are `_sweep.py` and
+`_montecarlo.py`."""
 
-import dataclasses
+import json
 import os
 from pathlib import Path
 
+import equinox as eqx
 import numpy as np
+from jaxtyping import Array, Float, Int
 
-from . import _breathing, _contact
 from ._disk import Disk
-from ._features import N_HARMONICS, Features
-from ._files import atomic_write, writable_folder
-from ._solve import STATUS_MESSAGES, SolveOptions
+from ._features import Features, detection_indicator
+from ._netcdf import (
+    disk_attributes,
+    disk_from_attributes,
+    features_dataset,
+    open_dataset,
+    save_dataset,
+)
+from ._plots import plot_montecarlo
+from ._pod import AbstractPODLink, LogLogisticLink
+from ._sensors import sensor_from_dict, sensor_to_dict
+from ._solve import SolveOptions
+from ._statistics import (
+    CRITERIA,
+    ROC_POINTS,
+    MonteCarloStatistics,
+    link_from_name,
+    link_name,
+    roc,
+    statistics,
+)
+from ._study import FEATURE_FIELDS, located, masked
+from ._summary import montecarlo_summary, sweep_summary
 
-_LAW_FIELDS = ("tenon_law", "gap_law", "shroud_law", "breathing_law")
-_LAW_CLASSES = {cls.__name__: cls for cls in (
-    _contact.MacroslipFriction, _contact.UnilateralSpring, _contact.JenkinsElement,
-    _contact.MemorylessFriction, _breathing.CosineBreathing, _breathing.ResponseBreathing)}
+class SweepResult(eqx.Module):
+    """Features of a grid of cracked cases and of the uncracked reference of every seed.
 
-_UNITS = {"amplitude": "m", "harmonics": "m", "tenon_amplitude": "m", "tenon_harmonics": "m",
-          "spectrum": "m", "steadiness": "1", "status": "1", "num_steps": "1"}
-_LONG = {
-    "amplitude": "blade trunk vibration amplitude (max-min)/2",
-    "harmonics": "blade trunk single-sided harmonic amplitude",
-    "tenon_amplitude": "tenon vibration amplitude (max-min)/2",
-    "tenon_harmonics": "tenon single-sided harmonic amplitude",
-    "spectrum": "blade trunk single-sided amplitude spectrum",
-    "steadiness": "relative change of 1x between the window halves",
-    "status": "solver status: " + "; ".join(f"{k} {v}" for k, v in STATUS_MESSAGES.items()),
-    "num_steps": "accepted solver steps",
-}
+    Arrays of the cracked cases have leading axes (depth, location, seed): `amplitude` (…, N),
+    `harmonics` (…, N, 5) for 1x…5x, `tenon_amplitude`, `tenon_harmonics`, `spectrum` (…, N,
+    bins), `steadiness`, `status`, `num_steps`. `reference` holds the same for the uncracked disk
+    of every seed (leading axis seed). Lengths in metres. Failed cases (status ≠ 0) give NaN
+    changes; the others are unaffected.
+    """
+
+    depths: Float[Array, " depth"]
+    locations: Float[Array, " location"]
+    seeds: Int[Array, " seed"]
+    crack_blade: int = eqx.field(static=True)
+    cracked: Features
+    reference: Features
+    disk: Disk
+    options: SolveOptions = eqx.field(static=True)
+    detection_factor: float = eqx.field(default=2.0, static=True)
+
+    amplitude = property(lambda self: self.cracked.amplitude)
+    harmonics = property(lambda self: self.cracked.harmonics)
+    tenon_amplitude = property(lambda self: self.cracked.tenon_amplitude)
+    tenon_harmonics = property(lambda self: self.cracked.tenon_harmonics)
+    spectrum = property(lambda self: self.cracked.spectrum)
+    steadiness = property(lambda self: self.cracked.steadiness)
+    status = property(lambda self: self.cracked.status)
+    num_steps = property(lambda self: self.cracked.num_steps)
+
+    @property
+    def ok(self) -> np.ndarray:
+        """True where the cracked case and its reference both solved, shape (depth, location,
+        seed)."""
+        return (np.asarray(self.cracked.status) == 0) & (np.asarray(self.reference.status) == 0)
+
+    def _change(self, cracked, reference):
+        return masked(np.asarray(cracked) - np.asarray(reference)[None, None], self.ok)
+
+    @property
+    def delta_amplitude(self) -> np.ndarray:
+        """Cracked minus uncracked amplitude per blade (m), shape (depth, location, seed, N)."""
+        return self._change(self.cracked.amplitude, self.reference.amplitude)
+
+    @property
+    def delta_harmonics(self) -> np.ndarray:
+        """Cracked minus uncracked 1x…5x amplitudes (m), shape (depth, location, seed, N, 5)."""
+        return self._change(self.cracked.harmonics, self.reference.harmonics)
+
+    @property
+    def detection_indicator(self) -> np.ndarray:
+        """Largest 2x/1x ratio over the blades of each cracked case (-), (depth, location, seed)."""
+        return np.where(self.ok, np.asarray(detection_indicator(self.cracked.harmonics)), np.nan)
+
+    @property
+    def reference_indicator(self) -> np.ndarray:
+        """Largest 2x/1x ratio over the blades of each uncracked reference (-), shape (seed,)."""
+        ok = np.asarray(self.reference.status) == 0
+        return np.where(ok, np.asarray(detection_indicator(self.reference.harmonics)), np.nan)
+
+    @property
+    def detected(self) -> np.ndarray:
+        """Crack flagged: indicator > `detection_factor` × the same disk's uncracked indicator."""
+        return self.detection_indicator > self.detection_factor * self.reference_indicator
+
+    @property
+    def located_by_amplitude(self) -> np.ndarray:
+        """Blade with the largest |change in amplitude|, (depth, location, seed); −1 if failed."""
+        return located(self.delta_amplitude)
+
+    @property
+    def located_by_1x(self) -> np.ndarray:
+        """Blade with the largest |change in the 1x peak|, (depth, location, seed); −1 if failed."""
+        return located(self.delta_harmonics[..., 0])
+
+    def to_xarray(self):
+        """A labelled xarray Dataset (dims depth, location, seed, blade, harmonic, order)."""
+        return sweep_to_xarray(self)
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the sweep to netCDF (`.nc`) or zarr (`.zarr`, needs zarr)."""
+        save_dataset(self.to_xarray(), path)
+
+    def summary(self) -> str:
+        """A plain-text table: per case, crack detected? blade located (amplitude, 1x)?"""
+        return sweep_summary(self)
 
 
-def disk_attributes(disk: Disk) -> dict:
-    """Every Disk parameter as a flat netCDF-safe attribute dict (laws by class and fields)."""
-    attrs = {}
-    for field in dataclasses.fields(disk):
-        value = getattr(disk, field.name)
-        if field.name in _LAW_FIELDS:
-            attrs[f"disk.{field.name}"] = type(value).__name__
-            for sub in dataclasses.fields(value):
-                attrs[f"disk.{field.name}.{sub.name}"] = float(getattr(value, sub.name))
-        elif isinstance(value, bool):
-            attrs[f"disk.{field.name}"] = int(value)
-        elif isinstance(value, str):
-            attrs[f"disk.{field.name}"] = value
-        else:
-            attrs[f"disk.{field.name}"] = np.asarray(value).item()
-    return attrs
 
 
-def disk_from_attributes(attrs: dict) -> Disk:
-    """Rebuild the Disk written by `disk_attributes`."""
-    kwargs = {}
-    for field in dataclasses.fields(Disk):
-        key = f"disk.{field.name}"
-        if key not in attrs:
-            continue
-        if field.name in _LAW_FIELDS:
-            cls = _LAW_CLASSES[str(attrs[key])]
-            sub = {f.name: float(attrs[f"{key}.{f.name}"]) for f in dataclasses.fields(cls)}
-            kwargs[field.name] = cls(**sub)
-        elif field.name in ("n_blades", "engine_order"):
-            kwargs[field.name] = int(attrs[key])
-        elif field.name == "spin_softening":
-            kwargs[field.name] = bool(attrs[key])
-        elif field.name == "crack_base":
-            kwargs[field.name] = str(attrs[key])
-        else:
-            kwargs[field.name] = float(attrs[key])
-    return Disk(**kwargs)
+class MonteCarloResult(eqx.Module):
+    """Raw per-case features of a Monte Carlo study and its statistics, computed once.
 
+    Raw arrays (numpy): `cracked` Features with leading axes (sensor, depth, location,
+    realisation); `reference` (sensor, realisation) and `reference_repeat` (the second inspection
+    of the same uncracked disks, draw 1) (sensor, realisation); `healthy` (sensor, healthy) for
+    the hold-out uncracked disks. `depths`, `locations` (m); `seeds` (mistuning seed per
+    realisation), `blades` (cracked blade per realisation), `healthy_seeds`. Lengths in metres.
 
-def features_dataset(features: Features, dims: tuple[str, ...], coords: dict, window_periods: int):
-    """Features with leading `dims` as an xarray Dataset (blade, harmonic, order labelled)."""
-    import xarray as xr
+    The statistics (`_statistics.py`) are computed once from these, when the result is made,
+    into its `statistics` field, and read as attributes: `ok` (cracked case and its reference
+    solved), `indicator` (2x/1x, cracked cases), `reference_indicator`,
+    `reference_repeat_indicator`, `healthy_indicator`, `thresholds`, `detected` (population
+    criterion), `detected_per_disk`, `false_alarm_in_sample`, `false_alarm_loo`, `false_alarm_healthy`, `false_alarm_per_disk`, `detection_rate`,
+    `detection_rate_per_disk`, `delta_amplitude`, `delta_1x` (m), `located_by_amplitude`,
+    `located_by_1x` (−1 failed), `localisation_rate_amplitude`, `localisation_rate_1x`, `n_ok`,
+    `uncracked_indicator`; `pod_fits()`, `pod_table()` and `roc()` return stored fits and
+    curves. A changed copy is made with `dataclasses.replace(result, ...)`, which computes them
+    again (`eqx.tree_at` would keep the original's). `to_xarray()` gathers all of them,
+    `save(path)` writes netCDF/zarr, `load_montecarlo(path)` reads it back.
+    """
 
-    data = {}
-    for name in Features.__dataclass_fields__:
-        arr = np.asarray(getattr(features, name))
-        extra = {"amplitude": ("blade",), "tenon_amplitude": ("blade",),
-                 "harmonics": ("blade", "harmonic"), "tenon_harmonics": ("blade", "harmonic"),
-                 "spectrum": ("blade", "order")}.get(name, ())
-        data[name] = xr.DataArray(arr, dims=dims + extra,
-                                  attrs={"units": _UNITS[name], "long_name": _LONG[name]})
-    n_blades = np.asarray(features.amplitude).shape[-1]
-    n_bins = np.asarray(features.spectrum).shape[-1]
-    coords = dict(coords)
-    coords["blade"] = np.arange(n_blades)
-    coords["harmonic"] = np.arange(1, N_HARMONICS + 1)
-    coords["order"] = np.arange(n_bins) / window_periods
-    return xr.Dataset(data, coords=coords)
+    depths: np.ndarray
+    locations: np.ndarray
+    seeds: np.ndarray
+    blades: np.ndarray
+    healthy_seeds: np.ndarray
+    cracked: Features
+    reference: Features
+    reference_repeat: Features
+    healthy: Features
+    disk: Disk
+    sensors: tuple = eqx.field(static=True)
+    options: SolveOptions = eqx.field(static=True)
+    false_alarm_target: float = eqx.field(default=0.05, static=True)
+    threshold: tuple | None = eqx.field(default=None, static=True)
+    detection_factor: float = eqx.field(default=2.0, static=True)
+    pod_link: AbstractPODLink = eqx.field(default=LogLogisticLink(), static=True)
+    random_blade: bool = eqx.field(default=False, static=True)
+    base_seed: int = eqx.field(default=0, static=True)
+    blade_seed: int = eqx.field(default=0, static=True)
+    noise_seed: int = eqx.field(default=0, static=True)
+    statistics: MonteCarloStatistics = eqx.field(init=False)  # from the fields above
+
+    def __init__(self, *, depths, locations, seeds, blades, healthy_seeds, cracked, reference,
+                 reference_repeat, healthy, disk, sensors, options,
+                 false_alarm_target=0.05, threshold=None, detection_factor=2.0,
+                 pod_link=LogLogisticLink(), random_blade=False, base_seed=0, blade_seed=0,
+                 noise_seed=0):
+        self.depths, self.locations, self.seeds, self.blades = depths, locations, seeds, blades
+        self.healthy_seeds = healthy_seeds
+        self.cracked, self.reference = cracked, reference
+        self.reference_repeat, self.healthy = reference_repeat, healthy
+        self.disk, self.sensors, self.options = disk, sensors, options
+        self.false_alarm_target, self.threshold = false_alarm_target, threshold
+        self.detection_factor, self.pod_link = detection_factor, pod_link
+        self.random_blade, self.base_seed = random_blade, base_seed
+        self.blade_seed, self.noise_seed = blade_seed, noise_seed
+        self.statistics = statistics(
+            cracked=cracked, reference=reference, reference_repeat=reference_repeat,
+            healthy=healthy, blades=blades, depths=depths,
+            n_healthy=int(np.asarray(healthy_seeds).size),
+            false_alarm_target=false_alarm_target, threshold=threshold,
+            detection_factor=detection_factor, pod_link=pod_link)
+
+    ok = property(lambda self: self.statistics.ok)
+    reference_ok = property(lambda self: self.statistics.reference_ok)
+    healthy_ok = property(lambda self: self.statistics.healthy_ok)
+    indicator = property(lambda self: self.statistics.indicator)
+    reference_indicator = property(lambda self: self.statistics.reference_indicator)
+    reference_repeat_indicator = property(
+        lambda self: self.statistics.reference_repeat_indicator)
+    healthy_indicator = property(lambda self: self.statistics.healthy_indicator)
+    thresholds = property(lambda self: self.statistics.thresholds)
+    detected = property(lambda self: self.statistics.detected)
+    detected_per_disk = property(lambda self: self.statistics.detected_per_disk)
+    false_alarm_in_sample = property(lambda self: self.statistics.false_alarm_in_sample)
+    false_alarm_loo = property(lambda self: self.statistics.false_alarm_loo)
+    false_alarm_healthy = property(lambda self: self.statistics.false_alarm_healthy)
+    false_alarm_per_disk = property(lambda self: self.statistics.false_alarm_per_disk)
+    detection_rate = property(lambda self: self.statistics.detection_rate)
+    detection_rate_per_disk = property(lambda self: self.statistics.detection_rate_per_disk)
+    delta_amplitude = property(lambda self: self.statistics.delta_amplitude)
+    delta_1x = property(lambda self: self.statistics.delta_1x)
+    located_by_amplitude = property(lambda self: self.statistics.located_by_amplitude)
+    located_by_1x = property(lambda self: self.statistics.located_by_1x)
+    localisation_rate_amplitude = property(
+        lambda self: self.statistics.localisation_rate_amplitude)
+    localisation_rate_1x = property(lambda self: self.statistics.localisation_rate_1x)
+    n_ok = property(lambda self: self.statistics.n_ok)
+    uncracked_indicator = property(lambda self: self.statistics.uncracked_indicator)
+
+    @property
+    def sensor_labels(self) -> list[str]:
+        return [s.label for s in self.sensors]
+
+    @property
+    def n_realisations(self) -> int:
+        return int(np.asarray(self.seeds).size)
+
+    @property
+    def n_failed(self) -> int:
+        """Cases whose solve failed (status ≠ 0), counted once over the sensors."""
+        return int((np.asarray(self.cracked.status)[0] != 0).sum()
+                   + (np.asarray(self.reference.status)[0] != 0).sum()
+                   + (np.asarray(self.healthy.status)[0] != 0).sum())
+
+    @property
+    def threshold_quantile(self) -> float:
+        return 1.0 - self.false_alarm_target
+
+    def detected_by(self, criterion: str) -> np.ndarray:
+        if criterion not in CRITERIA:
+            raise ValueError(f"criterion = {criterion!r}: allowed {CRITERIA}.")
+        return self.detected if criterion == "population" else self.detected_per_disk
+
+    def pod_fits(self) -> dict:
+        """POD fits per (sensor index, criterion, location index): a `PODFit`, or the message
+        of why the data do not define one (str)."""
+        return dict(self.statistics.fits)
+
+    def pod_table(self) -> dict:
+        """POD numbers as arrays (sensor, criterion, location): a50, a90, a90_95 (m), mu (ln m),
+        sigma (-), n_inspections, n_hits, and message ("ok" or why the fit is undefined)."""
+        return dict(self.statistics.pod)
+
+    def roc(self, n_points: int = ROC_POINTS) -> dict:
+        """ROC of the 2x indicator (`_statistics.roc`): `threshold` and `false_positive_rate`
+        (sensor, point), `true_positive_rate` (sensor, depth, location, point), `auc` (sensor,
+        depth, location). Stored for the default `n_points`, computed for another."""
+        if n_points == ROC_POINTS:
+            return dict(self.statistics.roc_curves)
+        return roc(self.indicator, self.uncracked_indicator, n_points)
+
+    def to_xarray(self):
+        """A labelled xarray Dataset: raw features, indicators, criteria, rates, false alarms,
+        POD numbers and ROC curves (dims sensor, depth, location, realisation, healthy, …)."""
+        return montecarlo_to_xarray(self)
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the study to netCDF (`.nc`) or zarr (`.zarr`, needs zarr); returns the path."""
+        return save_dataset(self.to_xarray(), path)
+
+    def summary(self) -> str:
+        """A plain-text table: rates per sensor, location and depth; false alarms; POD."""
+        return montecarlo_summary(self)
+
+    def plot(self, folder: str | os.PathLike) -> list[Path]:
+        """POD curves, rates vs depth (and location), ROC curves as PNG files in `folder`."""
+        return plot_montecarlo(self, folder)
 
 
 def sweep_to_xarray(result):
@@ -128,66 +314,158 @@ def sweep_to_xarray(result):
     return ds
 
 
-def save_dataset(ds, path: str | os.PathLike) -> Path:
-    """Write a Dataset to netCDF (any suffix but `.zarr`) or zarr; returns the path.
+def montecarlo_to_xarray(res: MonteCarloResult):
+    import xarray as xr
 
-    The file is written under a temporary name in the same folder and renamed over `path`
-    (`_files.atomic_write`): an interrupted save or a full disk (a clear OSError) never replaces
-    a good results file with half of one. The folder must be writable (checked first).
-    """
-    path = Path(path)
-    writable_folder(path.parent, "results folder")
-    if path.suffix == ".zarr":
-        return atomic_write(path, lambda tmp: ds.to_zarr(tmp, mode="w"), "results")
-    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"), "results")
+    wp = res.options.window_periods
+    n_r = res.n_realisations
+    coords = {"sensor": res.sensor_labels, "depth": np.asarray(res.depths),
+              "location": np.asarray(res.locations), "realisation": np.arange(n_r)}
+    ds = features_dataset(res.cracked, ("sensor", "depth", "location", "realisation"), coords,
+                          wp)
+    for prefix, feats, dims, extra in (
+            ("reference_", res.reference, ("sensor", "realisation"), {}),
+            ("reference_repeat_", res.reference_repeat, ("sensor", "realisation"), {}),
+            ("healthy_", res.healthy, ("sensor", "healthy"),
+             {"healthy": np.arange(np.asarray(res.healthy_seeds).size)})):
+        part = features_dataset(feats, dims, {"sensor": res.sensor_labels, **(
+            extra or {"realisation": np.arange(n_r)})}, wp)
+        ds = ds.merge(part.rename({k: prefix + k for k in part.data_vars}))
+    ds = ds.assign_coords(seed=("realisation", np.asarray(res.seeds)),
+                          cracked_blade=("realisation", np.asarray(res.blades)),
+                          healthy_seed=("healthy", np.asarray(res.healthy_seeds)))
+    case = ("sensor", "depth", "location", "realisation")
+    rate = ("sensor", "depth", "location")
+
+    def put(name, value, dims, units, long_name):
+        ds[name] = xr.DataArray(np.asarray(value), dims=dims,
+                                attrs={"units": units, "long_name": long_name})
+
+    put("indicator", res.indicator, case, "1", "largest 2x/1x ratio over blades")
+    put("reference_indicator", res.reference_indicator, ("sensor", "realisation"), "1",
+        "largest 2x/1x ratio over blades, uncracked reference")
+    put("reference_repeat_indicator", res.reference_repeat_indicator, ("sensor", "realisation"),
+        "1", "largest 2x/1x ratio, second inspection of the uncracked reference")
+    put("healthy_indicator", res.healthy_indicator, ("sensor", "healthy"), "1",
+        "largest 2x/1x ratio over blades, hold-out uncracked disk")
+    put("threshold", res.thresholds, ("sensor",), "1",
+        "population threshold of the 2x indicator" + (
+            " (given)" if res.threshold is not None else
+            f" ({res.threshold_quantile:g} quantile of the references)"))
+    put("detected", res.detected.astype(np.int8), case, "1",
+        "population criterion: indicator above threshold (1 = yes)")
+    put("detected_per_disk", res.detected_per_disk.astype(np.int8), case, "1",
+        f"per-disk criterion: indicator above {res.detection_factor:g} x own uncracked")
+    put("located_by_amplitude", res.located_by_amplitude, case, "1",
+        "blade with largest |change in amplitude| (-1 failed)")
+    put("located_by_1x", res.located_by_1x, case, "1",
+        "blade with largest |change in 1x| (-1 failed)")
+    put("n_ok", res.n_ok, rate, "1", "realisations solved")
+    put("detection_rate", res.detection_rate, rate, "1", "population criterion detection rate")
+    put("detection_rate_per_disk", res.detection_rate_per_disk, rate, "1",
+        "per-disk criterion detection rate")
+    put("localisation_rate_amplitude", res.localisation_rate_amplitude, rate, "1",
+        "fraction located on the cracked blade by change in amplitude")
+    put("localisation_rate_1x", res.localisation_rate_1x, rate, "1",
+        "fraction located on the cracked blade by change in 1x")
+    put("false_alarm_in_sample", res.false_alarm_in_sample, ("sensor",), "1",
+        "references above the threshold (= target by construction if set from them)")
+    put("false_alarm_loo", res.false_alarm_loo, ("sensor",), "1",
+        "leave-one-out false-alarm rate of the population criterion on the references")
+    put("false_alarm_healthy", res.false_alarm_healthy, ("sensor",), "1",
+        "false-alarm rate of the population criterion on the hold-out healthy disks")
+    put("false_alarm_per_disk", res.false_alarm_per_disk, ("sensor",), "1",
+        "false-alarm rate of the per-disk criterion (second inspection of the references)")
+    pod = res.pod_table()
+    pdims = ("sensor", "criterion", "location")
+    for k, units, long_name in (("a50", "m", "crack depth detected with probability 0.5"),
+                                ("a90", "m", "crack depth detected with probability 0.9"),
+                                ("a90_95", "m", "upper 95% confidence bound on a90"),
+                                ("mu", "ln(m)", "POD location parameter"),
+                                ("sigma", "1", "POD scale parameter"),
+                                ("n_inspections", "1", "hit/miss observations"),
+                                ("n_hits", "1", "hits")):
+        put(f"pod_{k}", pod[k], pdims, units, long_name)
+    ds["pod_message"] = xr.DataArray(pod["message"].astype(str), dims=pdims,
+                                     attrs={"long_name": "ok, or why the POD fit is undefined"})
+    roc = res.roc()
+    put("roc_threshold", roc["threshold"], ("sensor", "roc_point"), "1", "ROC threshold")
+    put("roc_false_positive_rate", roc["false_positive_rate"], ("sensor", "roc_point"), "1",
+        "uncracked cases above the threshold")
+    put("roc_true_positive_rate", roc["true_positive_rate"], rate + ("roc_point",), "1",
+        "cracked cases above the threshold")
+    put("roc_auc", roc["auc"], rate, "1", "area under the ROC curve")
+    ds = ds.assign_coords(criterion=list(CRITERIA))
+    ds["depth"].attrs.update(units="m", long_name="crack depth a")
+    ds["location"].attrs.update(units="m", long_name="crack distance from blade tip l_c")
+    ds.attrs.update(disk_attributes(res.disk))
+    ds.attrs.update({f"options.{k}": v for k, v in res.options.attributes().items()})
+    ds.attrs.update({
+        "kind": "bladejax.MonteCarloResult", "model": "bladejax MODEL.md",
+        "sensors": json.dumps([sensor_to_dict(s) for s in res.sensors]),
+        "false_alarm_target": res.false_alarm_target,
+        "threshold": json.dumps(None if res.threshold is None else list(res.threshold)),
+        "detection_factor": res.detection_factor, "pod_link": link_name(res.pod_link),
+        "random_blade": int(res.random_blade), "base_seed": res.base_seed,
+        "blade_seed": res.blade_seed, "noise_seed": res.noise_seed,
+    })
+    return ds
+
+
+
+
+def _options(ds) -> SolveOptions:
+    return SolveOptions.from_attributes(
+        {k[len("options."):]: v for k, v in ds.attrs.items() if k.startswith("options.")})
+
+
+def _sweep_from_dataset(ds) -> SweepResult:
+    cracked = Features(**{k: ds[k].values for k in FEATURE_FIELDS})
+    reference = Features(**{k: ds[f"reference_{k}"].values for k in FEATURE_FIELDS})
+    return SweepResult(depths=ds["depth"].values, locations=ds["location"].values,
+                       seeds=ds["seed"].values, crack_blade=int(ds.attrs["crack_blade"]),
+                       cracked=cracked, reference=reference,
+                       disk=disk_from_attributes(ds.attrs), options=_options(ds),
+                       detection_factor=float(ds.attrs["detection_factor"]))
 
 
 def load(path: str | os.PathLike):
     """Read a results file written by `SweepResult.save` (or `MonteCarloResult.save`) back."""
-    import xarray as xr
-
-    from ._sweep import SweepResult
-
     path = Path(path)
-    ds = xr.open_zarr(path) if path.suffix == ".zarr" else xr.load_dataset(path, engine="netcdf4")
+    ds = open_dataset(path)
     if ds.attrs.get("kind") == "bladejax.MonteCarloResult":
-        from ._montecarlo import load_montecarlo
-
-        return load_montecarlo(path)
+        return _montecarlo_from_dataset(ds)
     if ds.attrs.get("kind") != "bladejax.SweepResult":
         raise ValueError(f"{str(path)!r} is not a bladejax sweep results file.")
-    names = Features.__dataclass_fields__
-    cracked = Features(**{k: ds[k].values for k in names})
-    reference = Features(**{k: ds[f"reference_{k}"].values for k in names})
-
-    opt = {k[len("options."):]: v for k, v in ds.attrs.items() if k.startswith("options.")}
-    options = SolveOptions.from_attributes(opt)
-    return SweepResult(depths=ds["depth"].values, locations=ds["location"].values,
-                       seeds=ds["seed"].values, crack_blade=int(ds.attrs["crack_blade"]),
-                       cracked=cracked, reference=reference,
-                       disk=disk_from_attributes(ds.attrs), options=options,
-                       detection_factor=float(ds.attrs["detection_factor"]))
+    return _sweep_from_dataset(ds)
 
 
-def summary_table(result) -> str:
-    """Per case: depth, location, seed, 2x indicator vs reference, detected, located blades."""
-    lines = [f"{'depth mm':>8} {'loc mm':>7} {'seed':>5} {'2x/1x':>9} {'ref 2x/1x':>10} "
-             f"{'detected':>8} {'by amp':>6} {'by 1x':>5} {'status':<6}"]
-    ind, ref = result.detection_indicator, result.reference_indicator
-    det, la, l1 = result.detected, result.located_by_amplitude, result.located_by_1x
-    status = np.asarray(result.cracked.status)
-    ref_status = np.asarray(result.reference.status)
-    blade = result.crack_blade
-    for i, d in enumerate(result.depths):
-        for j, loc in enumerate(result.locations):
-            for k, s in enumerate(result.seeds):
-                st = int(status[i, j, k]) or int(ref_status[k])
-                mark = lambda b: f"{b:d}{'*' if b == blade else ' '}"  # noqa: E731
-                lines.append(
-                    f"{d * 1e3:8.2f} {loc * 1e3:7.1f} {int(s):5d} {ind[i, j, k]:9.2e} "
-                    f"{ref[k]:10.2e} {('yes' if det[i, j, k] else 'no'):>8} "
-                    f"{mark(int(la[i, j, k])):>6} {mark(int(l1[i, j, k])):>5} "
-                    f"{'ok' if st == 0 else STATUS_MESSAGES[st]:<6}")
-    lines.append(f"(* = the cracked blade, index {blade}; detection: 2x/1x above "
-                 f"{result.detection_factor:g} x the uncracked disk's)")
-    return "\n".join(lines)
+def load_montecarlo(path: str | os.PathLike) -> MonteCarloResult:
+    """Read a file written by `MonteCarloResult.save` back into a MonteCarloResult (the
+    statistics are recomputed from the stored raw features)."""
+    path = Path(path)
+    ds = open_dataset(path)
+    if ds.attrs.get("kind") != "bladejax.MonteCarloResult":
+        raise ValueError(f"{str(path)!r} is not a bladejax Monte Carlo results file.")
+    return _montecarlo_from_dataset(ds)
+
+
+def _montecarlo_from_dataset(ds) -> MonteCarloResult:
+    def feats(prefix):
+        return Features(**{k: ds[prefix + k].values for k in FEATURE_FIELDS})
+
+    options = _options(ds)
+    threshold = json.loads(ds.attrs["threshold"])
+    return MonteCarloResult(
+        depths=ds["depth"].values, locations=ds["location"].values, seeds=ds["seed"].values,
+        blades=ds["cracked_blade"].values, healthy_seeds=ds["healthy_seed"].values,
+        cracked=feats(""), reference=feats("reference_"),
+        reference_repeat=feats("reference_repeat_"), healthy=feats("healthy_"),
+        disk=disk_from_attributes(ds.attrs),
+        sensors=tuple(sensor_from_dict(s) for s in json.loads(ds.attrs["sensors"])),
+        options=options, false_alarm_target=float(ds.attrs["false_alarm_target"]),
+        threshold=None if threshold is None else tuple(threshold),
+        detection_factor=float(ds.attrs["detection_factor"]),
+        pod_link=link_from_name(str(ds.attrs["pod_link"])),
+        random_blade=bool(int(ds.attrs["random_blade"])), base_seed=int(ds.attrs["base_seed"]),
+        blade_seed=int(ds.attrs["blade_seed"]), noise_seed=int(ds.attrs["noise_seed"]))

@@ -131,6 +131,25 @@ class SolveOptions(eqx.Module):
         return (self.transient_periods + np.arange(n) / self.samples_per_period) * period
 
 
+SOLVE_FIELDS = tuple(f.name for f in dataclasses.fields(SolveOptions))
+
+
+def solve_options(options: SolveOptions | None, shortcuts: dict) -> SolveOptions:
+    """The SolveOptions of an entry point: `options` as given, or (None) one made of the
+    keyword shortcuts (SolveOptions fields; none: the defaults). Both is a TypeError."""
+    unknown = sorted(set(shortcuts) - set(SOLVE_FIELDS))
+    if unknown:
+        raise TypeError(f"unexpected keyword argument(s) {unknown}: allowed the SolveOptions "
+                        f"fields {list(SOLVE_FIELDS)} (or options=SolveOptions(...)).")
+    if options is None:
+        return SolveOptions(**shortcuts)
+    instance("options", options, SolveOptions, "None or a bladejax.SolveOptions")
+    if shortcuts:
+        raise TypeError(f"options = {options!r} and the keyword shortcuts {sorted(shortcuts)} "
+                        "were both given: allowed one of them.")
+    return options
+
+
 def solver_named(name: str, **settings) -> IMEX | HarmonicBalance | dfx.AbstractSolver:
     """The solver called `name`: "IMEX" (any case; `settings` are its fields),
     "HarmonicBalance" (any case; `settings` are its fields) or the name of a diffrax solver
@@ -271,10 +290,8 @@ def zero_state(disk: Disk) -> np.ndarray:
 
 
 def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
-             y0: Float[Array, "5 blades"] | None = None, transient_periods: int = 50,
-             window_periods: int = 16, samples_per_period: int = 256,
-             solver: IMEX | dfx.AbstractSolver | None = None, rtol: float | None = None,
-             atol: float | None = None, max_steps: int = 2_000_000) -> Result:
+             y0: Float[Array, "5 blades"] | None = None, options: SolveOptions | None = None,
+             **solve) -> Result:
     """Simulate one disk to steady state and extract its features (MODEL.md §6–7).
 
     **Arguments:**
@@ -283,8 +300,8 @@ def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     - `seed`: integer seed (≥ 0) of the stiffness mistuning (MODEL.md §2).
     - `y0`: initial state, a real array (5, N) — rows x_t, x_b (m), v_t, v_b (m/s), w (m);
       rest if None.
-    - `transient_periods`, `window_periods`, `samples_per_period`, `solver`, `rtol`, `atol`,
-      `max_steps`: see `SolveOptions`.
+    - `options`: a `SolveOptions` (None: the defaults), or its fields as keyword shortcuts
+      (`transient_periods=…`, `solver=…`, `rtol=…`, …), not both.
 
     **Returns:** a `Result`. A failed solve is reported in `Result.status`, not raised.
     """
@@ -293,8 +310,7 @@ def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
         instance("crack", crack, Crack, "a bladejax.Crack or None")
         crack.validate(disk)
     integer("seed", seed, low=0)
-    options = SolveOptions(transient_periods, window_periods, samples_per_period, solver, rtol,
-                           atol, max_steps)
+    options = solve_options(options, solve)
     if y0 is not None:
         real("y0", y0, "m, m/s", arrays=True)
     y0 = zero_state(disk) if y0 is None else np.asarray(y0, dtype=float)

@@ -1,4 +1,5 @@
-"""The `bladejax` command line: the main job (`run`) and sweeps described in TOML files."""
+"""The `bladejax` command line: the main job (`run`), and sweeps and Monte Carlo studies
+described in TOML files. The top of the package: it imports the library, nothing imports it."""
 
 import argparse
 import contextlib
@@ -7,6 +8,20 @@ import sys
 import time
 import tomllib
 from pathlib import Path
+
+import numpy as np
+
+from ._checkpoint import Interrupted
+from ._devices import compilation_cache
+from ._disk import Disk
+from ._files import writable_folder
+from ._montecarlo import montecarlo
+from ._netcdf import LAW_CLASSES
+from ._plots import plot_montecarlo, plot_sweep
+from ._sensors import sensor_from_dict
+from ._solve import SOLVE_FIELDS, SolveOptions, solver_named
+from ._sweep import sweep
+from ._validate import folder
 
 DEFAULT_DEPTHS_MM = (0.5, 1.0, 1.5)
 DEFAULT_LOCATIONS_MM = (35.0, 65.0, 85.0)
@@ -62,8 +77,6 @@ def _scale(args):
     """The `devices`/`executor` keywords of the study from the flags; a --workers cluster
     lives as long as the study."""
     if getattr(args, "no_compile_cache", False):
-        from ._devices import compilation_cache
-
         compilation_cache(False)
     kwargs = {}
     if getattr(args, "devices", None) is not None:
@@ -127,18 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_solve_flags(sw)
     _add_scale_flags(sw)
     _add_montecarlo_parser(sub)
-    if "montecarlo" in sub.choices:
-        _add_scale_flags(sub.choices["montecarlo"])
+    _add_scale_flags(sub.choices["montecarlo"])
     return parser
-
-
-def _add_montecarlo_parser(sub) -> None:
-    """Hook for the Monte Carlo subcommand (see _montecarlo.py); absent if not available."""
-    try:
-        from ._montecarlo import add_cli_parser
-    except ImportError:
-        return
-    add_cli_parser(sub)
 
 
 def table_of(config: dict, name: str, source: str = "config") -> dict:
@@ -153,14 +156,12 @@ def table_of(config: dict, name: str, source: str = "config") -> dict:
 
 def law_from_table(key: str, table: dict):
     """A contact or breathing law from a TOML table: `type` = its class name, then its fields."""
-    from . import _results
-
     table = dict(table)
     law = table.pop("type", None)
-    if not isinstance(law, str) or law not in _results._LAW_CLASSES:
+    if not isinstance(law, str) or law not in LAW_CLASSES:
         raise ValueError(f"[disk.{key}] type = {law!r}: allowed "
-                         f"{', '.join(sorted(_results._LAW_CLASSES))}.")
-    cls = _results._LAW_CLASSES[law]
+                         f"{', '.join(sorted(LAW_CLASSES))}.")
+    cls = LAW_CLASSES[law]
     fields = {f.name for f in dataclasses.fields(cls)}
     unknown = set(table) - fields
     if unknown:
@@ -172,8 +173,6 @@ def law_from_table(key: str, table: dict):
 def disk_from_table(table: dict):
     """A Disk from a TOML table: Disk fields by name; laws as tables with a `type` key. Every
     value is checked by `Disk` itself (type and range)."""
-    from ._disk import Disk
-
     names = {f.name for f in dataclasses.fields(Disk)}
     kwargs = {}
     for key, value in table.items():
@@ -183,26 +182,29 @@ def disk_from_table(table: dict):
     return Disk(**kwargs)
 
 
-def _solve_kwargs(args, table: dict | None = None) -> dict:
+def _solve_table(table: dict, source: str | None = None) -> dict:
+    """The SolveOptions fields of a [solve] table, the solver by name."""
+    unknown = set(table) - set(SOLVE_FIELDS)
+    if unknown:
+        raise ValueError(f"{source + ': ' if source else ''}[solve] has unknown keys "
+                         f"{sorted(unknown)}; allowed {sorted(SOLVE_FIELDS)}.")
+    if "solver" in table:
+        table = {**table, "solver": solver_from_name(table["solver"])}
+    return table
+
+
+def _solve_options(args, table: dict | None = None) -> SolveOptions:
+    """The SolveOptions of a [solve] table with the command line's flags over it."""
     out = dict(table or {})
     for name in ("transient_periods", "window_periods", "samples_per_period", "solver", "rtol"):
         value = getattr(args, name)
         if value is not None:
             out[name] = value
-    allowed = {"transient_periods", "window_periods", "samples_per_period", "solver", "rtol",
-               "atol", "max_steps"}
-    unknown = set(out) - allowed
-    if unknown:
-        raise ValueError(f"[solve] has unknown keys {sorted(unknown)}; allowed {sorted(allowed)}.")
-    if "solver" in out:
-        out["solver"] = solver_from_name(out["solver"])
-    return out
+    return SolveOptions(**_solve_table(out))
 
 
 def solver_from_name(name):
     """The solver a config or flag names ("IMEX", "Tsit5", ...); a non-string is a TypeError."""
-    from ._solve import solver_named
-
     if not isinstance(name, str):
         raise TypeError(f"[solve] solver = {name!r} ({type(name).__name__}) has the wrong type: "
                         "allowed a solver name such as 'IMEX', 'Tsit5' or 'Dopri8'.")
@@ -212,9 +214,6 @@ def solver_from_name(name):
 def output_folder(config: dict, args, source: str) -> Path:
     """The output folder: --out, else the config's [output] folder, else
     ./bladejax-output/<config name>. It is checked writable before anything is solved."""
-    from ._files import writable_folder
-    from ._validate import folder
-
     output = table_of(config, "output", source)
     if set(output) - {"folder"}:
         raise ValueError(f"{source}: [output] has unknown keys {sorted(set(output) - {'folder'})}"
@@ -224,15 +223,11 @@ def output_folder(config: dict, args, source: str) -> Path:
     return writable_folder(out, "output folder")
 
 
-def _execute(disk, sweep_kwargs: dict, solve_kwargs: dict, out: Path, progress: bool,
+def _execute(disk, sweep_kwargs: dict, options: SolveOptions, out: Path, progress: bool,
              scale_kwargs: dict) -> int:
-    from ._files import writable_folder
-    from ._plots import plot_sweep
-    from ._sweep import sweep
-
     writable_folder(out, "output folder")  # refused now, not after the solve
     t0 = time.perf_counter()
-    result = sweep(disk, progress=progress, **sweep_kwargs, **solve_kwargs, **scale_kwargs)
+    result = sweep(disk, progress=progress, **sweep_kwargs, options=options, **scale_kwargs)
     elapsed = time.perf_counter() - t0
     result.save(out / "results.nc")
     figures = plot_sweep(result, out / "figures")
@@ -247,14 +242,12 @@ def _execute(disk, sweep_kwargs: dict, solve_kwargs: dict, out: Path, progress: 
 
 
 def _run(args) -> int:
-    from ._disk import Disk
-
     sweep_kwargs = {"depths": [d * 1e-3 for d in args.depths_mm],
                     "locations": [v * 1e-3 for v in args.locations_mm],
                     "seeds": args.seeds, "crack_blade": args.crack_blade}
     if args.chunk_size is not None:
         sweep_kwargs["chunk_size"] = args.chunk_size
-    return _execute(Disk(), sweep_kwargs, _solve_kwargs(args), args.out, not args.no_progress,
+    return _execute(Disk(), sweep_kwargs, _solve_options(args), args.out, not args.no_progress,
                     getattr(args, "scale", {}))
 
 
@@ -276,10 +269,90 @@ def _sweep_config(args) -> int:
         sweep_kwargs["chunk_size"] = args.chunk_size
     if args.recompute_stale:
         sweep_kwargs["recompute_stale"] = True
-    solve_kwargs = _solve_kwargs(args, table_of(config, "solve", source))
-    return _execute(disk, sweep_kwargs, solve_kwargs, output_folder(config, args, source),
+    options = _solve_options(args, table_of(config, "solve", source))
+    return _execute(disk, sweep_kwargs, options, output_folder(config, args, source),
                     not args.no_progress, getattr(args, "scale", {}))
 
+
+# ---- bladejax montecarlo CONFIG.toml ---------------------------------------------------------
+
+_MONTECARLO_KEYS = {"depths", "locations", "n_seeds", "base_seed", "crack_blade",
+                    "random_blade", "blade_seed", "n_healthy", "noise_seed",
+                    "false_alarm_target", "threshold", "detection_factor", "pod_link",
+                    "chunk_size", "checkpoint_dir"}
+
+
+def _add_montecarlo_parser(sub) -> None:
+    """Add the `montecarlo` subcommand to the `bladejax` argparse subparsers."""
+    p = sub.add_parser(
+        "montecarlo", help="run a Monte Carlo mistuning study described in a TOML file "
+                           "(see sweeps/montecarlo.toml)",
+        description="Run the Monte Carlo study of a TOML file: tables [disk] (Disk fields, SI), "
+                    "[montecarlo] (depths and locations in m, n_seeds, base_seed, crack_blade or "
+                    "random_blade + blade_seed, n_healthy, noise_seed, false_alarm_target or "
+                    "threshold, detection_factor, pod_link, chunk_size, checkpoint_dir), "
+                    "[[sensors]] (type = exact | white_noise (std m) | tip_timing (probes or "
+                    "probe_angles, std, n_harmonics)), [solve] and [output] folder. Writes "
+                    "results.nc, summary.txt and figures into the output folder. Rerun the same "
+                    "command to resume an interrupted study (with checkpoint_dir).")
+    p.add_argument("config", type=Path, help="the TOML file")
+    p.add_argument("--out", type=Path, help="output folder (default: [output] folder of the "
+                   "config, else ./bladejax-output/<config name>)")
+    p.add_argument("--chunk-size", type=int, help="cases per vmapped solve (overrides config)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--recompute-stale", action="store_true", help="solve again, in the same "
+                   "checkpoint_dir, the chunks that other code (another bladejax version or "
+                   "source) wrote there (default: refuse such a folder)")
+
+
+def montecarlo_kwargs(config: dict, source: str = "config") -> tuple:
+    """(disk, keyword arguments of `montecarlo`) from a parsed TOML config."""
+    unknown = set(config) - {"disk", "montecarlo", "sensors", "solve", "output"}
+    if unknown:
+        raise ValueError(f"{source}: unknown tables {sorted(unknown)}; allowed disk, montecarlo, "
+                         "sensors, solve, output.")
+    disk = disk_from_table(table_of(config, "disk", source))
+    study = table_of(config, "montecarlo", source)
+    bad = set(study) - _MONTECARLO_KEYS
+    if bad or not {"depths", "locations", "n_seeds"} <= set(study):
+        raise ValueError(f"{source}: [montecarlo] needs depths and locations (m) and n_seeds and "
+                         f"may have {sorted(_MONTECARLO_KEYS)}; got {sorted(study)}.")
+    solve = _solve_table(table_of(config, "solve", source), source)
+    sensors = config.get("sensors")
+    if sensors is not None:
+        if (not isinstance(sensors, list) or not sensors
+                or not all(isinstance(t, dict) for t in sensors)):
+            raise TypeError(f"{source}: sensors = {sensors!r} has the wrong type: allowed an "
+                            "array of tables [[sensors]].")
+        study["sensors"] = [sensor_from_dict(t) for t in sensors]
+    return disk, {**study, "options": SolveOptions(**solve)}
+
+
+def _montecarlo_config(args) -> int:
+    """The `bladejax montecarlo CONFIG.toml` command; returns the exit code."""
+    config = tomllib.loads(Path(args.config).read_text())
+    disk, kwargs = montecarlo_kwargs(config, str(args.config))
+    if getattr(args, "chunk_size", None) is not None:
+        kwargs["chunk_size"] = args.chunk_size
+    if getattr(args, "recompute_stale", False):
+        kwargs["recompute_stale"] = True
+    out = output_folder(config, args, str(args.config))  # writable, checked before the solve
+    t0 = time.perf_counter()
+    result = montecarlo(disk, progress=not args.no_progress, **kwargs,
+                        **getattr(args, "scale", {}))  # scale hook: devices, executor
+    elapsed = time.perf_counter() - t0
+    result.save(out / "results.nc")
+    figures = plot_montecarlo(result, out / "figures")
+    table = result.summary()
+    (out / "summary.txt").write_text(table + "\n")
+    print(table)
+    n_cases = (result.n_realisations * (1 + np.asarray(result.depths).size
+                                        * np.asarray(result.locations).size)
+               + np.asarray(result.healthy_seeds).size)
+    print(f"\n{n_cases} cases solved in {elapsed:.1f} s; {result.n_failed} failed. "
+          f"Results: {out / 'results.nc'}; figures: {len(figures)} PNG in {out / 'figures'}.",
+          file=sys.stdout)
+    return 1 if result.n_failed else 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -288,15 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)  # the physics needs float64
-    handlers = {"run": _run, "sweep": _sweep_config}
-    try:
-        from ._montecarlo import run_cli as montecarlo_cli
-
-        handlers["montecarlo"] = montecarlo_cli
-    except ImportError:
-        pass
-    from ._checkpoint import Interrupted
-
+    handlers = {"run": _run, "sweep": _sweep_config, "montecarlo": _montecarlo_config}
     try:
         with _scale(args) as args.scale:  # scale hook
             return handlers[args.command](args)

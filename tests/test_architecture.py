@@ -1,0 +1,121 @@
+"""The package's layering: no import cycles, not even through imports inside functions; data
+flows one way, in the order README.md's Architecture section lists the modules; every module
+imports in a fresh interpreter."""
+
+import ast
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "src" / "bladejax"
+README = Path(__file__).resolve().parents[1] / "README.md"
+MODULES = sorted(p.stem for p in PACKAGE.glob("*.py") if p.stem != "__init__")
+
+
+def _imports(name: str) -> set[str]:
+    """The package modules that module `name` imports anywhere in its body (module level,
+    functions, methods), by `from . import x`, `from .x import y`, `import bladejax.x` or
+    `from bladejax.x import y`; "__init__" for the package itself."""
+    tree = ast.parse((PACKAGE / f"{name}.py").read_text())
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level == 1 or (node.level == 0 and (node.module or "").split(".")[0]
+                                   == "bladejax"):
+                parts = (node.module or "").split(".")
+                module = parts[0] if node.level == 1 else (parts[1] if len(parts) > 1 else "")
+                if module:
+                    out.add(module)
+                else:  # from . import x, y (or from bladejax import x)
+                    out.update(a.name for a in node.names if a.name in MODULES)
+                    if not any(a.name in MODULES for a in node.names):
+                        out.add("__init__")
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                parts = alias.name.split(".")
+                if parts[0] == "bladejax":
+                    out.add(parts[1] if len(parts) > 1 else "__init__")
+    out.discard(name)
+    return out
+
+
+GRAPH = {name: _imports(name) for name in MODULES}
+
+
+def _cycle(graph: dict) -> list[str] | None:
+    """One import cycle of `graph` (a list of modules, the first repeated at the end), or None."""
+    state = {}
+
+    def visit(node, path):
+        state[node] = "open"
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == "open":
+                return path[path.index(nxt):] + [nxt]
+            if nxt not in state:
+                found = visit(nxt, path + [nxt])
+                if found:
+                    return found
+        state[node] = "done"
+        return None
+
+    for start in sorted(graph):
+        if start not in state:
+            found = visit(start, [start])
+            if found:
+                return found
+    return None
+
+
+def test_the_cycle_finder_finds_cycles():
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b", "c"}, "b": {"c"}, "c": set()}) is None
+
+
+def test_no_module_imports_the_package_itself():
+    assert not [name for name, deps in GRAPH.items() if "__init__" in deps]
+
+
+def test_no_import_cycles():
+    cycle = _cycle(GRAPH)
+    assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
+
+def _architecture_order() -> list[str]:
+    """The modules in the order README.md's Architecture section lists them."""
+    text = README.read_text()
+    section = text.split("## Architecture", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"^- `(\w+)\.py`", section, flags=re.M)
+
+
+def test_the_architecture_section_lists_every_module_once():
+    order = _architecture_order()
+    assert sorted(order) == MODULES, (sorted(set(MODULES) - set(order)),
+                                      sorted(set(order) - set(MODULES)))
+
+
+def test_data_flows_one_way_in_the_listed_order():
+    """Every module imports only modules listed before it (so none imports one above it)."""
+    order = _architecture_order()
+    rank = {name: i for i, name in enumerate(order)}
+    upward = sorted(f"{name} imports {dep}" for name, deps in GRAPH.items() for dep in deps
+                    if dep in rank and rank[dep] > rank[name])
+    assert not upward, upward
+
+
+@pytest.mark.parametrize("name", ["cli"])
+def test_the_command_line_imports_in_a_fresh_interpreter(name):
+    """The top module (which imports all the others) in a fresh interpreter."""
+    proc = subprocess.run([sys.executable, "-c", f"import bladejax.{name}"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", MODULES)
+def test_every_module_imports_in_a_fresh_interpreter(name):
+    proc = subprocess.run([sys.executable, "-c", f"import bladejax.{name}"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
