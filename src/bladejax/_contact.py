@@ -8,6 +8,7 @@ As the sharpness grows the regularised law tends to the exact one (tests/test_co
 import abc
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
@@ -73,12 +74,23 @@ class AbstractShroudLaw(eqx.Module):
 
     `force(d, d_dot, w, stiffness, limit)` returns the contact force P (N) on the relative
     displacement d = x_b,i − x_b,i+1 (m) and the rate of the slider state ẇ (m/s). Laws without
-    memory return ẇ = 0 and leave w unused.
+    memory return ẇ = 0 and leave w unused. `slider_rate` returns ẇ and its derivative ∂ẇ/∂w
+    (elementwise), for the implicit slider of `IMEX`.
     """
 
     @abc.abstractmethod
     def force(self, d, d_dot, w, stiffness, limit):
         raise NotImplementedError
+
+    @abc.abstractmethod
+    def slider_rate(self, d, d_dot, w, stiffness, limit):
+        raise NotImplementedError
+
+
+def _slider_rate_by_jvp(law, d, d_dot, w, stiffness, limit):
+    """(ẇ, ∂ẇ/∂w) of `law.force` by forward differentiation."""
+    return jax.jvp(lambda ww: law.force(d, d_dot, ww, stiffness, limit)[1], (w,),
+                   (jnp.ones_like(w),))
 
 
 class JenkinsElement(AbstractShroudLaw):
@@ -115,6 +127,26 @@ class JenkinsElement(AbstractShroudLaw):
         w_dot = jnp.where(has_friction, ratio**self.exponent * loading_rate, d_dot)
         return jnp.where(has_friction, p, 0.0), w_dot
 
+    def slider_rate(self, d, d_dot, w, stiffness, limit):
+        """With a whole-number exponent n the power is taken by repeated multiplication
+        (`lax.integer_pow`) instead of exp(n·log), and the derivative in closed form; the value
+        is `force`'s to rounding (tests/test_integrators.py). Otherwise by `jax.jvp`."""
+        if not (float(self.exponent).is_integer() and self.exponent >= 1):
+            return _slider_rate_by_jvp(self, d, d_dot, w, stiffness, limit)
+        n = int(self.exponent)
+        has_friction = limit > 0
+        safe_limit = jnp.where(has_friction, limit, 1.0)
+        p = stiffness * (d - w)
+        sign_p = jnp.sign(p)
+        raw = jnp.abs(p / safe_limit)
+        ratio = jnp.minimum(raw, 1.0)  # as `force`: |P/μN| capped at 1
+        loading_rate = 0.5 * (d_dot + jnp.abs(d_dot) * sign_p)
+        ratio_n1 = jax.lax.integer_pow(ratio, n - 1)
+        rate = jnp.where(has_friction, ratio_n1 * ratio * loading_rate, d_dot)
+        slope = jnp.where(raw < 1.0, -n * ratio_n1 * (stiffness / safe_limit) * sign_p, 0.0)
+        drate = jnp.where(has_friction, slope * loading_rate, 0.0)
+        return rate, drate
+
 
 class MemorylessFriction(AbstractShroudLaw):
     """The paper's memoryless shroud law: F = k_s·d while |k_s·d| < μN, else μN·sgn(ḋ).
@@ -145,3 +177,6 @@ class MemorylessFriction(AbstractShroudLaw):
         slip = limit * jnp.tanh(d_dot / self.slip_velocity)
         p = stick_weight * stuck + (1.0 - stick_weight) * slip
         return jnp.where(has_friction, p, 0.0), jnp.zeros_like(w)
+
+    def slider_rate(self, d, d_dot, w, stiffness, limit):
+        return _slider_rate_by_jvp(self, d, d_dot, w, stiffness, limit)

@@ -33,7 +33,6 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
-from ._contact import JenkinsElement
 from ._dynamics import BladedDiskSystem, forces
 from ._validate import boolean, host_bool, host_float, host_int, integer, real
 
@@ -165,34 +164,10 @@ def _shroud_kinematics(y):
 
 
 def _slider_rate_jvp(d, d_dot, w, system):
-    """Slider rate ẇ(d, ḋ, w) of the shroud law and its derivative ∂ẇ/∂w (diagonal).
-
-    For a Jenkins element with a whole-number exponent n the power is taken by repeated
-    multiplication (`lax.integer_pow`) instead of exp(n·log), and the derivative in closed form;
-    the value is `JenkinsElement.force`'s to rounding (tests/test_integrators.py). Other laws go
-    through `jax.jvp` of their `force`.
-    """
-    law = system.shroud_law
-    ks, limit = system.shroud_stiffness, system.shroud_limit
-    if type(law) is JenkinsElement and float(law.exponent).is_integer() and law.exponent >= 1:
-        n = int(law.exponent)
-        has_friction = limit > 0
-        safe_limit = jnp.where(has_friction, limit, 1.0)
-        p = ks * (d - w)
-        sign_p = jnp.sign(p)
-        raw = jnp.abs(p / safe_limit)
-        ratio = jnp.minimum(raw, 1.0)  # as JenkinsElement: |P/μN| capped at 1
-        loading_rate = 0.5 * (d_dot + jnp.abs(d_dot) * sign_p)
-        ratio_n1 = jax.lax.integer_pow(ratio, n - 1)
-        rate = jnp.where(has_friction, ratio_n1 * ratio * loading_rate, d_dot)
-        slope = jnp.where(raw < 1.0, -n * ratio_n1 * (ks / safe_limit) * sign_p, 0.0)
-        drate = jnp.where(has_friction, slope * loading_rate, 0.0)
-        return rate, drate
-
-    def rate_of(ww):
-        return law.force(d, d_dot, ww, ks, limit)[1]
-
-    return jax.jvp(rate_of, (w,), (jnp.ones_like(w),))
+    """Slider rate ẇ(d, ḋ, w) of the shroud law and its derivative ∂ẇ/∂w (diagonal): the law's
+    own `slider_rate` (a Jenkins element with a whole-number exponent in closed form)."""
+    return system.shroud_law.slider_rate(d, d_dot, w, system.shroud_stiffness,
+                                         system.shroud_limit)
 
 
 def _slider_rate(y, w, system):
