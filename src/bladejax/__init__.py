@@ -81,10 +81,11 @@ from ._solve import (
     SolveOptions as SolveOptions,
     simulate as simulate,
 )
-from ._batch import run_cases as run_cases
+from ._batch import AbstractMeasurement as AbstractMeasurement, run_cases as run_cases
 from ._sensors import (
     AbstractSensor as AbstractSensor,
     ExactSensor as ExactSensor,
+    SensorPanel as SensorPanel,
     TipTiming as TipTiming,
     WhiteNoise as WhiteNoise,
 )

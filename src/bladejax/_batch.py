@@ -16,6 +16,7 @@ a given number of devices they still do not depend on the chunk size. The number
 part of a checkpoint's fingerprint.
 """
 
+import abc
 import contextlib
 import hashlib
 import os
@@ -36,6 +37,22 @@ from ._validate import boolean, folder, instance, integer, real_array
 
 
 MIN_WIDTH = 2
+
+
+class AbstractMeasurement(eqx.Module):
+    """How each solved window is read before its features are taken (`run_cases(measurement=
+    ...)`; None there: the features of the exact windows, inside the vmapped solve).
+
+    A measurement is static (hashable: part of a checkpoint's fingerprint); `features` is
+    traced, one case at a time (`_measure`), so a chunk size never changes its bits. Its leaves
+    may add leading axes. `SensorPanel` is the Monte Carlo studies' one.
+    """
+
+    @abc.abstractmethod
+    def features(self, blade, tenon, key, *, period, options, status, num_steps) -> Features:
+        """The Features of the blade and tenon windows (time, N) (m), read with the PRNG `key`;
+        `status` and `num_steps` are the solve's."""
+        raise NotImplementedError
 
 
 def _chunk_features(disk, depths, locations, seeds, blades, y0, period, options,
@@ -214,11 +231,9 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
       With an `executor`, a folder every worker can write (a shared file system). A path
       with `{fingerprint}` in it is keyed by the study: that text is replaced by the first 16
       hex digits of the study's fingerprint (`_checkpoint.keyed_folder`), one folder per study.
-    - `measurement`: None (the features of the exact windows), or a sensor model applied to the
-      windows inside the batched solve, before the features: an equinox Module (static, part of
-      the fingerprint) with a method `features(blade, tenon, key, *, period, options, status,
-      num_steps) -> Features` taking the blade and tenon windows (time, N) (m) and a PRNG key
-      (see `bladejax.WhiteNoise`, `bladejax.TipTiming`). Its leaves may add leading axes.
+    - `measurement`: None (the features of the exact windows), or an `AbstractMeasurement`
+      applied to the windows inside the batched solve, before the features (static, part of
+      the fingerprint; e.g. `bladejax.SensorPanel`, the sensors of `montecarlo`).
     - `measurement_seed`: case i gets the key `fold_in(PRNGKey(measurement_seed), i)`, i its
       index in the flat case list: a chunk size or a resume does not change the noise.
     - `devices`: the devices every chunk is split over: None (every local device; bladejax
@@ -253,11 +268,9 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     integer("chunk_size", chunk_size, low=1)
     boolean("progress", progress)
     checkpoint_dir = folder("checkpoint_dir", checkpoint_dir)
-    if measurement is not None and not (isinstance(measurement, eqx.Module)
-                                        and callable(getattr(measurement, "features", None))):
-        raise TypeError(f"measurement = {measurement!r} ({type(measurement).__name__}) has the "
-                        "wrong type: allowed None or an equinox Module with a `features` method "
-                        "(e.g. bladejax.WhiteNoise, bladejax.TipTiming).")
+    if measurement is not None:
+        instance("measurement", measurement, AbstractMeasurement,
+                 "None or an AbstractMeasurement (e.g. the sensor panel of montecarlo)")
     integer("measurement_seed", measurement_seed, low=0)
     boolean("recompute_stale", recompute_stale)
     dtype = jnp.result_type(float)

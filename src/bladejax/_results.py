@@ -139,13 +139,14 @@ class MonteCarloResult(eqx.Module):
     into its `statistics` field, and read as attributes: `ok` (cracked case and its reference
     solved), `indicator` (2x/1x, cracked cases), `reference_indicator`,
     `reference_repeat_indicator`, `healthy_indicator`, `thresholds`, `detected` (population
-    criterion), `detected_per_disk`, `false_alarm_in_sample`, `false_alarm_loo`, `false_alarm_healthy`, `false_alarm_per_disk`, `detection_rate`,
-    `detection_rate_per_disk`, `delta_amplitude`, `delta_1x` (m), `located_by_amplitude`,
-    `located_by_1x` (−1 failed), `localisation_rate_amplitude`, `localisation_rate_1x`, `n_ok`,
-    `uncracked_indicator`; `pod_fits()`, `pod_table()` and `roc()` return stored fits and
-    curves. A changed copy is made with `dataclasses.replace(result, ...)`, which computes them
-    again (`eqx.tree_at` would keep the original's). `to_xarray()` gathers all of them,
-    `save(path)` writes netCDF/zarr, `load_montecarlo(path)` reads it back.
+    criterion), `detected_per_disk`, `false_alarm_in_sample`, `false_alarm_loo`,
+    `false_alarm_healthy`, `false_alarm_per_disk`, `detection_rate`, `detection_rate_per_disk`,
+    `delta_amplitude`, `delta_1x` (m), `located_by_amplitude`, `located_by_1x` (−1 failed),
+    `localisation_rate_amplitude`, `localisation_rate_1x`, `n_ok`, `uncracked_indicator`;
+    `pod_fits()`, `pod_table()` and `roc()` return stored fits and curves. A changed copy is
+    made with `dataclasses.replace(result, ...)`, which computes them again (`eqx.tree_at` would
+    keep the original's). `to_xarray()` gathers all of them, `save(path)` writes netCDF/zarr,
+    `load_montecarlo(path)` reads it back.
     """
 
     depths: np.ndarray

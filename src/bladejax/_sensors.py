@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._batch import AbstractMeasurement
 from ._disk import Disk
 from ._features import (
     N_HARMONICS,
@@ -40,8 +41,8 @@ N_DRAWS = 2  # draw 0: the measurement; draw 1: a second inspection (per-disk fa
 class AbstractSensor(eqx.Module):
     """A sensor model: how a displacement window is read before its features are taken.
 
-    Subclasses implement `measure` (jittable, vmappable) and `label`; `check` runs on the host
-    before a study. All fields are static (hashable): a sensor is part of a study's fingerprint.
+    Subclasses implement `measure` (jittable, vmappable), `label`, and `check`, which runs on the
+    host before a study. All fields are static (hashable): a sensor is part of a study's fingerprint.
     """
 
     @abc.abstractmethod
@@ -60,8 +61,10 @@ class AbstractSensor(eqx.Module):
         """A short name for tables and figures."""
         raise NotImplementedError
 
+    @abc.abstractmethod
     def check(self, disk: Disk, options: SolveOptions) -> None:
         """Host-side check of the sensor against a study (raise ValueError if unusable)."""
+        raise NotImplementedError
 
 
 def _window_features(blade, tenon, window_periods):
@@ -75,6 +78,9 @@ class ExactSensor(AbstractSensor):
 
     def measure(self, blade, tenon, key, *, period, options, engine_order):
         return _window_features(blade, tenon, options.window_periods)
+
+    def check(self, disk, options):
+        pass  # reads any window
 
     @property
     def label(self) -> str:
@@ -102,6 +108,9 @@ class WhiteNoise(AbstractSensor):
         return _window_features(add_white_noise(blade, self.std, k_blade),
                                 add_white_noise(tenon, tenon_std, k_tenon),
                                 options.window_periods)
+
+    def check(self, disk, options):
+        pass  # reads any window
 
     @property
     def label(self) -> str:
@@ -249,7 +258,7 @@ def as_sensors(sensors) -> tuple:
     return tuple(out)
 
 
-class SensorPanel(eqx.Module):
+class SensorPanel(AbstractMeasurement):
     """The measurement given to `run_cases`: every sensor reads every window, `draws` times.
 
     The features come back with leading axes (sensor, draw). Draw d of sensor s uses the key

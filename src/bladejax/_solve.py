@@ -16,11 +16,12 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from ._disk import Crack, Disk
-from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
+from ._dynamics import BladedDiskSystem, _assemble
 from ._features import Features, window_features
-from ._harmonic import NOT_CONVERGED, HarmonicBalance, periodic_window, solve_periodic
+from ._harmonic import NOT_CONVERGED, HarmonicBalance
 from ._integrators import IMEX
-from ._validate import boolean, host_float, host_int, instance, integer, real
+from ._solvers import method_of
+from ._validate import host_float, host_int, instance, integer, real
 
 STATUS_MESSAGES = {
     0: "ok",
@@ -72,7 +73,7 @@ class SolveOptions(eqx.Module):
         instance("solver", solver, (IMEX, HarmonicBalance, dfx.AbstractSolver),
                  "None, bladejax.IMEX(), bladejax.HarmonicBalance() or a diffrax solver "
                  "(e.g. diffrax.Tsit5())")
-        default_rtol, default_atol = (1e-3, 1e-6) if isinstance(solver, IMEX) else (1e-6, 1e-9)
+        default_rtol, default_atol = method_of(solver).default_tolerances()
         # Static fields hold Python numbers (hashable, one repr in a checkpoint fingerprint);
         # values of other types are kept as given for __check_init__ to refuse by name.
         self.transient_periods = host_int(transient_periods)
@@ -89,10 +90,7 @@ class SolveOptions(eqx.Module):
             integer(name, getattr(self, name), low=low)
         for name in ("rtol", "atol"):
             real(name, getattr(self, name), low=0.0, low_open=True)
-        if isinstance(self.solver, IMEX):
-            # IMEX checks its numbers itself (_integrators.py); its flag is checked here, so
-            # that IMEX(implicit_slider="no") cannot reach a solve as a truthy string.
-            boolean("IMEX.implicit_slider", self.solver.implicit_slider)
+        method_of(self.solver).check()
 
     def attributes(self) -> dict:
         """The options as flat attributes (numbers and strings) for a results file."""
@@ -101,14 +99,7 @@ class SolveOptions(eqx.Module):
                  "samples_per_period": self.samples_per_period,
                  "solver": type(self.solver).__name__, "rtol": self.rtol, "atol": self.atol,
                  "max_steps": self.max_steps}
-        if isinstance(self.solver, (IMEX, HarmonicBalance)):
-            # netCDF has no boolean attributes: flags are written as 0/1; tuples (the harmonic
-            # balance's continuation factors) as comma-separated text, "" when empty.
-            attrs.update({f"solver.{f.name}": (int(v) if isinstance(v, bool) else
-                                               ",".join(map(repr, v)) if isinstance(v, tuple)
-                                               else v)
-                          for f in dataclasses.fields(self.solver)
-                          for v in [getattr(self.solver, f.name)]})
+        attrs.update(method_of(self.solver).settings())
         return attrs
 
     @classmethod
@@ -173,48 +164,7 @@ def solve_window(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period:
     Pure and vmappable over `system` and `y0`; `period` (s) and `options` are static.
     """
     ts = jnp.asarray(options.window_times(period), dtype=y0.dtype)
-    # --- harmonic balance (issue 13; _harmonic.py): the periodic steady state, y0 unused ---
-    if isinstance(options.solver, HarmonicBalance):
-        return _harmonic_window(system, options)
-    # --- end harmonic balance ---
-    if isinstance(options.solver, IMEX):
-        out = options.solver.steady_window(system, y0, ts, rtol=options.rtol, atol=options.atol,
-                                           max_steps=options.max_steps)
-        return out.ys, out.status, out.num_accepted
-    sol = dfx.diffeqsolve(
-        dfx.ODETerm(equations_of_motion), options.solver,
-        t0=0.0, t1=ts[-1], dt0=period / options.samples_per_period, y0=y0, args=system,
-        # Only the displacements are kept: the features need nothing else.
-        saveat=dfx.SaveAt(ts=ts, fn=lambda t, y, args: y[:2]),
-        # dtmin ends a case whose error estimate is NaN (it would shrink the step for ever).
-        stepsize_controller=dfx.PIDController(rtol=options.rtol, atol=options.atol,
-                                              dtmin=1e-9 * period, force_dtmin=False),
-        max_steps=options.max_steps, throw=False,
-    )
-    ys = sol.ys
-    finite = jnp.all(jnp.isfinite(ys))
-    status = jnp.where(
-        sol.result == dfx.RESULTS.successful, jnp.where(finite, 0, 2),
-        jnp.where(sol.result == dfx.RESULTS.max_steps_reached, 1, jnp.where(finite, 3, 2)))
-    return ys, status, sol.stats["num_accepted_steps"]
-
-
-def _harmonic_window(system: BladedDiskSystem, options: SolveOptions):
-    """The window synthesised from the harmonic balance solution, at the window's times.
-
-    The window starts after whole periods, so sample j has the phase 2π·(j mod spp)/spp; its
-    FFT harmonics are the solution's own as long as the window resolves them (spp > 2H).
-    """
-    hb = options.solver
-    if options.samples_per_period <= 2 * hb.harmonics:
-        raise ValueError(f"samples_per_period = {options.samples_per_period} cannot hold the "
-                         f"{hb.harmonics} harmonics of the harmonic balance: allowed > "
-                         f"{2 * hb.harmonics}.")
-    spp = options.samples_per_period
-    j = np.arange(options.window_periods * spp) % spp
-    phases = jnp.asarray(2.0 * np.pi * j / spp, dtype=system.blade_stiffness.dtype)
-    solution = solve_periodic(system, hb)
-    return periodic_window(solution, phases), solution.status, solution.iterations
+    return method_of(options.solver).window(system, y0, ts, period, options)
 
 
 def solve_features(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period: float,

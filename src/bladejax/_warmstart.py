@@ -11,34 +11,19 @@ The reference's own features are unchanged (its solve is the cold one); the end 
 from one more solve of each reference to that time, which saves no window.
 """
 
-import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ._disk import Disk
-from ._dynamics import assemble, equations_of_motion
-from ._integrators import IMEX
+from ._dynamics import assemble
+from ._solvers import method_of
 from ._solve import SolveOptions, zero_state
 
 
 def _end_state(system, y0, period, options: SolveOptions):
-    t_window = options.transient_periods * period
-    t_end = (options.transient_periods + options.window_periods) * period
-    if isinstance(options.solver, IMEX):
-        out = options.solver.steady_window(
-            system, y0, jnp.asarray([t_window, t_end], y0.dtype), rtol=options.rtol,
-            atol=options.atol, max_steps=options.max_steps, save_rows=(0, 1, 2, 3, 4))
-        return out.ys[-1], out.status
-    sol = dfx.diffeqsolve(
-        dfx.ODETerm(equations_of_motion), options.solver, t0=0.0, t1=t_end,
-        dt0=period / options.samples_per_period, y0=y0, args=system,
-        saveat=dfx.SaveAt(t1=True),
-        stepsize_controller=dfx.PIDController(rtol=options.rtol, atol=options.atol,
-                                              dtmin=1e-9 * period, force_dtmin=False),
-        max_steps=options.max_steps, throw=False)
-    return sol.ys[-1], jnp.where(sol.result == dfx.RESULTS.successful, 0, 3)
+    return method_of(options.solver).end_state(system, y0, period, options)
 
 
 @eqx.filter_jit
