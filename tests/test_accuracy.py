@@ -36,3 +36,20 @@ def test_default_tolerance_against_dopri8_standard_case(solver):
           f"worst error / allowed = {ratio:.3f}")
     assert ratio < 1.0
     assert float(default.steadiness) < 1e-4
+
+
+@pytest.mark.slow  # two tight IMEX solves of 1.35 M steps each (~4 min on 2 cores)
+@pytest.mark.parametrize("crack", [bj.Crack(blade=0, depth=0.0, location=0.0), bj.Crack()],
+                         ids=["healthy", "cracked"])
+def test_default_solve_of_the_default_laws_meets_the_criterion(crack):
+    """What a user gets: the default laws (slip velocity 2e-5 m/s, exponent 400), standard
+    size, default solver and tolerances, against IMEX at rtol 1e-7 (an explicit reference is
+    out of reach: the friction is 50× stiffer than in the soft laws). Measured 2026-12-17:
+    0.36 of the allowance on the 1.3 mm crack (docs/regularisation.md)."""
+    disk = bj.Disk()
+    default = bj.simulate(disk, crack, seed=0)
+    reference = bj.simulate(disk, crack, seed=0, solver=bj.IMEX(transient_rtol=1e-5), rtol=1e-7,
+                            atol=1e-10)
+    ratio = _within_feature_tolerance(default, reference)
+    print(f"default laws: {int(default.num_steps)} steps, worst error / allowed = {ratio:.3f}")
+    assert int(default.status) == 0 and ratio < 1.0

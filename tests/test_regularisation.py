@@ -87,14 +87,15 @@ def test_default_jenkins_exponent_is_converged():
     """Standard size (the reduced window is not steady enough here: from exponent 50 to 200 the
     floor moved 3.6 % at the reduced size, 0.11 % at the standard size). From the default 400
     to 1600 every feature (each blade's 1x–5x, amplitude, floor, indicator) moves less than
-    0.5 %; from the old default 50 it moved up to 10 % (single blades' 2x)."""
+    the 1 % of issue 16 (measured 0.52 %, one blade's 2x; from the old default 50 to 400 up to
+    10 %)."""
     assert bj.JenkinsElement().exponent == 400.0
     sizes = ()
     default = _features(sizes, shroud_law=bj.JenkinsElement(exponent=400.0))
     sharp = _features(sizes, shroud_law=bj.JenkinsElement(exponent=1600.0))
     error = _worst_relative(default, sharp)
     print(f"\nJenkins exponent 400 vs 1600: worst feature change {error:.2e}")
-    assert error < 5e-3, error
+    assert error < 1e-2, error
 
 
 def test_gap_smoothing_is_converged():

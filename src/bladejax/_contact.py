@@ -112,8 +112,8 @@ class JenkinsElement(AbstractShroudLaw):
     **Arguments:**
 
     - `exponent`: sharpness n of the stick-to-slip transition (dimensionless, ≥ 1). The
-      default 400 keeps single blades' 2x within 0.3 % of the limit n → ∞ (50, the default
-      until 2026-12, left them up to 10 % off); a larger n costs no measurable steps
+      default 400 keeps single blades' 2x within about 0.5 % of the limit n → ∞ (50, the
+      default until 2026-12, left them up to 10 % off); a larger n costs no measurable steps
       (docs/regularisation.md).
     """
 

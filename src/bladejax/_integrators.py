@@ -18,8 +18,10 @@ control. The friction Newton is safeguarded by the bracket that |F_t| ≤ μN gi
 per step), written in place also under vmap (equinox's buffered while loop).
 
 Use (`IMEX.steady_window`, the library's default solve): for steady-state features, integrate
-the transient at a loose tolerance (rtol 1e-2) and the window at the features' tolerance (rtol
-1e-3) in one loop; ≈ 20k steps instead of Tsit5's ≈ 85k (benchmarks/RESULTS.md).
+the transient at a looser tolerance (rtol 1e-3) and the window at the features' tolerance (rtol
+3e-4) in one loop; with the default laws ≈ 140k steps for the standard case, where an explicit
+method is limited by the friction's stiffness to millions (benchmarks/RESULTS.md,
+docs/regularisation.md).
 
 `integrate` is pure, jittable and vmappable over `system`, `y0` and the times.
 """
@@ -488,13 +490,16 @@ class IMEX(eqx.Module):
     the window: the transient runs at the loose `transient_rtol` (its errors decay with the
     transient; only the state it arrives at matters), a step ends exactly at the window's
     start, and the window runs at `SolveOptions.rtol`/`atol`. The transient's atol is
-    `SolveOptions.atol` scaled by `transient_rtol / rtol`. Measured on the standard case:
-    about 4× fewer steps than Tsit5, features within 0.1 % of an rtol-1e-11 DOP853 solve
-    (benchmarks/RESULTS.md).
+    `SolveOptions.atol` scaled by `transient_rtol / rtol`. The transient's error does not all
+    decay: the tenon mode decays at only ~8 1/s, so what the transient leaves reaches the
+    window's small harmonics. Measured on the standard case with the default laws (slip
+    velocity 2e-5 m/s): transient 1e-3 and window 3e-4 keep every blade's 1x–5x within the
+    accuracy criterion (0.1 % or 1e-5 of the blade's 1x) of an rtol-1e-7 IMEX solve (0.36 of
+    it on the 1.3 mm crack), where 1e-2 and 1e-3 missed it 3.6× (docs/regularisation.md).
 
     **Arguments** (all static):
 
-    - `transient_rtol`: relative tolerance of the transient, in (0, 1).
+    - `transient_rtol`: relative tolerance of the transient, in (0, 1). Default 1e-3.
     - `newton_iterations`: Newton iterations per implicit stage (≥ 1); a step whose last
       correction exceeds the tolerance is rejected, so too few cost steps, not accuracy.
     - `implicit_slider`: treat the shroud slider rate implicitly too (the tenon friction
@@ -503,7 +508,7 @@ class IMEX(eqx.Module):
 
     # Converters: numpy scalars become Python numbers (hashable static fields, one repr in
     # every checkpoint fingerprint); other types are left for __check_init__ to refuse.
-    transient_rtol: float = eqx.field(default=1e-2, static=True, converter=host_float)
+    transient_rtol: float = eqx.field(default=1e-3, static=True, converter=host_float)
     newton_iterations: int = eqx.field(default=3, static=True, converter=host_int)
     implicit_slider: bool = eqx.field(default=False, static=True, converter=host_bool)
 

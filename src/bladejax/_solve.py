@@ -49,9 +49,10 @@ class SolveOptions(eqx.Module):
       `transient_periods`, `rtol`, `atol`, `max_steps` and `y0` are then unused, the window is
       synthesised from the Fourier coefficients; status 5 if Newton did not converge).
     - `rtol`, `atol`: tolerances of the adaptive step controller over the window (atol in the
-      state's units, m and m/s). None: the solver's default, 1e-3 and 1e-6 for `IMEX` (the
-      loosest that keep every 1x–5x amplitude within 0.1 % of a tight solve, with margin;
-      benchmarks/RESULTS.md), 1e-6 and 1e-9 for a diffrax solver (whose step is limited by
+      state's units, m and m/s). None: the solver's default, 3e-4 and 3e-7 for `IMEX` (with
+      its transient at 1e-3: the loosest measured that keep every 1x–5x amplitude of the
+      standard case within 0.1 % or 1e-5 of 1x of a tight solve; docs/regularisation.md),
+      1e-6 and 1e-9 for a diffrax solver (whose step is limited by
       stability, not by the tolerance).
     - `max_steps`: step budget per case (accepted and rejected) before status 1.
     """

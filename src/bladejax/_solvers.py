@@ -65,7 +65,10 @@ class IMEXMethod(AbstractMethod):
     """`IMEX`: the stiff tenon friction implicit (`_integrators.py`)."""
 
     def default_tolerances(self):
-        return 1e-3, 1e-6
+        # Window tolerances of the default laws (slip velocity 2e-5 m/s): at 1e-3 the 1.3 mm
+        # crack's small harmonics missed the accuracy criterion 3.6x; 3e-4 (with the transient
+        # at 1e-3) meets it at 0.36 of the allowance (5e-4: 0.83; docs/regularisation.md).
+        return 3e-4, 3e-7
 
     def check(self):
         # IMEX checks its numbers itself (_integrators.py); its flag is checked here, so that
