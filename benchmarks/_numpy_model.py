@@ -141,16 +141,86 @@ def solve_scipy(row, save_ts, method="RK45", rtol=1e-6, atol=1e-9):
 
 # ----------------------------------------------------------------------------------------------
 # numba: Dormand–Prince 5(4) with PI step-size control and 4th-order dense output
+#
+# Written for speed as a user would (profile in benchmarks/profile_numba.py, RESULTS.md): the
+# right-hand side computes each gap force F_L,i (= F_R,i−1) and each shroud force P_i once, not
+# from both sides; tanh is one exp (`_tanh`; libm's tanh spends an expm1, and tanh was 3/4 of the
+# right-hand side's time); the Jenkins power |P/μN|^n is a product chain when n is an integer
+# (n = 50: 8 multiplications instead of exp·log) and is skipped when the slider cannot move
+# (loading rate 0); the softplus skips exp/log1p where they are below float64 round-off
+# (|u| > 40); divisions by masses, limits and widths are multiplications by reciprocals taken
+# once per case. `fastmath` allows contraction (FMA), reciprocals and reassociation (so that the
+# error norm vectorises), not the no-NaN/no-Inf assumptions: non-finite steps are still caught.
+
+FASTMATH = {"contract", "arcp", "reassoc", "nsz"}
+SOFTPLUS_CUT = 40.0  # log1p(exp(-40)) = 4e-18: below round-off of max(u, 0) for u > 40, and
+# k_g·s·exp(−40) = 1.5e-20 N for u < −40 (the other tenon forces are ≥ 1e-3 N)
+
+# Per-case constants, in the order of `_constants`.
+(C_CT, C_KT, C_KGS, C_GAP, C_LT, C_KS, C_ILS, C_CB, C_F0, C_OM, C_IVS, C_ISM, C_IMT, C_IMB,
+ C_EX) = range(15)
 
 
-@numba.njit(fastmath=False, cache=True, inline="always")
-def _rhs(t, y, p, n, out):
-    mt, ct, kt, kg, gap, lt = p[I_MT], p[I_CT], p[I_KT], p[I_KG], p[I_GAP], p[I_LT]
-    ks, ls, mb, cb, f0, om = p[I_KS], p[I_LS], p[I_MB], p[I_CB], p[I_F0], p[I_OM]
-    vs, sm, ex = p[I_VS], p[I_SM], p[I_EX]
-    wt = om * t
+@numba.njit(fastmath=FASTMATH, cache=True)
+def _constants(p, n):
+    c = np.empty(15)
+    c[C_CT], c[C_KT] = p[I_CT], p[I_KT]
+    c[C_KGS] = p[I_KG] * p[I_SM]
+    c[C_GAP], c[C_LT], c[C_KS] = p[I_GAP], p[I_LT], p[I_KS]
+    c[C_ILS] = 1.0 / p[I_LS]
+    c[C_CB], c[C_F0], c[C_OM] = p[I_CB], p[I_F0], p[I_OM]
+    c[C_IVS], c[C_ISM] = 1.0 / p[I_VS], 1.0 / p[I_SM]
+    c[C_IMT], c[C_IMB] = 1.0 / p[I_MT], 1.0 / p[I_MB]
+    c[C_EX] = p[I_EX]
+    ki = p[NS:NS + n].copy()
+    dk = 0.5 * (p[NS:NS + n] - p[NS + n:NS + 2 * n])  # k(t) = k_i − dk·(1 − cos_force)
+    cph = p[NS + 2 * n:NS + 3 * n].copy()
+    sph = p[NS + 3 * n:NS + 4 * n].copy()
+    return c, ki, dk, cph, sph
+
+
+@numba.njit(fastmath=FASTMATH, cache=True, inline="always")
+def _tanh(x):
+    """tanh x = sgn x·(1 − 2/(exp 2|x| + 1)), within 2.3e-16 of math.tanh (absolute; checked by
+    profile_numba.py): one exp, where libm's tanh spends an expm1 (2× the time here)."""
+    a = abs(x)
+    r = 1.0 if a > 19.1 else 1.0 - 2.0 / (math.exp(2.0 * a) + 1.0)  # tanh(19.1) = 1 in float64
+    return r if x >= 0.0 else -r
+
+
+@numba.njit(fastmath=FASTMATH, cache=True, inline="always")
+def _ipow(x, m):
+    """x**m for an integer m ≥ 0 by repeated squaring."""
+    r = 1.0
+    while m:
+        if m & 1:
+            r *= x
+        x *= x
+        m >>= 1
+    return r
+
+
+@numba.njit(fastmath=FASTMATH, cache=True, inline="always")
+def _rhs(t, y, n, c, ki, dk, cph, sph, iex, out, gap_force, shroud):
+    kgs, gap, ism, ks = c[C_KGS], c[C_GAP], c[C_ISM], c[C_KS]
+    wt = c[C_OM] * t
     cw = math.cos(wt)
     sw = math.sin(wt)
+    # Pass 1: F_L,i = k_g·s·softplus((x_t,i−1 − x_t,i − δ)/s) and P_i = k_s(x_b,i − x_b,i+1 − w_i),
+    # each once (F_R,i = F_L,i+1; P_i acts on blades i and i+1).
+    for i in range(n):
+        im = i - 1 if i > 0 else n - 1
+        ip = i + 1 if i < n - 1 else 0
+        u = (y[im] - y[i] - gap) * ism
+        if u > SOFTPLUS_CUT:
+            gap_force[i] = kgs * u
+        elif u < -SOFTPLUS_CUT:
+            gap_force[i] = 0.0
+        else:
+            gap_force[i] = kgs * (max(u, 0.0) + math.log1p(math.exp(-abs(u))))
+        shroud[i] = ks * (y[n + i] - y[n + ip] - y[4 * n + i])
+    ct, kt, lt, ils, cb, f0 = c[C_CT], c[C_KT], c[C_LT], c[C_ILS], c[C_CB], c[C_F0]
+    ivs, imt, imb, ex = c[C_IVS], c[C_IMT], c[C_IMB], c[C_EX]
     for i in range(n):
         im = i - 1 if i > 0 else n - 1
         ip = i + 1 if i < n - 1 else 0
@@ -158,27 +228,29 @@ def _rhs(t, y, p, n, out):
         xb = y[n + i]
         vt = y[2 * n + i]
         vb = y[3 * n + i]
-        ki = p[NS + i]
-        kc = p[NS + n + i]
-        cos_force = cw * p[NS + 2 * n + i] - sw * p[NS + 3 * n + i]
-        k = ki - 0.5 * (ki - kc) * (1.0 - cos_force)
+        cos_force = cw * cph[i] - sw * sph[i]
+        k = ki[i] - dk[i] * (1.0 - cos_force)
         trunk = k * (xb - xt) + cb * (vb - vt)
-        # F_L,i from tenon i−1, F_R,i = F_L,i+1 from tenon i+1 (softplus, logaddexp(u, 0)).
-        u = (y[im] - xt - gap) / sm
-        gl = kg * sm * (max(u, 0.0) + math.log1p(math.exp(-abs(u))))
-        u = (xt - y[ip] - gap) / sm
-        gr = kg * sm * (max(u, 0.0) + math.log1p(math.exp(-abs(u))))
-        fr = lt * math.tanh(vt / vs)
-        # Shroud P_i (to i+1) and P_{i−1} (from i−1).
-        p_i = ks * (xb - y[n + ip] - y[4 * n + i])
-        p_m = ks * (y[n + im] - xb - y[4 * n + im])
-        dd = vb - y[3 * n + ip]
-        sg = 1.0 if p_i > 0 else (-1.0 if p_i < 0 else 0.0)
+        fr = lt * _tanh(vt * ivs)
+        p_i = shroud[i]
         out[i] = vt
         out[n + i] = vb
-        out[2 * n + i] = (trunk - (ct * vt + kt * xt) + gl - gr - fr) / mt
-        out[3 * n + i] = (f0 * cos_force - trunk - p_i + p_m) / mb
-        out[4 * n + i] = min(abs(p_i / ls), 1.0) ** ex * 0.5 * (dd + abs(dd) * sg)
+        out[2 * n + i] = (trunk - (ct * vt + kt * xt) + gap_force[i] - gap_force[ip] - fr) * imt
+        out[3 * n + i] = (f0 * cos_force - trunk - p_i + shroud[im]) * imb
+        # Jenkins slider: ẇ = min(|P/μN|, 1)^n · ½(ḋ + |ḋ|·sgn P) — the loading rate is ḋ when P
+        # and ḋ have one sign, ½ḋ at P = 0, else 0 (then the power is not needed).
+        dd = vb - y[3 * n + ip]
+        if p_i > 0.0:
+            rate = dd if dd > 0.0 else 0.0
+        elif p_i < 0.0:
+            rate = dd if dd < 0.0 else 0.0
+        else:
+            rate = 0.5 * dd
+        if rate == 0.0:
+            out[4 * n + i] = 0.0
+        else:
+            r = min(abs(p_i) * ils, 1.0)
+            out[4 * n + i] = (_ipow(r, iex) if iex >= 0 else r**ex) * rate
 
 
 # Dormand–Prince 5(4) tableau (Hairer, Nørsett & Wanner; dopri5.f), with its dense output.
@@ -194,7 +266,7 @@ D1, D3, D4 = -12715105075 / 11282082432, 87487479700 / 32700410799, -10690763975
 D5, D6, D7 = 701980252875 / 199316789632, -1453857185 / 822651844, 69997945 / 29380423
 
 
-@numba.njit(fastmath=False, cache=True)
+@numba.njit(fastmath=FASTMATH, cache=True)
 def dopri5_case(p, n, save_ts, rtol, atol, max_steps, out_xb):
     """One case from rest to save_ts[-1]; fills out_xb (M, N) with x_b at save_ts.
 
@@ -203,6 +275,11 @@ def dopri5_case(p, n, save_ts, rtol, atol, max_steps, out_xb):
     (Hairer's dopri5: β = 0.04, exponent 1/5 − 0.75β, safety 0.9, factor clipped to [0.2, 10]).
     """
     dim = 5 * n
+    c, ki, dk, cph, sph = _constants(p, n)
+    ex = c[C_EX]
+    iex = int(ex) if ex == math.floor(ex) and 0.0 <= ex <= 1024.0 else -1
+    gap_force = np.empty(n)
+    shroud = np.empty(n)
     y = np.zeros(dim)
     y1 = np.empty(dim)
     yt = np.empty(dim)
@@ -220,7 +297,7 @@ def dopri5_case(p, n, save_ts, rtol, atol, max_steps, out_xb):
     expo1 = 0.2 - 0.75 * beta
     facold = 1e-4
     h = 1e-6
-    _rhs(t, y, p, n, k1)
+    _rhs(t, y, n, c, ki, dk, cph, sph, iex, k1, gap_force, shroud)
     accepted = 0
     rejected = 0
     idx = 0
@@ -233,24 +310,24 @@ def dopri5_case(p, n, save_ts, rtol, atol, max_steps, out_xb):
             h = t_end - t
         for j in range(dim):
             yt[j] = y[j] + h * A21 * k1[j]
-        _rhs(t + C2 * h, yt, p, n, k2)
+        _rhs(t + C2 * h, yt, n, c, ki, dk, cph, sph, iex, k2, gap_force, shroud)
         for j in range(dim):
             yt[j] = y[j] + h * (A31 * k1[j] + A32 * k2[j])
-        _rhs(t + C3 * h, yt, p, n, k3)
+        _rhs(t + C3 * h, yt, n, c, ki, dk, cph, sph, iex, k3, gap_force, shroud)
         for j in range(dim):
             yt[j] = y[j] + h * (A41 * k1[j] + A42 * k2[j] + A43 * k3[j])
-        _rhs(t + C4 * h, yt, p, n, k4)
+        _rhs(t + C4 * h, yt, n, c, ki, dk, cph, sph, iex, k4, gap_force, shroud)
         for j in range(dim):
             yt[j] = y[j] + h * (A51 * k1[j] + A52 * k2[j] + A53 * k3[j] + A54 * k4[j])
-        _rhs(t + C5 * h, yt, p, n, k5)
+        _rhs(t + C5 * h, yt, n, c, ki, dk, cph, sph, iex, k5, gap_force, shroud)
         for j in range(dim):
             yt[j] = y[j] + h * (A61 * k1[j] + A62 * k2[j] + A63 * k3[j] + A64 * k4[j]
                                 + A65 * k5[j])
-        _rhs(t + h, yt, p, n, k6)
+        _rhs(t + h, yt, n, c, ki, dk, cph, sph, iex, k6, gap_force, shroud)
         for j in range(dim):
             y1[j] = y[j] + h * (A71 * k1[j] + A73 * k3[j] + A74 * k4[j] + A75 * k5[j]
                                 + A76 * k6[j])
-        _rhs(t + h, y1, p, n, k7)
+        _rhs(t + h, y1, n, c, ki, dk, cph, sph, iex, k7, gap_force, shroud)
         err = 0.0
         for j in range(dim):
             e = h * (E1 * k1[j] + E3 * k3[j] + E4 * k4[j] + E5 * k5[j] + E6 * k6[j]
@@ -296,7 +373,7 @@ def dopri5_case(p, n, save_ts, rtol, atol, max_steps, out_xb):
     return accepted, rejected, status
 
 
-@numba.njit(fastmath=False, parallel=True, cache=True)
+@numba.njit(fastmath=FASTMATH, parallel=True, cache=True)
 def dopri5_batch(params, n, save_ts, rtol, atol, max_steps):
     """Every case (one per prange iteration): x_b at save_ts (B, M, N), steps (B, 3)."""
     b = params.shape[0]
