@@ -1,8 +1,10 @@
 """Baseline of benchmarks/bench_diffrax_imex.py: the tenon-friction-implicit KenCarp4 solve driven by
 `diffrax.diffeqsolve` (issue 11), measured against the library's hand-written IMEX loop.
 
-`diffrax.KenCarp4` integrates `MultiTerm(explicit, implicit)`, the split of the equations of
-motion of `_integrators.explicit_rhs`/`implicit_rhs` (the stiff part is the tenon friction alone).
+`diffrax.KenCarp4` integrates `MultiTerm(explicit, implicit)`, a split of the public
+`bladejax.equations_of_motion` written here: the stiff part f_I is the tenon friction alone,
+−F_t(v_t)/m_t in the v_t row (`system.tenon_law.force`), and the rest f_E is
+`equations_of_motion` of the same system with its friction limit μN set to zero.
 Each implicit stage is solved in f-space by `DiagonalNewton`: the Jacobian of the stage relation
 is diagonal here (tenon i's friction depends on v_t,i alone; the other rows of the implicit term
 are zero), so one `jax.jvp` with a vector of ones gives it exactly, and a Newton step is an
@@ -13,7 +15,7 @@ tolerances (the hand-written loop switches tolerance at the window start in one 
 """
 
 from collections.abc import Callable
-from typing import Any
+from typing import NamedTuple
 
 import diffrax as dfx
 import equinox as eqx
@@ -22,7 +24,31 @@ import jax.numpy as jnp
 import optimistix as optx
 from jaxtyping import Array, PyTree, Scalar
 
-from bladejax import BladedDiskSystem
+from bladejax import BladedDiskSystem, equations_of_motion
+
+
+def explicit_rhs(t, y, system):
+    """f_E: the equations of motion without the tenon friction (μN = 0)."""
+    frictionless = eqx.tree_at(lambda s: s.tenon_limit, system,
+                               jnp.zeros_like(system.tenon_limit))
+    return equations_of_motion(t, y, frictionless)
+
+
+def implicit_rhs(t, y, system):
+    """f_I: −F_t(v_t)/m_t in the v_t row (row 2 of the state), zero elsewhere."""
+    del t
+    rate = -system.tenon_law.force(y[2], system.tenon_limit) / system.tenon_mass
+    return jnp.zeros_like(y).at[2].set(rate)
+
+
+class SteadyWindow(NamedTuple):
+    """Saved rows at the save times (M, rows, N), status (0 ok, 1 max steps, 2 non-finite,
+    3 other), accepted steps, attempted steps."""
+
+    ys: Array
+    status: Array
+    num_accepted: Array
+    num_steps: Array
 
 
 class _NewtonState(eqx.Module):
@@ -92,11 +118,7 @@ class DiffraxIMEX(eqx.Module):
 
     def steady_window(self, system: BladedDiskSystem, y0, save_ts, *, rtol, atol, max_steps,
                       save_rows=(0, 1)):
-        from bladejax._integrators import SteadyWindow, explicit_rhs, implicit_rhs
-
-        terms = dfx.MultiTerm(
-            dfx.ODETerm(lambda t, y, s: explicit_rhs(t, y, s, implicit_slider=False)),
-            dfx.ODETerm(lambda t, y, s: implicit_rhs(t, y, s, implicit_slider=False)))
+        terms = dfx.MultiTerm(dfx.ODETerm(explicit_rhs), dfx.ODETerm(implicit_rhs))
         solver = dfx.KenCarp4(root_finder=dfx.with_stepsize_controller_tols(DiagonalNewton)(),
                               root_find_max_steps=self.root_find_max_steps)
         save_ts = jnp.asarray(save_ts, jnp.asarray(y0).dtype)

@@ -38,12 +38,13 @@ def standard_times(period, n_transient=N_TRANSIENT, n_window=N_WINDOW,
 
 
 def features_from_xb(xb, n_window=N_WINDOW):
-    """Single-sided FFT amplitudes at 1x…5x of every blade: xb (..., M, N) -> (..., N, 5) (m),
-    for a window of `n_window` whole periods (harmonic k at bin k·n_window)."""
-    m = xb.shape[-2]
-    spec = np.abs(np.fft.rfft(xb, axis=-2)) * 2.0 / m
-    bins = [h * n_window for h in HARMONICS]
-    return np.moveaxis(spec[..., bins, :], -2, -1)
+    """1x…5x amplitudes of every blade: xb (..., M, N) -> (..., N, 5) (m), for a window of
+    `n_window` whole periods: the library's public `bladejax.harmonics` applied to a baseline's
+    x_b (the feature definition is not what a baseline is compared on)."""
+    import bladejax
+
+    xb = np.moveaxis(np.asarray(xb), -2, 0)  # time first, as bladejax.harmonics takes it
+    return np.asarray(bladejax.harmonics(xb, n_window))
 
 
 def check_features(feat, ref, rel=1e-3, rel_1x=1e-5):

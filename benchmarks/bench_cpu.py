@@ -7,22 +7,23 @@ the same regularised model (bladejax.equations_of_motion; _numpy_model.py for sc
 checked against the cached DOP853 rtol 1e-11 reference (_reference.py) on the seeds that have one:
 each blade's 1x–5x within max(0.1 % of itself, 1e-5 of the blade's 1x).
 
-Methods (rows):
+Methods (rows); the library only through its public API (`import bladejax`):
   bladejax   the library as a user calls it: bladejax.run_cases (the engine of bladejax.sweep)
-             on the B cases in one chunk, default SolveOptions (IMEX), split over all host
-             devices (--jax-devices, one per core); its steps are accepted steps
-  library    bladejax._solve.solve_window as shipped, jit(vmap) on one device (x_t and x_b
-             saved; accepted steps)
-  imex       bladejax.IMEX.steady_window saving x_b only, jit(vmap) on one device
-  imex-Ndev  the same, the batch split over the N host devices with shard_map (one per core)
-  tsit5      plain diffrax: jit(vmap(diffrax Tsit5 + PID)) over cases (_solvers.diffrax_solve)
+             on the B cases in one chunk, default SolveOptions (IMEX), on the devices the
+             library picks (every core: `import bladejax` exposes each as a jax device);
+             --jax-devices n passes devices=n instead; its steps are accepted steps
+  bladejax-1dev  the same with devices=1 (one core)
+  tsit5      a baseline outside the library: plain diffrax, jit(vmap(diffrax Tsit5 + PID)) over
+             cases on bladejax.equations_of_motion, one device (_solvers.diffrax_solve)
   numba      numba njit(parallel) Dormand–Prince 5(4) loop, one case per prange iteration
   numba-1t   the same on one thread
+  numba-old  the numba loop before it was tightened (commit ef6281b, read from git;
+             profile_numba.py), all threads: the old baseline beside the new in one run
   rk45, dop853  scipy.integrate.solve_ivp in a Python loop over cases (numpy RHS); timed on
              --scipy-cases cases and extrapolated per case (its cost is linear in cases)
 
     python benchmarks/bench_cpu.py                      # batch sizes 1,32,256
-    python benchmarks/bench_cpu.py --batch-sizes 1,32 --methods imex,numba
+    python benchmarks/bench_cpu.py --batch-sizes 1,32 --methods bladejax,numba
     python benchmarks/bench_cpu.py --quick              # tiny smoke run (short horizon)
 
 Times are the minimum over --repeats runs (the machine is shared). Steps are attempted steps
@@ -40,8 +41,6 @@ import sys
 import time
 import tracemalloc
 
-import _host_devices  # before jax starts
-
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
@@ -51,7 +50,7 @@ def _parse():
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--batch-sizes", default="1,32,256")
     p.add_argument("--methods",
-                   default="bladejax,library,imex,imex-ndev,tsit5,numba,numba-1t,rk45,dop853")
+                   default="bladejax,bladejax-1dev,tsit5,numba,numba-1t,rk45,dop853")
     p.add_argument("--quick", action="store_true",
                    help="smoke run: batch 1,2, 2 periods transient + 2 periods window, "
                         "reference = numba DP5 at rtol 1e-10 (not independent)")
@@ -60,16 +59,15 @@ def _parse():
                    help="stop repeating a row once its timed runs took this long (s)")
     p.add_argument("--scipy-cases", type=int, default=2)
     p.add_argument("--numba-1t-max-batch", type=int, default=32)
-    p.add_argument("--jax-devices", type=int, default=os.cpu_count(),
-                   help="host devices for the imex-Ndev row (sets XLA_FLAGS)")
+    p.add_argument("--jax-devices", type=int, default=None,
+                   help="devices= of the bladejax row (default: the library's, every core)")
     p.add_argument("--json", default=None, help="write the rows to this file")
     return p.parse_args()
 
 
 ARGS = _parse() if __name__ == "__main__" else None
-if ARGS is not None:
-    _host_devices.expose(ARGS.jax_devices)
 
+import bladejax  # noqa: E402  (first: it exposes every core as a jax device)
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
@@ -78,13 +76,13 @@ import jax.numpy as jnp  # noqa: E402
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
-import bladejax  # noqa: E402
 import _numpy_model as nm  # noqa: E402
 import _reference  # noqa: E402
 import _solvers  # noqa: E402
 from _table import print_table  # noqa: E402
 
 NUMBA_RTOL = 1e-3  # loosest passing (scan_tolerances.py); atol = 1e-3·rtol
+OLD_NUMBA_COMMIT = "ef6281b"  # the numba loop before profile_numba.py's tightening
 SCIPY_RTOL = {"RK45": 1e-3, "DOP853": 1e-2}  # loosest passing (scan_tolerances.py)
 SCIPY_STAGES = {"RK45": 6, "DOP853": 12}
 
@@ -133,11 +131,12 @@ def main():
     ts_np = nm.standard_times(disk.period, n_tr, n_win)
     ts = jnp.asarray(ts_np)
     bmax = max(batch_sizes)
-    system_all, rows_all = nm.cases(np.arange(bmax), disk)
+    system_all, rows_all = nm.cases(np.arange(bmax), disk)  # bladejax.assemble per seed
 
     # References: cached DOP853 (standard case), or numba at rtol 1e-10 for --quick.
     if args.quick:
-        _, rf, *_ = nm.solve_numba(rows_all[:2], ts_np, rtol=1e-10, atol=1e-13, n_window=n_win)
+        xr, *_ = nm.solve_numba(rows_all[:2], ts_np, rtol=1e-10, atol=1e-13, n_window=n_win)
+        rf = nm.features_from_xb(xr, n_win)
         refs = {0: rf[0], 1: rf[1]}
         ref_label = "numba DP5 rtol 1e-10 (quick mode; not independent)"
     else:
@@ -147,72 +146,80 @@ def main():
                      f"seeds {cached}")
 
     print("bladejax CPU benchmark", datetime.datetime.now().isoformat(timespec="seconds"))
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"load {os.getloadavg()}; "
           f"jax {jax.__version__} devices {len(jax.devices())}, numba {numba.__version__} "
           f"threads {numba.config.NUMBA_NUM_THREADS}")
     print(f"case: {n_tr} periods transient + {n_win} window, {ts_np.size} samples; "
           f"reference: {ref_label}")
-    print("tolerances: tsit5 rtol %g; imex transient %g / window %g; numba rtol %g; "
-          "scipy rtol %s (atol = 1e-3·rtol)" % (
-              _solvers.TSIT5_RTOL, _solvers.IMEX_TRANSIENT_RTOL, _solvers.IMEX_WINDOW_RTOL,
-              NUMBA_RTOL, SCIPY_RTOL), flush=True)
+    library_options = _solvers.standard_options(n_tr, n_win)
+    if args.quick:  # a 2-period "transient" has not decayed: IMEX at one tolerance
+        library_options = _solvers.standard_options(
+            n_tr, n_win, solver=bladejax.IMEX(transient_rtol=library_options.rtol))
+    imex = library_options.solver
+    print(f"tolerances: bladejax {type(imex).__name__} transient {imex.transient_rtol:g} / window "
+          f"{library_options.rtol:g}, atol {library_options.atol:g}; tsit5 rtol "
+          f"{_solvers.TSIT5_RTOL:g}; numba rtol {NUMBA_RTOL:g}; scipy rtol {SCIPY_RTOL} "
+          f"(atol = 1e-3·rtol)", flush=True)
+    print(f"model: the library's defaults in this checkout (tenon slip velocity "
+          f"{disk.tenon_law.slip_velocity:g} m/s, Jenkins exponent {disk.shroud_law.exponent:g}, "
+          f"gap smoothing {disk.gap_law.smoothing:g} m)", flush=True)
 
     rows = []  # dicts: method, batch, s_case, steps, us_step, compile, acc, worst, mem, note
 
     def add(**row):
         rows.append(row)
-        print(f"  {row['method']:10s} B={row['batch']:<5d} {row['s_case']:10.4f} s/case  "
+        print(f"  {row['method']:13s} B={row['batch']:<5d} {row['s_case']:10.4f} s/case  "
               f"{row['steps']:9.0f} steps  {row['us_step']:7.2f} us/case-step  "
               f"compile {row['compile']:6.1f} s  {row['acc']} (worst {row['worst']:.3g})  "
-              f"mem {row['mem'] / 1e6:7.3f} MB/case  {row.get('note', '')}", flush=True)
+              f"mem {row['mem'] / 1e6:7.3f} MB/case  {row.get('note', '')}  load "
+              f"{os.getloadavg()[0]:.2f}", flush=True)
 
     # ---------------------------------------------------------------- numba
+    kernels = {}
     if "numba" in methods or "numba-1t" in methods:
+        kernels["numba"] = nm
+    if "numba-old" in methods:
+        from profile_numba import old_kernel
+
+        kernels["numba-old"] = old_kernel(OLD_NUMBA_COMMIT)
+    n = disk.n_blades
+    all_threads = numba.config.NUMBA_NUM_THREADS
+    for key, module in kernels.items():
         start = time.perf_counter()
-        nm.solve_numba(rows_all[:1], ts_np[:4] * 1e-3 + 1e-7)
+        module.solve_numba(rows_all[:1], ts_np[:4] * 1e-3 + 1e-7)
         numba_compile = time.perf_counter() - start
-        n = disk.n_blades
         for b in batch_sizes:
             rb = rows_all[:b]
-            variants = [("numba", numba.config.NUMBA_NUM_THREADS)] if "numba" in methods else []
-            if "numba-1t" in methods and b <= args.numba_1t_max_batch:
-                variants.append(("numba-1t", 1))
+            if key == "numba-old":
+                variants = [("numba-old", all_threads)]
+            else:
+                variants = [("numba", all_threads)] if "numba" in methods else []
+                if "numba-1t" in methods and b <= args.numba_1t_max_batch:
+                    variants.append(("numba-1t", 1))
             for name, threads in variants:
                 numba.set_num_threads(threads)
                 best, out, runs = timed(
-                    lambda: nm.solve_numba(rb, ts_np, rtol=NUMBA_RTOL,
-                                           atol=NUMBA_RTOL * _solvers.ATOL_PER_RTOL,
-                                           n_window=n_win), args.repeats, args.repeat_budget)
-                _, feats, acc_, rej, status = out
+                    lambda: module.solve_numba(rb, ts_np, rtol=NUMBA_RTOL,
+                                               atol=NUMBA_RTOL * _solvers.ATOL_PER_RTOL,
+                                               n_window=n_win), args.repeats, args.repeat_budget)
+                xb, _, acc_, rej, status = out
+                feats = nm.features_from_xb(xb, n_win)
                 steps = float(np.mean(acc_ + rej))
                 verdict, worst = accuracy(feats, range(b), refs)
-                mem = ts_np.size * n * 8 + 3 * 8 + 10 * 5 * n * 8 + 5 * n * 8
+                mem = ts_np.size * n * 8 + 3 * 8 + 12 * 5 * n * 8 + 2 * n * 8
                 add(method=name, batch=b, s_case=best / b, steps=steps,
                     us_step=best / b / steps * 1e6, compile=numba_compile, acc=verdict,
                     worst=worst, mem=mem, note=f"{threads} thread(s), {runs} runs"
                     + ("" if not np.any(status) else f", status {np.unique(status)}"))
-            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+            numba.set_num_threads(all_threads)
 
-    # ---------------------------------------------------------------- bladejax (jax)
-    # --quick: a 2-period "transient" has not decayed, so its errors reach the window; the IMEX
-    # transient leg then runs at the window's tolerance instead of the loose one.
-    imex_options = (_solvers.ImexOptions(transient_rtol=_solvers.IMEX_WINDOW_RTOL)
-                    if args.quick else _solvers.ImexOptions())
-    jax_rows = [("tsit5", _solvers.diffrax_solve, _solvers.Tsit5Options()),
-                ("imex", _solvers.imex_solve, imex_options),
-                ("library", _solvers.library_solve, _solvers.LibraryOptions())]
-    ndev = len(jax.devices())
-    for b in batch_sizes:
-        sysb = jax.tree.map(lambda a: a[:b], system_all)
-        todo = [(m, s, o, None) for m, s, o in jax_rows if m in methods]
-        if "imex-ndev" in methods and ndev > 1 and b % ndev == 0:
-            todo.append((f"imex-{ndev}dev", _solvers.imex_solve, imex_options,
-                         jax.devices()))
-        for name, solve, options, devices in todo:
-            if devices is None:
-                fn = _solvers.batched(solve, ts, options, n_window=n_win)
-            else:
-                fn = _solvers.sharded(solve, ts, options, devices, n_window=n_win)
+    # ---------------------------------------------------------------- plain diffrax (baseline)
+    if "tsit5" in methods:
+        for b in batch_sizes:
+            sysb = jax.tree.map(lambda a: a[:b], system_all)
+            fn = _solvers.batched(_solvers.diffrax_solve, ts, _solvers.Tsit5Options(),
+                                  n_window=n_win)
             start = time.perf_counter()
             compiled = fn.lower(sysb).compile()
             compile_s = time.perf_counter() - start
@@ -220,32 +227,29 @@ def main():
                                     args.repeats, args.repeat_budget)
             feats, steps, status = (np.asarray(x) for x in out)
             verdict, worst = accuracy(feats, range(b), refs)
-            mem = jax_memory(compiled, b if devices is None else b // len(devices))
-            add(method=name, batch=b, s_case=best / b, steps=float(steps.mean()),
+            add(method="tsit5", batch=b, s_case=best / b, steps=float(steps.mean()),
                 us_step=best / b / steps.mean() * 1e6, compile=compile_s, acc=verdict,
-                worst=worst, mem=mem, note=f"{runs} runs"
+                worst=worst, mem=jax_memory(compiled, b), note=f"{runs} runs"
                 + ("" if not np.any(status) else f", status!=0 in {int(np.sum(status > 0))}"))
 
     # ---------------------------------------------------------------- bladejax.run_cases
-    if "bladejax" in methods:
-        options = _solvers.solve_options(ts)
-        ndev = len(jax.local_devices())
-        for b in batch_sizes:
-            cases = dict(depths=np.full(b, 1.3e-3), locations=np.full(b, 0.065),
-                         seeds=np.arange(b), blades=np.zeros(b, int))
-
+    lib_rows = [(m, d) for m, d in (("bladejax", args.jax_devices), ("bladejax-1dev", 1))
+                if m in methods]
+    for b in batch_sizes:
+        for name, devices in lib_rows:
             def run():
-                return bladejax.run_cases(disk, options=options, chunk_size=b, progress=False,
-                                          **cases)
+                return _solvers.run_library(disk, np.arange(b), library_options,
+                                            devices=devices)
 
             start = time.perf_counter()
-            run()  # compiles
+            run()  # compiles (or loads from the library's compile cache)
             first = time.perf_counter() - start
             best, out, runs = timed(run, args.repeats, args.repeat_budget)
             feats = np.asarray(out.harmonics)
             steps = np.asarray(out.num_steps, float)
             verdict, worst = accuracy(feats, range(b), refs)
-            add(method="bladejax", batch=b, s_case=best / b, steps=float(steps.mean()),
+            ndev = len(jax.local_devices()) if devices is None else devices
+            add(method=name, batch=b, s_case=best / b, steps=float(steps.mean()),
                 us_step=best / b / steps.mean() * 1e6, compile=first - best, acc=verdict,
                 worst=worst, mem=float("nan"),
                 note=f"run_cases on {ndev} device(s), {runs} runs; compile = first call − best"

@@ -51,8 +51,6 @@ def main():
 
     jax.config.update("jax_enable_x64", True)
     import bladejax as bj
-    from bladejax import _batch, _devices
-    from bladejax._executor import local_cluster
 
     if args.standard:
         args.transient, args.window, args.samples = 50, 16, 256
@@ -61,7 +59,7 @@ def main():
     n = args.cases
     cases = dict(depths=np.full(n, 1.3e-3), locations=np.full(n, 0.065), seeds=np.arange(n),
                  blades=np.zeros(n, int))
-    cores = _devices.local_cores()
+    cores = len(os.sched_getaffinity(0))  # the cores bladejax exposes as devices
     n_chunks = -(-n // args.chunk)
     print(f"bladejax scale benchmark {time.strftime('%Y-%m-%d %H:%M:%S')}; {cores} cores, "
           f"{len(jax.local_devices())} local devices; {n} cases in {n_chunks} chunks of "
@@ -101,7 +99,7 @@ def main():
         w = int(w)
         d = max(1, cores // w) if d == "all" else int(d)
         start = time.perf_counter()
-        client = local_cluster(w, devices_per_worker=d)
+        client = bj.local_cluster(w, devices_per_worker=d)
         client.wait_for_workers(w)
         up = time.perf_counter() - start
         try:
@@ -111,10 +109,10 @@ def main():
                   f"{_identical(out, results.get(d))}", flush=True)
             if (w, d) == (1, 1):
                 overhead["diff"] = (best - rows[0][1]) / n_chunks
-                # Round trip of a chunk's payload without the solve.
-                flat = {"depth": cases["depths"], "location": cases["locations"],
-                        "seed": cases["seeds"], "blade": cases["blades"]}
-                chunk = _batch._chunk_cases(flat, 0, args.chunk, args.chunk)
+                # Round trip of a chunk's payload without the solve: the first chunk's cases
+                # (arrays of chunk length, as run_cases ships them) and its Features.
+                chunk = {"index": np.arange(args.chunk), "n": args.chunk,
+                         **{k: v[: args.chunk] for k, v in cases.items()}}
                 piece = jax.tree.map(lambda a: a[: args.chunk], results[1])
                 client.submit(_noop_chunk, disk, chunk, options, piece, pure=False).result()
                 start = time.perf_counter()

@@ -1,10 +1,12 @@
 """GPU benchmark of the standard case of issue 5 (one prepared script; also runs on a CPU).
 
-Times bladejax on large batches (default 1k, 10k, 100k cases), chunked to bound memory: every
-chunk is one jit(vmap(solve)) call over min(--chunk, B) cases (the last chunk is padded to the
-same size, so there is one compilation per method and chunk size). Prints cases per second and
-the table of bench_cpu.py. The numba DP5 loop (all CPU threads of the host) is timed on --numba-cases cases
-and its per-case time is extrapolated, as the CPU baseline of the ratios.
+Times bladejax on large batches (default 1k, 10k, 100k cases) through its public API:
+`bladejax.run_cases` with `chunk_size=--chunk` (one jitted, vmapped solve per chunk, the last
+padded, split over the local devices), default SolveOptions (`imex`: bladejax.IMEX) or the
+library's explicit route `SolveOptions(solver=diffrax.Tsit5())` at its default tolerances
+(`tsit5`). Prints cases per second and the table of bench_cpu.py. The numba DP5 loop (all CPU
+threads of the host) is timed on --numba-cases cases and its per-case time is extrapolated, as
+the CPU baseline of the ratios.
 
     python benchmarks/gpu.py                                  # on the GPU machine
     python benchmarks/gpu.py --batch-sizes 8,16 --chunk 8     # CPU smoke test
@@ -12,7 +14,8 @@ and its per-case time is extrapolated, as the CPU baseline of the ratios.
 
 Accuracy is checked on the seeds with a cached reference (benchmarks/.cache; carry it along to
 the device machine), as in bench_cpu.py. --budget-s skips a batch size whose projected time
-(from the previous one) would overrun the budget.
+(from the previous one) would overrun the budget. Memory per case is not measured (XLA's memory
+analysis of the chunk program is not part of the public API).
 """
 
 import argparse
@@ -26,21 +29,20 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
+import bladejax  # noqa: E402  (first: on a CPU it exposes every core as a jax device)
+import diffrax  # noqa: E402
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
-import jax.numpy as jnp  # noqa: E402
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
-import bladejax  # noqa: E402
 import _numpy_model as nm  # noqa: E402
 import _reference  # noqa: E402
 import _solvers  # noqa: E402
 from _table import print_table  # noqa: E402
 
-METHODS = {"imex": (_solvers.imex_solve, _solvers.ImexOptions()),
-           "tsit5": (_solvers.diffrax_solve, _solvers.Tsit5Options())}
+METHODS = {"imex": {}, "tsit5": {"solver": diffrax.Tsit5()}}  # SolveOptions keywords
 
 
 def parse():
@@ -76,12 +78,10 @@ def main():
     disk = bladejax.Disk()
     n_tr, n_win = (2, 2) if args.quick else (nm.N_TRANSIENT, nm.N_WINDOW)
     ts_np = nm.standard_times(disk.period, n_tr, n_win)
-    ts = jnp.asarray(ts_np)
     batch_sizes = [int(b) for b in args.batch_sizes.split(",")]
     methods = args.methods.split(",")
     bmax = max(batch_sizes)
-    system_all, rows_all = nm.cases(np.arange(bmax), disk)
-    system_np = jax.tree.map(np.asarray, system_all)
+    _, rows_all = nm.cases(np.arange(min(bmax, args.numba_cases)), disk)
 
     if args.quick:
         refs, ref_label = {}, "none (quick)"
@@ -113,10 +113,10 @@ def main():
         k = min(args.numba_cases, bmax)
         nm.solve_numba(rows_all[:1], ts_np[:4] * 1e-3 + 1e-7)
         t0 = time.perf_counter()
-        _, feats, acc_, rej, status = nm.solve_numba(rows_all[:k], ts_np, rtol=1e-3, atol=1e-6,
-                                                     n_window=n_win)
+        xb, _, acc_, rej, status = nm.solve_numba(rows_all[:k], ts_np, rtol=1e-3, atol=1e-6,
+                                                  n_window=n_win)
         dt = time.perf_counter() - t0
-        verdict, worst = accuracy(feats) if feats is not None else ("n/a", float("nan"))
+        verdict, worst = accuracy(nm.features_from_xb(xb, n_win))
         steps = float(np.mean(acc_ + rej))
         for b in batch_sizes:
             add(method="numba", batch=b, s_case=dt / k, steps=steps, us_step=dt / k / steps * 1e6,
@@ -125,28 +125,11 @@ def main():
                      "extrapolated", per_case_independent=True)
 
     for name in [m for m in methods if m in METHODS]:
-        solve, options = METHODS[name]
+        kw = METHODS[name]
         if args.quick and name == "imex":  # an undecayed 2-period transient: one tolerance
-            options = _solvers.ImexOptions(transient_rtol=_solvers.IMEX_WINDOW_RTOL)
-        fn = _solvers.batched(solve, ts, options, n_window=n_win)
-        compiled_by_size = {}
-
-        def compiled_for(size):
-            """AOT-compiled call for `size` cases (+ compile seconds, memory per case); small
-            sizes are run once untimed (first-call overheads), large ones amortise them."""
-            if size not in compiled_by_size:
-                sys_chunk = jax.tree.map(lambda a: a[:size], system_np)
-                t0 = time.perf_counter()
-                compiled = fn.lower(sys_chunk).compile()
-                compile_s = time.perf_counter() - t0
-                ma = compiled.memory_analysis()
-                mem = (np.nan if ma is None else (ma.argument_size_in_bytes
-                       + ma.output_size_in_bytes + ma.temp_size_in_bytes) / size)
-                if size <= 4096:
-                    jax.block_until_ready(compiled(sys_chunk))
-                compiled_by_size[size] = (compiled, compile_s, mem)
-            return compiled_by_size[size]
-
+            kw = {"solver": bladejax.IMEX(transient_rtol=1e-3)}
+        options = _solvers.standard_options(n_tr, n_win, **kw)
+        compiled = set()
         per_case = None
         for b in batch_sizes:
             chunk = min(args.chunk, b)
@@ -156,28 +139,24 @@ def main():
                 print(f"  {name:6s} B={b}: skipped, projected {per_case * n_chunks * chunk:.0f} s "
                       f"> {left:.0f} s left of --budget-s", flush=True)
                 continue
-            compiled, compile_s, mem = compiled_for(chunk)
-            feats_all, steps_all, status_all = [], [], []
+            compile_s = 0.0
+            if chunk not in compiled:  # compile (small sizes: also first-call overheads)
+                t0 = time.perf_counter()
+                _solvers.run_library(disk, np.arange(chunk), options, chunk_size=chunk)
+                compile_s = time.perf_counter() - t0
+                compiled.add(chunk)
             t0 = time.perf_counter()
-            for c in range(n_chunks):
-                idx = np.arange(c * chunk, (c + 1) * chunk) % b  # the last chunk is padded
-                sysc = jax.tree.map(lambda a: a[idx], system_np)  # host-side gather
-                feats, steps, status = jax.block_until_ready(compiled(sysc))
-                valid = np.arange(chunk) < min(chunk, b - c * chunk)
-                feats_all.append(np.asarray(feats)[valid])
-                steps_all.append(np.asarray(steps)[valid])
-                status_all.append(np.asarray(status)[valid])
+            out = _solvers.run_library(disk, np.arange(b), options, chunk_size=chunk)
             dt = time.perf_counter() - t0
             per_case = dt / (n_chunks * chunk)  # cost per computed case, padding included
-            feats = np.concatenate(feats_all)
-            steps = np.concatenate(steps_all)
-            status = np.concatenate(status_all)
-            verdict, worst = accuracy(feats)
+            steps, status = np.asarray(out.num_steps), np.asarray(out.status)
+            verdict, worst = accuracy(np.asarray(out.harmonics))
             bad = int(np.sum(status != 0))
             add(method=name, batch=b, s_case=dt / b, steps=float(steps.mean()),
                 us_step=dt / b / steps.mean() * 1e6, compile=compile_s, acc=verdict, worst=worst,
-                mem=mem, note=f"{n_chunks} chunk(s) of {chunk}, {dt:.1f} s"
-                + (f", {bad} cases status != 0" if bad else ""))
+                mem=float("nan"), note=f"{n_chunks} chunk(s) of {chunk}, {dt:.1f} s; accepted "
+                "steps; compile = first chunk-size call" + (f", {bad} cases status != 0" if bad
+                                                            else ""))
     print_table(rows)
     print(f"\ntotal {time.perf_counter() - start_all:.0f} s")
     if args.json:

@@ -4,14 +4,15 @@ The grid is depths × locations × seeds (10 × 10 × cases/100 by default, plus
 reference per seed), the standard case's sizes (50 + 16 periods, 256 samples per period), default
 SolveOptions (IMEX), with checkpoints, then saved as netCDF — the whole path a user runs. Printed:
 the process's peak resident memory (ru_maxrss, and VmRSS sampled every 0.5 s to show it does not
-grow with the number of chunks), XLA's memory analysis of one chunk (arguments + outputs +
-temporaries, per device), the time and cases per second.
+grow with the number of chunks), the time and cases per second. (XLA's memory analysis of one
+chunk's program, printed by earlier versions, needs the library's private chunk program; it is
+not measured here.)
 
     python benchmarks/memory.py                           # 10,000 cases, chunks of 256
     python benchmarks/memory.py --cases 400 --quick       # smoke run (2 + 2 periods)
 
-Host devices: --jax-devices (default: the cores) sets XLA_FLAGS before jax starts, as the
-command line does.
+Devices: the library's default (every core, exposed by `import bladejax`), or --jax-devices n
+(passed as `devices=n` to `bladejax.sweep`).
 """
 
 import argparse
@@ -23,15 +24,13 @@ import tempfile
 import threading
 import time
 
-import _host_devices  # before jax starts
-
 
 def _parse():
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--cases", type=int, default=10_000, help="cracked cases (a multiple of 100)")
     p.add_argument("--chunk-size", type=int, default=256)
-    p.add_argument("--jax-devices", type=int, default=len(os.sched_getaffinity(0)))
+    p.add_argument("--jax-devices", type=int, default=None)
     p.add_argument("--quick", action="store_true", help="2 + 2 periods at 64 samples/period")
     p.add_argument("--limit-gb", type=float, default=4.0, help="the budget checked (GB)")
     p.add_argument("--json", default=None)
@@ -39,18 +38,13 @@ def _parse():
 
 
 ARGS = _parse() if __name__ == "__main__" else None
-if ARGS is not None:
-    _host_devices.expose(ARGS.jax_devices)
 
+import bladejax  # noqa: E402  (first: it exposes every core as a jax device)
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_platforms", "cpu")
-import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-
-import bladejax  # noqa: E402
-from bladejax import _batch  # noqa: E402
 
 
 def _rss_bytes():
@@ -75,22 +69,6 @@ class Sampler(threading.Thread):
             time.sleep(self.every)
 
 
-def chunk_memory(disk, options, width, devices):
-    """XLA's memory analysis of one chunk's compiled program, per device (bytes)."""
-    dtype = jnp.result_type(float)
-    args = (disk, jnp.full(width, 1e-3, dtype), jnp.full(width, 0.05, dtype),
-            jnp.arange(width), jnp.zeros(width, int), jnp.zeros((5, disk.n_blades), dtype),
-            float(disk.period), options)
-    if len(devices) > 1:
-        lowered = _batch._sharded.lower(*args, tuple(devices), False)
-    else:
-        lowered = _batch._vmapped_features.lower(*args, None, None)
-    ma = lowered.compile().compiled.memory_analysis()
-    if ma is None:
-        return float("nan")
-    return ma.argument_size_in_bytes + ma.output_size_in_bytes + ma.temp_size_in_bytes
-
-
 def main():
     args = ARGS
     if args.cases % 100:
@@ -98,20 +76,14 @@ def main():
     disk = bladejax.Disk()
     sizes = (dict(transient_periods=2, window_periods=2, samples_per_period=64) if args.quick
              else dict(transient_periods=50, window_periods=16, samples_per_period=256))
-    options = bladejax.SolveOptions(**sizes)
     depths = np.linspace(0.2e-3, 2.0e-3, 10)
     locations = np.linspace(0.015, 0.095, 10)
     seeds = np.arange(args.cases // 100)
-    devices = jax.local_devices()
+    devices = jax.local_devices()[: args.jax_devices]
     n_total = args.cases + seeds.size
     print(f"bladejax memory benchmark {time.strftime('%Y-%m-%d %H:%M:%S')}: {args.cases} cracked "
           f"+ {seeds.size} reference cases, chunks of {args.chunk_size}, {len(devices)} "
           f"device(s), sizes {sizes}", flush=True)
-    width = max(args.chunk_size, _batch.MIN_WIDTH * len(devices))
-    per_device = chunk_memory(disk, options, width, devices)
-    print(f"XLA memory analysis of one chunk: {per_device / 1e6:.1f} MB per device "
-          f"({per_device * len(devices) / width / 1e6:.3f} MB per case)", flush=True)
-
     rss_start = _rss_bytes()
     sampler = Sampler()
     sampler.start()
@@ -119,7 +91,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         result = bladejax.sweep(disk, depths=depths, locations=locations, seeds=seeds,
                                 chunk_size=args.chunk_size, checkpoint_dir=os.path.join(tmp, "c"),
-                                progress=True, **sizes)
+                                progress=True, devices=args.jax_devices, **sizes)
         seconds = time.perf_counter() - start
         result.save(os.path.join(tmp, "sweep.nc"))
         file_mb = os.path.getsize(os.path.join(tmp, "sweep.nc")) / 1e6
@@ -133,7 +105,7 @@ def main():
     row = dict(cases=n_total, chunk_size=args.chunk_size, devices=len(devices),
                seconds=seconds, cases_per_s=n_total / seconds, peak_rss_gb=peak / 1e9,
                rss_before_gb=rss_start / 1e9, rss_first_quarter_gb=q1 / 1e9,
-               rss_last_quarter_gb=q4 / 1e9, chunk_mb_per_device=per_device / 1e6,
+               rss_last_quarter_gb=q4 / 1e9,
                results_file_mb=file_mb, failed=failed, sizes=sizes)
     print(f"{n_total} cases in {seconds:.1f} s ({n_total / seconds:.2f} cases/s), failed {failed}")
     print(f"peak RSS {peak / 1e9:.3f} GB (before the sweep {rss_start / 1e9:.3f} GB; max over the "

@@ -15,13 +15,13 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
+import bladejax  # noqa: E402  (first: it exposes every core as a jax device)
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-import bladejax  # noqa: E402
 import _numpy_model as nm  # noqa: E402
 import _reference  # noqa: E402
 import _solvers  # noqa: E402
@@ -59,23 +59,23 @@ def main():
             feats, steps, status = jax.block_until_ready(f(system))
             report("tsit5", f"rtol {rtol:g}", np.asarray(feats), refs, steps, status,
                    time.perf_counter() - start)
-    if "imex" in methods:
-        grid = [(r1, r2) for r1 in (3e-2,) for r2 in (3e-3, 2e-3, 1.5e-3, 1e-3)]
-        grid += [(1e-1, 1.5e-3), (1e-2, 1.5e-3), (r := 3e-3, r), (2e-3, 2e-3), (1e-3, 1e-3)]
+    if "imex" in methods:  # the library's solver, through bladejax.run_cases (accepted steps)
+        grid = [(r1, r2) for r1 in (3e-2, 1e-2) for r2 in (3e-3, 2e-3, 1.5e-3, 1e-3)]
+        grid += [(1e-1, 1.5e-3), (r := 3e-3, r), (2e-3, 2e-3), (1e-3, 1e-3)]
         for r1, r2 in grid:
-            f = _solvers.batched(_solvers.imex_solve, ts,
-                                 _solvers.ImexOptions(transient_rtol=r1, window_rtol=r2))
+            options = _solvers.standard_options(solver=bladejax.IMEX(transient_rtol=r1),
+                                                rtol=r2, atol=r2 * _solvers.ATOL_PER_RTOL)
             start = time.perf_counter()
-            feats, steps, status = jax.block_until_ready(f(system))
-            report("imex", f"transient {r1:g} window {r2:g}", np.asarray(feats), refs, steps,
-                   status, time.perf_counter() - start)
+            out = _solvers.run_library(bladejax.Disk(), seeds, options)
+            report("imex", f"transient {r1:g} window {r2:g}", np.asarray(out.harmonics), refs,
+                   out.num_steps, out.status, time.perf_counter() - start)
     if "numba" in methods:
         nm.solve_numba(rows[:1], ts_np[:3] * 1e-3 + 1e-6)  # compile
         for rtol in (1e-2, 1e-3, 1e-4, 1e-5):
             start = time.perf_counter()
-            _, feats, acc, rej, status = nm.solve_numba(rows, ts_np, rtol=rtol,
-                                                        atol=rtol * _solvers.ATOL_PER_RTOL)
-            report("numba", f"rtol {rtol:g}", feats, refs, acc + rej, status,
+            xb, _, acc, rej, status = nm.solve_numba(rows, ts_np, rtol=rtol,
+                                                     atol=rtol * _solvers.ATOL_PER_RTOL)
+            report("numba", f"rtol {rtol:g}", nm.features_from_xb(xb), refs, acc + rej, status,
                    time.perf_counter() - start)
     sseeds = [int(s) for s in args.scipy_seeds.split(",")]
     for method in ("RK45", "DOP853"):
