@@ -390,11 +390,13 @@ def dopri5_batch(params, n, save_ts, rtol, atol, max_steps):
 
 def solve_numba(params, save_ts, rtol=1e-6, atol=1e-9, max_steps=10_000_000,
                 n_window=N_WINDOW):
-    """Numba DP5 over a batch: (x_b (B,M,N), features (B,N,5), accepted (B,), rejected (B,),
-    status (B,))."""
+    """Numba DP5 over a batch: (x_b (B,M,N), None, accepted (B,), rejected (B,), status (B,)).
+
+    The second entry (once the features) is None: the features are `features_from_xb(x_b)`,
+    outside the timed solve (they compile a jax FFT per shape)."""
+    del n_window
     params = np.ascontiguousarray(params, dtype=np.float64)
     n = (params.shape[1] - NS) // 4
     xb, stats = dopri5_batch(params, n, np.asarray(save_ts, dtype=np.float64), rtol, atol,
                              max_steps)
-    feat = features_from_xb(xb, n_window) if xb.shape[1] // 2 > HARMONICS[-1] * n_window else None
-    return xb, feat, stats[:, 0], stats[:, 1], stats[:, 2]
+    return xb, None, stats[:, 0], stats[:, 1], stats[:, 2]

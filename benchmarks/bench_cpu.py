@@ -166,6 +166,7 @@ def main():
           f"gap smoothing {disk.gap_law.smoothing:g} m)", flush=True)
 
     rows = []  # dicts: method, batch, s_case, steps, us_step, compile, acc, worst, mem, note
+    kept = {}  # (method, batch): features, to check again against references cached meanwhile
 
     def add(**row):
         rows.append(row)
@@ -207,6 +208,7 @@ def main():
                 feats = nm.features_from_xb(xb, n_win)
                 steps = float(np.mean(acc_ + rej))
                 verdict, worst = accuracy(feats, range(b), refs)
+                kept[(name, b)] = feats
                 mem = ts_np.size * n * 8 + 3 * 8 + 12 * 5 * n * 8 + 2 * n * 8
                 add(method=name, batch=b, s_case=best / b, steps=steps,
                     us_step=best / b / steps * 1e6, compile=numba_compile, acc=verdict,
@@ -227,6 +229,7 @@ def main():
                                     args.repeats, args.repeat_budget)
             feats, steps, status = (np.asarray(x) for x in out)
             verdict, worst = accuracy(feats, range(b), refs)
+            kept[("tsit5", b)] = feats
             add(method="tsit5", batch=b, s_case=best / b, steps=float(steps.mean()),
                 us_step=best / b / steps.mean() * 1e6, compile=compile_s, acc=verdict,
                 worst=worst, mem=jax_memory(compiled, b), note=f"{runs} runs"
@@ -248,6 +251,7 @@ def main():
             feats = np.asarray(out.harmonics)
             steps = np.asarray(out.num_steps, float)
             verdict, worst = accuracy(feats, range(b), refs)
+            kept[(name, b)] = feats
             ndev = len(jax.local_devices()) if devices is None else devices
             add(method=name, batch=b, s_case=best / b, steps=float(steps.mean()),
                 us_step=best / b / steps.mean() * 1e6, compile=first - best, acc=verdict,
@@ -271,6 +275,8 @@ def main():
             steps.append(nfev / SCIPY_STAGES[method])
             feats.append(nm.features_from_xb(xb, n_win))
         verdict, worst = accuracy(feats, range(k), refs)
+        for b in batch_sizes:
+            kept[(method.lower(), b)] = feats
         # Memory: tracemalloc peak of one case (same save times, a 1-period horizon).
         tracemalloc.start()
         nm.solve_scipy(rows_all[0], np.linspace(0, disk.period, ts_np.size), method, rtol,
@@ -284,6 +290,17 @@ def main():
                 mem=mem, note=(f"timed on {k} case(s), 1 run each; per-case time "
                                f"extrapolated to B={b}" if b > k else f"{k} case(s), 1 run"))
 
+    if not args.quick:  # references computed while this ran (_reference.py) count too
+        cached = _reference.cached_seeds(upto=bmax)
+        if set(cached) - set(refs):
+            refs = dict(zip(cached, _reference.load(cached, compute=False)))
+            ref_label = (f"scipy DOP853 rtol {_reference.RTOL:g} atol {_reference.ATOL:g}, "
+                         f"seeds {cached}")
+            print(f"accuracy re-checked against the references now cached: {ref_label}")
+            for r in rows:
+                if (r["method"], r["batch"]) in kept:
+                    f = kept[(r["method"], r["batch"])]
+                    r["acc"], r["worst"] = accuracy(f, range(len(f)), refs)
     print_table(rows)
     if args.json:
         with open(args.json, "w") as fh:
