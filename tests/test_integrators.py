@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import bladejax
+from bladejax import _dynamics as dynamics
 from bladejax import _integrators as integrators
 from helpers import SOFT
 
@@ -52,11 +53,11 @@ def test_split_adds_up_to_equations_of_motion(implicit_slider):
     for k in range(4):
         y = _random_state(k)
         full = bladejax.equations_of_motion(0.37 * k, y, system)
-        split = (integrators.explicit_rhs(0.37 * k, y, system, implicit_slider)
-                 + integrators.implicit_rhs(0.37 * k, y, system, implicit_slider))
+        split = (dynamics.explicit_rhs(0.37 * k, y, system, implicit_slider)
+                 + dynamics.implicit_rhs(0.37 * k, y, system, implicit_slider))
         np.testing.assert_allclose(split, full, rtol=1e-12, atol=1e-12 * float(jnp.max(
             jnp.abs(full))))
-        stiff = integrators.implicit_rhs(0.0, y, system, implicit_slider)
+        stiff = dynamics.implicit_rhs(0.0, y, system, implicit_slider)
         assert np.all(np.asarray(stiff)[[0, 1, 3]] == 0.0)  # only v_t (and w) rows are stiff
 
 
@@ -67,7 +68,8 @@ def test_jenkins_fast_path_matches_the_law():
         y = _random_state(10 + k)
         d = y[1] - jnp.roll(y[1], -1)
         d_dot = y[3] - jnp.roll(y[3], -1)
-        rate, drate = integrators._slider_rate_jvp(d, d_dot, y[4], system)
+        rate, drate = law.slider_rate(d, d_dot, y[4], system.shroud_stiffness,
+                                      system.shroud_limit)
         ref, dref = jax.jvp(lambda w: law.force(d, d_dot, w, system.shroud_stiffness,
                                                 system.shroud_limit)[1], (y[4],),
                             (jnp.ones_like(y[4]),))
@@ -75,24 +77,29 @@ def test_jenkins_fast_path_matches_the_law():
         np.testing.assert_allclose(drate, dref, rtol=1e-13, atol=1e-300)
 
 
-@pytest.mark.parametrize("name", ["KENCARP3", "KENCARP4", "KENCARP5"])
-def test_tableaux_are_diffrax_kencarp(name):
-    ours = getattr(integrators, name)
-    explicit, implicit = getattr(diffrax, name.title().replace("carp", "Carp")).tableau.tableaus
-    s = len(ours.b)
+def test_tableau_is_diffrax_kencarp4_and_has_order_3_in_both_parts():
+    """The tableau is read from diffrax (not copied); assembled into the square additive form
+    it satisfies the coupled order conditions up to order 3 and its ESDIRK diagonal is γ."""
+    ours = integrators.KENCARP4
+    explicit, implicit = diffrax.KenCarp4.tableau.tableaus
     ae, ai = np.asarray(ours.a_explicit), np.asarray(ours.a_implicit)
-    for i in range(1, s):
-        np.testing.assert_allclose(ae[i, :i], explicit.a_lower[i - 1], rtol=1e-15)
-        np.testing.assert_allclose(ai[i, :i], implicit.a_lower[i - 1], rtol=1e-15)
-        assert ai[i, i] == implicit.a_diagonal[i]
-    np.testing.assert_allclose(ours.b, explicit.b_sol, rtol=1e-15)
-    np.testing.assert_allclose(ours.b_error, explicit.b_error, rtol=1e-15, atol=1e-17)
-    np.testing.assert_allclose(ours.c[1:], explicit.c, rtol=1e-15)
-    # Order conditions up to 2 for both parts, coupled: Σb = 1, Σb·c = ½.
+    b, c = np.asarray(ours.b), np.asarray(ours.c)
+    for i in range(1, len(b)):
+        assert np.array_equal(ae[i, :i], explicit.a_lower[i - 1])
+        assert np.array_equal(ai[i, :i], implicit.a_lower[i - 1])
+        assert ai[i, i] == ours.gamma == implicit.a_diagonal[i]
+    assert np.array_equal(b, explicit.b_sol) and np.array_equal(ours.b_error, explicit.b_error)
+    assert np.all(np.triu(ae) == 0) and np.all(np.triu(ai, 1) == 0) and ai[0, 0] == 0
     for a in (ae, ai):
-        np.testing.assert_allclose(a.sum(axis=1), ours.c, atol=1e-14)
-    np.testing.assert_allclose(np.sum(ours.b), 1.0, atol=1e-14)
-    np.testing.assert_allclose(np.dot(ours.b, ours.c), 0.5, atol=1e-14)
+        np.testing.assert_allclose(a.sum(axis=1), c, atol=1e-14)
+    np.testing.assert_allclose(b.sum(), 1.0, atol=1e-14)
+    np.testing.assert_allclose(b @ c, 1 / 2, atol=1e-14)
+    np.testing.assert_allclose(b @ c**2, 1 / 3, atol=1e-14)
+    for a1 in (ae, ai):  # coupled: Σ b_i a_ij c_j = 1/6 for every pairing of the two parts
+        np.testing.assert_allclose(b @ a1 @ c, 1 / 6, atol=1e-14)
+    # the embedded method (b - b_error) is of order 2 at least
+    b_hat = b - np.asarray(ours.b_error)
+    np.testing.assert_allclose([b_hat.sum(), b_hat @ c], [1.0, 0.5], atol=1e-14)
 
 
 @pytest.mark.slow  # the full standard case; the default run checks a reduced one (test_accuracy)
@@ -235,7 +242,8 @@ def test_bad_imex_settings_name_the_value(kwargs, message):
 
 def test_solve_options_defaults_follow_the_solver():
     imex = bladejax.SolveOptions()
-    assert isinstance(imex.solver, bladejax.IMEX) and (imex.rtol, imex.atol) == (1e-3, 1e-6)
+    assert isinstance(imex.solver, bladejax.IMEX) and (imex.rtol, imex.atol) == (3e-4, 3e-7)
+    assert imex.solver.transient_rtol == 1e-3
     tsit5 = bladejax.SolveOptions(solver=diffrax.Tsit5())
     assert (tsit5.rtol, tsit5.atol) == (1e-6, 1e-9)
     assert bladejax.SolveOptions(rtol=1e-4).rtol == 1e-4

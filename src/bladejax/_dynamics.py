@@ -152,18 +152,56 @@ def forces(t: ArrayLike, y: Float[Array, "5 blades"], system: BladedDiskSystem) 
     )
 
 
+# The split of the equations of motion into a non-stiff and a stiff part, f = f_E + f_I, for
+# the IMEX integrator (_integrators.py): f_I holds the tenon friction (row v_t: its regularised
+# law is the stiff term, a damper of rate μN/(v_s·m_t) while a tenon sticks) and, optionally, the
+# shroud slider rate (row w); f_E everything else. `equations_of_motion` is their sum, so the
+# model is written once.
+
+
+def shroud_kinematics(y: Float[Array, "5 blades"]) -> tuple[Array, Array]:
+    """Relative displacement d_i = x_b,i − x_b,i+1 (m) and velocity ḋ_i (m/s) of each shroud."""
+    return y[1] - jnp.roll(y[1], -1), y[3] - jnp.roll(y[3], -1)
+
+
+def _slider_rate(y, system: BladedDiskSystem) -> Array:
+    d, d_dot = shroud_kinematics(y)
+    return system.shroud_law.slider_rate(d, d_dot, y[4], system.shroud_stiffness,
+                                         system.shroud_limit)[0]
+
+
+def explicit_rhs(t: ArrayLike, y: Float[Array, "5 blades"], system: BladedDiskSystem,
+                 implicit_slider: bool = False) -> Float[Array, "5 blades"]:
+    """Non-stiff part f_E of the equations of motion: everything but the tenon friction (and
+    the slider rate, if `implicit_slider`)."""
+    f = forces(t, y, system)  # the friction and slider rate it computes are dead code under jit
+    tenon_acc = (f.trunk - f.tenon_support + f.gap_left - f.gap_right) / system.tenon_mass
+    blade_acc = (f.airflow - f.trunk - f.shroud + jnp.roll(f.shroud, 1)) / system.blade_mass
+    w_rate = jnp.zeros_like(y[4]) if implicit_slider else _slider_rate(y, system)
+    return jnp.stack([y[2], y[3], tenon_acc, blade_acc, w_rate])
+
+
+def implicit_rhs(t: ArrayLike, y: Float[Array, "5 blades"], system: BladedDiskSystem,
+                 implicit_slider: bool = False) -> Float[Array, "5 blades"]:
+    """Stiff part f_I: −F_t(v_t)/m_t in the v_t row and, if `implicit_slider`, the slider rate
+    ẇ in the w row; zero elsewhere."""
+    del t
+    zero = jnp.zeros_like(y[0])
+    friction = -system.tenon_law.force(y[2], system.tenon_limit) / system.tenon_mass
+    w_rate = _slider_rate(y, system) if implicit_slider else zero
+    return jnp.stack([zero, zero, friction, zero, w_rate])
+
+
 def equations_of_motion(t: ArrayLike, y: Float[Array, "5 blades"],
                         system: BladedDiskSystem) -> Float[Array, "5 blades"]:
     """Right-hand side dy/dt of the disk (MODEL.md §6); pure, jittable, vmappable.
 
     Tenon i: m_t ẍ_t = −c_t ẋ_t − k_t x_t + [k_i(t)(x_b − x_t) + c_b(ẋ_b − ẋ_t)] + F_L − F_R − F_t
     Trunk i: m_b ẍ_b = F_i(t) − [k_i(t)(x_b − x_t) + c_b(ẋ_b − ẋ_t)] − P_i + P_{i−1}
+
+    Built as `explicit_rhs + implicit_rhs`, the split the IMEX solver integrates.
     """
-    f = forces(t, y, system)
-    tenon_acc = (f.trunk - f.tenon_support + f.gap_left - f.gap_right - f.tenon_friction)
-    blade_acc = f.airflow - f.trunk - f.shroud + jnp.roll(f.shroud, 1)
-    return jnp.stack([y[2], y[3], tenon_acc / system.tenon_mass, blade_acc / system.blade_mass,
-                      f.slider_rate])
+    return explicit_rhs(t, y, system) + implicit_rhs(t, y, system)
 
 
 def power_balance(t: ArrayLike, y: Float[Array, "5 blades"],

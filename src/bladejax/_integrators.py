@@ -28,6 +28,7 @@ docs/regularisation.md).
 
 from typing import NamedTuple
 
+import diffrax as dfx
 import equinox as eqx
 import equinox.internal as eqxi
 import jax
@@ -35,7 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
-from ._dynamics import BladedDiskSystem, forces
+from ._dynamics import BladedDiskSystem, explicit_rhs, implicit_rhs, shroud_kinematics
 from ._validate import boolean, host_bool, host_float, host_int, integer, real
 
 XT, XB, VT, VB, W = range(5)  # rows of the state (see _dynamics.STATE_ROWS)
@@ -55,134 +56,24 @@ class ARKTableau(NamedTuple):
     order: int
 
 
-def _tableau(a_explicit, a_implicit, b, b_hat, c, gamma, order):
-    s = len(b)
-
-    def square(rows):
-        a = np.zeros((s, s))
-        for i, row in enumerate(rows, start=1):
-            a[i, :len(row)] = row
-        return a
-
-    ae, ai = square(a_explicit), square(a_implicit)
-    ai[np.arange(1, s), np.arange(1, s)] = gamma
-    b, b_hat = np.asarray(b, float), np.asarray(b_hat, float)
-    tup = lambda x: tuple(map(tuple, x)) if np.ndim(x) == 2 else tuple(x)  # noqa: E731
-    return ARKTableau(tup(ae), tup(ai), tup(b), tup(b - b_hat), tup(np.concatenate([[0.0], c])),
-                      float(gamma), order)
-
-
-_G3 = 1767732205903 / 4055673282236
-_B3 = [1471266399579 / 7840856788654, -4482444167858 / 7529755066697,
-       11266239266428 / 11593286722821, _G3]
-#: Kennedy & Carpenter ARK3(2)4L[2]SA (diffrax.KenCarp3): 4 stages, order 3(2).
-KENCARP3 = _tableau(
-    a_explicit=[[2 * _G3],
-                [5535828885825 / 10492691773637, 788022342437 / 10882634858940],
-                [6485989280629 / 16251701735622, -4246266847089 / 9704473918619,
-                 10755448449292 / 10357097424841]],
-    a_implicit=[[_G3], [2746238789719 / 10658868560708, -640167445237 / 6845629431997],
-                _B3[:-1]],
-    b=_B3,
-    b_hat=[2756255671327 / 12835298489170, -10771552573575 / 22201958757719,
-           9247589265047 / 10645013368117, 2193209047091 / 5459859503100],
-    c=[2 * _G3, 3 / 5, 1.0], gamma=_G3, order=3)
-
-_B4 = [82889 / 524892, 0, 15625 / 83664, 69875 / 102672, -2260 / 8211, 0.25]
-#: Kennedy & Carpenter ARK4(3)6L[2]SA (diffrax.KenCarp4): 6 stages, order 4(3). The default.
-KENCARP4 = _tableau(
-    a_explicit=[[0.5], [13861 / 62500, 6889 / 62500],
-                [-116923316275 / 2393684061468, -2731218467317 / 15368042101831,
-                 9408046702089 / 11113171139209],
-                [-451086348788 / 2902428689909, -2682348792572 / 7519795681897,
-                 12662868775082 / 11960479115383, 3355817975965 / 11060851509271],
-                [647845179188 / 3216320057751, 73281519250 / 8382639484533,
-                 552539513391 / 3454668386233, 3354512671639 / 8306763924573, 4040 / 17871]],
-    a_implicit=[[0.25], [8611 / 62500, -1743 / 31250],
-                [5012029 / 34652500, -654441 / 2922500, 174375 / 388108],
-                [15267082809 / 155376265600, -71443401 / 120774400, 730878875 / 902184768,
-                 2285395 / 8070912],
-                _B4[:-1]],
-    b=_B4,
-    b_hat=[4586570599 / 29645900160, 0, 178811875 / 945068544, 814220225 / 1159782912,
-           -3700637 / 11593932, 61727 / 225920],
-    c=[0.5, 83 / 250, 31 / 50, 17 / 20, 1.0], gamma=0.25, order=4)
-
-_B5 = [-872700587467 / 9133579230613, 0, 0, 22348218063261 / 9555858737531,
-       -1143369518992 / 8141816002931, -39379526789629 / 19018526304540,
-       32727382324388 / 42900044865799, 41 / 200]
-#: Kennedy & Carpenter ARK5(4)8L[2]SA (diffrax.KenCarp5): 8 stages, order 5(4).
-KENCARP5 = _tableau(
-    a_explicit=[[41 / 100], [367902744464 / 2072280473677, 677623207551 / 8224143866563],
-                [1268023523408 / 10340822734521, 0, 1029933939417 / 13636558850479],
-                [14463281900351 / 6315353703477, 0, 66114435211212 / 5879490589093,
-                 -54053170152839 / 4284798021562],
-                [14090043504691 / 34967701212078, 0, 15191511035443 / 11219624916014,
-                 -18461159152457 / 12425892160975, -281667163811 / 9011619295870],
-                [19230459214898 / 13134317526959, 0, 21275331358303 / 2942455364971,
-                 -38145345988419 / 4862620318723, -1 / 8, -1 / 8],
-                [-19977161125411 / 11928030595625, 0, -40795976796054 / 6384907823539,
-                 177454434618887 / 12078138498510, 782672205425 / 8267701900261,
-                 -69563011059811 / 9646580694205, 7356628210526 / 4942186776405]],
-    a_implicit=[[41 / 200], [41 / 400, -567603406766 / 11931857230679],
-                [683785636431 / 9252920307686, 0, -110385047103 / 1367015193373],
-                [3016520224154 / 10081342136671, 0, 30586259806659 / 12414158314087,
-                 -22760509404356 / 11113319521817],
-                [218866479029 / 1489978393911, 0, 638256894668 / 5436446318841,
-                 -1179710474555 / 5321154724896, -60928119172 / 8023461067671],
-                [1020004230633 / 5715676835656, 0, 25762820946817 / 25263940353407,
-                 -2161375909145 / 9755907335909, -211217309593 / 5846859502534,
-                 -4269925059573 / 7827059040719],
-                _B5[:-1]],
-    b=_B5,
-    b_hat=[-975461918565 / 9796059967033, 0, 0, 78070527104295 / 32432590147079,
-           -548382580838 / 3424219808633, -33438840321285 / 15594753105479,
-           3629800801594 / 4656183773603, 4035322873751 / 18575991585200],
-    c=[41 / 100, 2935347310677 / 11292855782101, 1426016391358 / 7196633302097, 92 / 100,
-       24 / 100, 3 / 5, 1.0], gamma=41 / 200, order=5)
+def _from_diffrax(method, order: int) -> ARKTableau:
+    """The additive tableau of a diffrax Kennedy–Carpenter method, read from diffrax itself
+    (its explicit and ESDIRK Butcher tableaux share b, b̂ and c), as Python floats."""
+    explicit, implicit = method.tableau.tableaus
+    s = len(explicit.b_sol)
+    ae, ai = np.zeros((s, s)), np.zeros((s, s))
+    for i in range(1, s):
+        ae[i, :i] = explicit.a_lower[i - 1]
+        ai[i, :i] = implicit.a_lower[i - 1]
+        ai[i, i] = implicit.a_diagonal[i]
+    rows = lambda a: tuple(tuple(float(x) for x in row) for row in a)  # noqa: E731
+    flat = lambda v: tuple(float(x) for x in v)  # noqa: E731
+    return ARKTableau(rows(ae), rows(ai), flat(explicit.b_sol), flat(explicit.b_error),
+                      (0.0,) + flat(explicit.c), float(implicit.a_diagonal[1]), order)
 
 
-# ----------------------------------------------------------------------------------------------
-# The split right-hand side: f = f_E + f_I, f_I nonzero only in the rows v_t (friction) and w.
-
-
-def explicit_rhs(t, y, system: BladedDiskSystem, implicit_slider: bool = True):
-    """Non-stiff part f_E of `equations_of_motion`: everything but the tenon friction (and the
-    slider rate, if `implicit_slider`). f_E + f_I equals `equations_of_motion` (tested)."""
-    f = forces(t, y, system)  # the friction and slider rate it computes are dead code under jit
-    tenon_acc = (f.trunk - f.tenon_support + f.gap_left - f.gap_right) / system.tenon_mass
-    blade_acc = (f.airflow - f.trunk - f.shroud + jnp.roll(f.shroud, 1)) / system.blade_mass
-    w_rate = jnp.zeros_like(y[W]) if implicit_slider else _slider_rate(y, y[W], system)
-    return jnp.stack([y[VT], y[VB], tenon_acc, blade_acc, w_rate])
-
-
-def _friction_rate(v, system):
-    """Tenon acceleration due to friction alone, −F_t(v)/m_t (m/s²)."""
-    return -system.tenon_law.force(v, system.tenon_limit) / system.tenon_mass
-
-
-def _shroud_kinematics(y):
-    return y[XB] - jnp.roll(y[XB], -1), y[VB] - jnp.roll(y[VB], -1)
-
-
-def _slider_rate_jvp(d, d_dot, w, system):
-    """Slider rate ẇ(d, ḋ, w) of the shroud law and its derivative ∂ẇ/∂w (diagonal): the law's
-    own `slider_rate` (a Jenkins element with a whole-number exponent in closed form)."""
-    return system.shroud_law.slider_rate(d, d_dot, w, system.shroud_stiffness,
-                                         system.shroud_limit)
-
-
-def _slider_rate(y, w, system):
-    d, d_dot = _shroud_kinematics(y)
-    return _slider_rate_jvp(d, d_dot, w, system)[0]
-
-
-def implicit_rhs(t, y, system: BladedDiskSystem, implicit_slider: bool = True):
-    """Stiff part f_I: −F_t(v_t)/m_t in the v_t row and, if `implicit_slider`, ẇ in the w row."""
-    del t
-    zero = jnp.zeros_like(y[XT])
-    w_rate = _slider_rate(y, y[W], system) if implicit_slider else zero
-    return jnp.stack([zero, zero, _friction_rate(y[VT], system), zero, w_rate])
+#: Kennedy & Carpenter ARK4(3)6L[2]SA (`diffrax.KenCarp4`): 6 stages, order 4(3).
+KENCARP4 = _from_diffrax(dfx.KenCarp4, 4)
 
 
 def _newton_friction(base, guess, hg, system, iterations):
@@ -210,11 +101,12 @@ def _newton_slider(y, base, guess, hg, system, iterations):
     """Solve w = base + hg·ẇ(d, ḋ, w) per shroud contact, d and ḋ from the stage `y` (Newton;
     for the Jenkins element g(w) is increasing and concave, so Newton converges monotonically
     after its first step). Returns (w, size of the last Newton correction)."""
-    d, d_dot = _shroud_kinematics(y)
+    d, d_dot = shroud_kinematics(y)
     w = guess
     step = jnp.zeros_like(w)
     for _ in range(iterations):
-        r, dr = _slider_rate_jvp(d, d_dot, w, system)
+        r, dr = system.shroud_law.slider_rate(d, d_dot, w, system.shroud_stiffness,
+                                              system.shroud_limit)
         g = w - base - hg * r
         den = 1.0 - hg * dr
         step = -g / jnp.where(jnp.abs(den) > 1e-12, den, 1.0)
@@ -454,7 +346,7 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
     - `rtol`, `atol`: tolerances of the error test, RMS over all 5N components of
       err/(atol + rtol·max(|y_n|, |y_n+1|)); `atol` may be an array broadcasting to (5, N).
     - `max_steps`: most steps (accepted plus rejected) before giving up.
-    - `**options`: `tableau` (KENCARP4 default, KENCARP3, KENCARP5), `implicit_slider` (True),
+    - `**options`: `tableau` (KENCARP4, the only one), `implicit_slider` (True),
       `newton_iterations` (4), `save_rows` (rows of the state to save; default all five, e.g.
       `(1,)` for x_b alone, which makes `ys` (M, 1, N)), `saves_per_step` (2; steps are cut
       to end on a save point rather than pass more), `dt0` (default: Hairer's starting step),
