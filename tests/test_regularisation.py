@@ -4,7 +4,7 @@ table and choice of the defaults in docs/regularisation.md).
 
 The solver runs at rtol 1e-5 (transient 1e-4), as in the study: at the default rtol 1e-3 the
 2x floor carries a solver error of ~1.5 %, which would hide the sub-percent regularisation
-errors these tests measure. The slip-velocity test uses the reduced window (10 + 4 periods, 128
+errors these tests measure. The slip-velocity and gap tests use the reduced window (10 + 4 periods, 128
 samples/period): its features differ from the standard size's, their sensitivity to the
 regularisation does not (the healthy 2x floor rose 7.2 % from 1e-3 to 3e-4 m/s at this size,
 7.8 % at the standard size). The laws are static parts of the compiled solve, so each law
@@ -70,7 +70,8 @@ def test_default_slip_velocity_is_within_one_percent_of_its_limit():
     assert bj.MacroslipFriction().slip_velocity == 2e-5
     values = (1e-3, 1e-4, 2e-5, 1e-5)
     sizes = tuple(REDUCED.items())
-    runs = [_features(sizes, tenon_law=bj.MacroslipFriction(slip_velocity=v)) for v in values]
+    runs = [_features(sizes) if v == 2e-5 else
+            _features(sizes, tenon_law=bj.MacroslipFriction(slip_velocity=v)) for v in values]
     floors = np.array([_floor(f) for f in runs])
     assert np.all(np.diff(floors) > 0), floors  # sharper friction: a larger healthy 2x
     # first order: the changes scale as the slip-velocity steps, 9e-4 : 8e-5 : 1e-5
@@ -84,14 +85,14 @@ def test_default_slip_velocity_is_within_one_percent_of_its_limit():
 
 
 def test_default_jenkins_exponent_is_converged():
-    """Standard size (the reduced window is not steady enough here: from exponent 50 to 200 the
-    floor moved 3.6 % at the reduced size, 0.11 % at the standard size). From the default 400
-    to 1600 every feature (each blade's 1x–5x, amplitude, floor, indicator) moves less than
-    the 1 % of issue 16 (measured 0.52 %, one blade's 2x; from the old default 50 to 400 up to
-    10 %)."""
+    """From the default exponent 400 to 1600 every feature (each blade's 1x–5x, amplitude, floor,
+    indicator) moves less than the 1 % of issue 16 (measured 0.53 % here, 0.52 % at the
+    standard size; from the old default 50 to 400 up to 10 %). 30 + 8 periods: the 10 + 4
+    window is not steady enough for this law (there 400 vs 1600 moves 1.6 %, and 50 vs 200 the
+    floor 3.6 % against 0.11 % at the standard size); 30 + 8 is the POD study's size."""
     assert bj.JenkinsElement().exponent == 400.0
-    sizes = ()
-    default = _features(sizes, shroud_law=bj.JenkinsElement(exponent=400.0))
+    sizes = tuple(dict(transient_periods=30, window_periods=8, samples_per_period=128).items())
+    default = _features(sizes)
     sharp = _features(sizes, shroud_law=bj.JenkinsElement(exponent=1600.0))
     error = _worst_relative(default, sharp)
     print(f"\nJenkins exponent 400 vs 1600: worst feature change {error:.2e}")
@@ -102,7 +103,8 @@ def test_gap_smoothing_is_converged():
     """A 10× sharper gap law (smoothing 1e-8 → 1e-9 m) moves every feature less than 0.1 %
     (standard size: within 1e-4, docs/regularisation.md)."""
     sizes = tuple(REDUCED.items())
-    base = _features(sizes, gap_law=bj.UnilateralSpring(smoothing=1e-8))
+    assert bj.UnilateralSpring().smoothing == 1e-8
+    base = _features(sizes)  # the default laws: the slip-velocity test's run
     sharp = _features(sizes, gap_law=bj.UnilateralSpring(smoothing=1e-9))
     error = _worst_relative(base, sharp)
     print(f"\ngap smoothing 1e-8 vs 1e-9 m: worst feature change {error:.2e}")
