@@ -48,6 +48,23 @@ def invalid_inputs():
     return _INVALID_INPUTS
 
 
+@pytest.fixture
+def solves(monkeypatch):
+    """The number of chunks actually solved (not loaded from a checkpoint) since the test
+    began: `solves["n"]`."""
+    from bladejax import _batch
+
+    calls = {"n": 0}
+    real = _batch._chunk_features
+
+    def counting(*args):
+        calls["n"] += 1
+        return real(*args)
+
+    monkeypatch.setattr(_batch, "_chunk_features", counting)
+    return calls
+
+
 def pytest_terminal_summary(terminalreporter):
     if _INVALID_INPUTS:
         groups = ", ".join(f"{g} {n}" for g, n in sorted(_INVALID_INPUTS.items()))

@@ -21,7 +21,7 @@ import pytest
 import xarray as xr
 
 import bladejax as bj
-from bladejax import _batch, _checkpoint, _files, _version, cli
+from bladejax import _checkpoint, _files, _version, cli
 
 SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
 ARGS = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3], progress=False,
@@ -76,20 +76,6 @@ def filled(pristine, tmp_path):
     folder = tmp_path / "ckpt"
     shutil.copytree(pristine, folder)
     return folder
-
-
-@pytest.fixture
-def solves(monkeypatch):
-    """The number of chunks actually solved (not loaded) since the test began."""
-    calls = {"n": 0}
-    real = _batch._chunk_features
-
-    def counting(*args):
-        calls["n"] += 1
-        return real(*args)
-
-    monkeypatch.setattr(_batch, "_chunk_features", counting)
-    return calls
 
 
 # --- damaged chunks and manifests --------------------------------------------------------------

@@ -108,26 +108,18 @@ def test_interrupted_sweep_resumes_without_recomputing(tmp_path, monkeypatch, re
         _sweep(chunk_size=2, checkpoint_dir=tmp_path, seeds=[0, 4])
 
 
-def test_checkpoint_folders_keyed_by_the_fingerprint(tmp_path, monkeypatch, reference_sweep):
+def test_checkpoint_folders_keyed_by_the_fingerprint(tmp_path, solves, reference_sweep):
     """`{fingerprint}` in checkpoint_dir: one folder per study, found again by the same study
     (nothing solved), a new one for another study (not refused)."""
-    calls = {"n": 0}
-    real = _batch._chunk_features
-
-    def counting(*args):
-        calls["n"] += 1
-        return real(*args)
-
-    monkeypatch.setattr(_batch, "_chunk_features", counting)
     keyed = tmp_path / "grid-{fingerprint}"
     first = _sweep(chunk_size=4, checkpoint_dir=keyed)
     folders = sorted(p.name for p in tmp_path.iterdir())
     assert len(folders) == 1 and folders[0].startswith("grid-") and len(folders[0]) == 5 + 16
     np.testing.assert_array_equal(np.asarray(first.harmonics),
                                   np.asarray(reference_sweep.harmonics))
-    calls["n"] = 0
+    solves["n"] = 0
     again = _sweep(chunk_size=4, checkpoint_dir=keyed)
-    assert calls["n"] == 0  # loaded from its folder
+    assert solves["n"] == 0  # loaded from its folder
     np.testing.assert_array_equal(np.asarray(again.harmonics), np.asarray(first.harmonics))
     _sweep(chunk_size=4, checkpoint_dir=keyed, seeds=[0, 4])  # another study: its own folder
     assert len(list(tmp_path.iterdir())) == 2
