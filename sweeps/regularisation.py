@@ -14,7 +14,7 @@ limit of both sharpened: Jenkins exponent 800 and the slip velocity extrapolated
 (the one-at-a-time scans). `--scans` adds the one-regularisation-at-a-time scans around the
 pre-2026-12 defaults (slip velocity 1e-3 m/s, exponent 50, smoothing 1e-8 m).
 
-    python sweeps/regularisation.py [--scans] [--quick] [--out DIR]
+    python sweeps/regularisation.py [--scans [--quick]] [--out DIR]
 
 Writes `DIR/regularisation.json` (every feature of every run; resumable) and prints a Markdown
 table.
@@ -109,7 +109,9 @@ def combined_disk(slip_velocity, exponent):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true", help="reduced window and two values a scan")
+    p.add_argument("--quick", action="store_true",
+                   help="with --scans only: the scans at a reduced window, two values each "
+                   "(the candidate-defaults table is computed at the standard size only)")
     p.add_argument("--out", type=Path, default=Path("bladejax-output") / "regularisation")
     p.add_argument("--rtol", type=float, default=1e-5)
     p.add_argument("--scans", action="store_true",
