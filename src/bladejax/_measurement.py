@@ -34,6 +34,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, PRNGKeyArray
 
+from ._validate import integer
+
 N_HARMONICS = 5  # 1x … 5x, as the features
 
 
@@ -56,12 +58,6 @@ def add_white_noise(signal: Float[Array, "..."], std: ArrayLike, key: PRNGKeyArr
     std = eqx.error_if(std, jnp.any(std < 0), "add_white_noise: std must be >= 0 (m).")
     noise = jax.random.normal(key, signal.shape, dtype=signal.dtype)
     return signal + std * noise
-
-
-def _check_int(name: str, value, low: int) -> int:
-    if isinstance(value, bool) or int(value) != value or value < low:
-        raise ValueError(f"{name} = {value!r} is out of range: allowed integers >= {low}.")
-    return int(value)
 
 
 def tip_timing_samples(
@@ -100,8 +96,8 @@ def tip_timing_samples(
         signal = signal.astype(jnp.result_type(float))
     if signal.ndim != 2:
         raise ValueError(f"signal has shape {signal.shape}; allowed (time, blades).")
-    window_periods = _check_int("window_periods", window_periods, 1)
-    engine_order = _check_int("engine_order", engine_order, 1)
+    window_periods = int(integer("window_periods", window_periods, low=1))
+    engine_order = int(integer("engine_order", engine_order, low=1))
     n_time, n_blades = signal.shape
     spp, rem = divmod(n_time, window_periods)
     if rem or spp < 2:
@@ -211,7 +207,7 @@ def tip_timing_observable(
 
 
 def _fit(times, displacements, period, n_harmonics, rcond):
-    n_harmonics = _check_int("n_harmonics", n_harmonics, 1)
+    n_harmonics = int(integer("n_harmonics", n_harmonics, low=1))
     times = jnp.asarray(times)
     displacements = jnp.asarray(displacements)
     if times.shape != displacements.shape or times.ndim < 2:
@@ -245,8 +241,8 @@ def check_probe_layout(
     message names the unobservable harmonics and the number of distinct phases (2H+1 needed at
     least).
     """
-    engine_order = _check_int("engine_order", engine_order, 1)
-    n_harmonics = _check_int("n_harmonics", n_harmonics, 1)
+    engine_order = int(integer("engine_order", engine_order, low=1))
+    n_harmonics = int(integer("n_harmonics", n_harmonics, low=1))
     angles = np.atleast_1d(np.asarray(probe_angles, dtype=float))
     if angles.ndim != 1 or not np.all(np.isfinite(angles)):
         raise ValueError(f"probe_angles = {probe_angles!r} must be a 1-D array of finite angles (rad).")
