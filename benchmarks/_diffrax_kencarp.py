@@ -1,10 +1,10 @@
 """Baseline of benchmarks/bench_diffrax_imex.py: the tenon-friction-implicit KenCarp4 solve driven by
 `diffrax.diffeqsolve` (issue 11), measured against the library's hand-written IMEX loop.
 
-`diffrax.KenCarp4` integrates `MultiTerm(explicit, implicit)`, a split of the public
-`bladejax.equations_of_motion` written here: the stiff part f_I is the tenon friction alone,
-−F_t(v_t)/m_t in the v_t row (`system.tenon_law.force`), and the rest f_E is
-`equations_of_motion` of the same system with its friction limit μN set to zero.
+`diffrax.KenCarp4` integrates `MultiTerm(explicit, implicit)`, the library's own split of the
+equations of motion (`bladejax.explicit_rhs`, `bladejax.implicit_rhs`, whose sum is
+`equations_of_motion`): the stiff part f_I is the tenon friction alone, −F_t(v_t)/m_t in the
+v_t row, and f_E everything else.
 Each implicit stage is solved in f-space by `DiagonalNewton`: the Jacobian of the stage relation
 is diagonal here (tenon i's friction depends on v_t,i alone; the other rows of the implicit term
 are zero), so one `jax.jvp` with a vector of ones gives it exactly, and a Newton step is an
@@ -24,21 +24,7 @@ import jax.numpy as jnp
 import optimistix as optx
 from jaxtyping import Array, PyTree, Scalar
 
-from bladejax import BladedDiskSystem, equations_of_motion
-
-
-def explicit_rhs(t, y, system):
-    """f_E: the equations of motion without the tenon friction (μN = 0)."""
-    frictionless = eqx.tree_at(lambda s: s.tenon_limit, system,
-                               jnp.zeros_like(system.tenon_limit))
-    return equations_of_motion(t, y, frictionless)
-
-
-def implicit_rhs(t, y, system):
-    """f_I: −F_t(v_t)/m_t in the v_t row (row 2 of the state), zero elsewhere."""
-    del t
-    rate = -system.tenon_law.force(y[2], system.tenon_limit) / system.tenon_mass
-    return jnp.zeros_like(y).at[2].set(rate)
+from bladejax import BladedDiskSystem, explicit_rhs, implicit_rhs
 
 
 class SteadyWindow(NamedTuple):
@@ -110,7 +96,7 @@ def _status(result, ys):
 class DiffraxIMEX(eqx.Module):
     """KenCarp4 through `diffrax.diffeqsolve`, tenon friction implicit (see the module doc)."""
 
-    transient_rtol: float = eqx.field(default=1e-2, static=True)
+    transient_rtol: float = eqx.field(default=1e-3, static=True)
     root_find_max_steps: int = eqx.field(default=10, static=True)
     pcoeff: float = eqx.field(default=0.4, static=True)
     icoeff: float = eqx.field(default=0.3, static=True)
@@ -147,3 +133,35 @@ class DiffraxIMEX(eqx.Module):
         accepted = (transient.stats["num_accepted_steps"] + window.stats["num_accepted_steps"])
         steps = transient.stats["num_steps"] + window.stats["num_steps"]
         return SteadyWindow(window.ys, status, accepted, steps)
+
+
+# ----------------------------------------------------------------------------------------------
+# The hand-written loop that was the library's IMEX until 2026-12-17 (commit 796a14c), read from
+# git so that it can be measured in the same run as the library's diffrax-driven solver that
+# replaced it (attempts 2 and 3 of RESULTS.md, now `bladejax._integrators.FrictionKenCarp4`).
+
+HANDWRITTEN_COMMIT = "796a14c"
+
+
+def handwritten_imex():
+    """`IMEX()` of the hand-written loop at `HANDWRITTEN_COMMIT`, imported as a module of the
+    installed package (its relative imports resolve to today's `_dynamics`, `_validate`)."""
+    import importlib.util
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import bladejax
+
+    root = Path(__file__).resolve().parents[1]
+    source = subprocess.run(
+        ["git", "-C", str(root), "show", f"{HANDWRITTEN_COMMIT}:src/bladejax/_integrators.py"],
+        check=True, capture_output=True, text=True).stdout
+    name = "bladejax._integrators_handwritten"
+    spec = importlib.util.spec_from_loader(name, loader=None,
+                                           origin=f"{HANDWRITTEN_COMMIT}:_integrators.py")
+    module = importlib.util.module_from_spec(spec)
+    module.__package__ = bladejax.__name__
+    sys.modules[name] = module
+    exec(compile(source, spec.origin, "exec"), module.__dict__)
+    return module.IMEX()

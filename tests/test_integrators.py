@@ -194,7 +194,7 @@ def test_steady_window_switches_tolerance_at_the_window():
     solve = jax.jit(lambda system, y0, max_steps, transient_rtol: bladejax.IMEX(
         transient_rtol=transient_rtol).steady_window(system, y0, ts, rtol=1e-3, atol=1e-6,
                                                      max_steps=max_steps),
-        static_argnums=3)
+        static_argnums=(2, 3))  # diffrax needs max_steps static
     loose = solve(_system(0), _zero(), 100_000, 3e-2)
     tight = solve(_system(0), _zero(), 100_000, 1e-3)
     assert int(loose.status) == 0 and loose.ys.shape == (64, 2, N)

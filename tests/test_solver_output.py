@@ -124,8 +124,9 @@ def _linear_system():
 
 def test_steps_covering_several_save_points_write_every_one():
     """Started on its exact steady state, the linear disk's step is limited only by the cap of
-    four save points a step: every step then covers several, the last one included. Every save
-    point must be the dense output of the step that covers it (against a tight diffrax solve)."""
+    four save intervals a step: every step then covers several save points, the last one
+    included. Every save point must
+    be the dense output of the step that covers it (against a tight diffrax solve)."""
     disk = DISKS["table1"]
     system = _linear_system()
     omega, period = disk.excitation_frequency, float(disk.period)

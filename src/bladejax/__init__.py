@@ -56,7 +56,9 @@ from ._dynamics import (
     assemble as assemble,
     breathing_stiffness as breathing_stiffness,
     equations_of_motion as equations_of_motion,
+    explicit_rhs as explicit_rhs,
     forces as forces,
+    implicit_rhs as implicit_rhs,
     power_balance as power_balance,
 )
 

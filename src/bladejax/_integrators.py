@@ -1,4 +1,4 @@
-"""A per-case IMEX integrator for the disk's equations of motion (MODEL.md §5–6).
+"""The IMEX integrator of the disk's equations of motion (MODEL.md §5–6), a diffrax solver.
 
 The explicit step of the disk is limited by stability, not accuracy: the regularised tenon friction
 μN·tanh(v/v_s) acts, while a tenon sticks, as a viscous damper of rate μN/(v_s·m_t) ≈ 3.7e5 1/s,
@@ -13,15 +13,21 @@ Runge–Kutta (IMEX) method treats them implicitly at the cost of a scalar Newto
 The method is Kennedy & Carpenter's ARK4(3)6L[2]SA ("KenCarp4", Appl. Numer. Math. 44 (2003)
 139–181; the tableau of `diffrax.KenCarp4`): an explicit RK for the non-stiff forces, an L-stable,
 stiffly accurate ESDIRK for the stiff ones, an embedded 3rd-order error estimate and PI step-size
-control. The friction Newton is safeguarded by the bracket that |F_t| ≤ μN gives. Output at
-`save_ts` is by cubic Hermite interpolation over each step (at most `saves_per_step` save points
-per step), written in place also under vmap (equinox's buffered while loop).
+control. The friction Newton is safeguarded by the bracket that |F_t| ≤ μN gives.
+
+`FrictionKenCarp4` is that method as a `diffrax.AbstractAdaptiveSolver`, so `diffrax.diffeqsolve`
+drives it: diffrax's `PIDController` (here with a fixed-order RMS norm, so each case of a vmapped
+batch steps as when solved alone), `SaveAt` with the solver's cubic Hermite dense output,
+diffrax's result codes and adjoints. Until 2026-12-17 this module held its own loop (PI control,
+Hermite output, equinox's buffered while loop); the two were measured against each other in one
+run (benchmarks/bench_diffrax_imex.py, RESULTS.md): within 0.92–1.04× per case at batch 256 and
+both within the accuracy criterion, so the diffrax-driven one stayed and the loop was deleted.
 
 Use (`IMEX.steady_window`, the library's default solve): for steady-state features, integrate
 the transient at a looser tolerance (rtol 1e-3) and the window at the features' tolerance (rtol
-3e-4) in one loop; with the default laws ≈ 140k steps for the standard case, where an explicit
-method is limited by the friction's stiffness to millions (benchmarks/RESULTS.md,
-docs/regularisation.md).
+3e-4) in one `diffeqsolve` (`_TwoTolerances`: a step lands on the window's start); with the
+default laws ≈ 150k steps for the standard case, where an explicit method is limited by the
+friction's stiffness to millions (benchmarks/RESULTS.md, docs/regularisation.md).
 
 `integrate` is pure, jittable and vmappable over `system`, `y0` and the times.
 """
@@ -30,7 +36,6 @@ from typing import NamedTuple
 
 import diffrax as dfx
 import equinox as eqx
-import equinox.internal as eqxi
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -130,7 +135,8 @@ class Solution(NamedTuple):
 
 def _rms(x):
     """Root mean square of a (rows, N) array, by elementwise adds in a fixed order (the order of
-    a reduction may depend on how XLA lays out the batch)."""
+    a reduction may depend on how XLA lays out the batch; this one does not, so each case of a
+    vmapped batch steps exactly as when solved alone)."""
     sq = x * x
     acc = sq[0]
     for r in range(1, sq.shape[0]):
@@ -142,10 +148,154 @@ def _rms(x):
     return jnp.sqrt(acc[0] / x.size)
 
 
+class FrictionKenCarp4(dfx.AbstractAdaptiveSolver):
+    """KenCarp4 with the tenon friction (and optionally the shroud slider) implicit: a diffrax
+    solver, driven by `diffrax.diffeqsolve` (issue 11: one solve path, diffrax's step control,
+    dense output, result codes and adjoints).
+
+    `terms` must be `MultiTerm(ODETerm(explicit_rhs), ODETerm(implicit_rhs))` (`_dynamics`) and
+    `args` the `BladedDiskSystem`. The stages are those of `diffrax.KenCarp4`'s tableau, but each
+    implicit stage is solved by the scalar Newton of the friction law itself (`_newton_friction`,
+    `_newton_slider`: a fixed number of iterations, no root-finder loop, no Jacobian), and a
+    stage whose last Newton correction exceeds `atol + rtol·|v|` makes the step's error
+    infinite, so the step is rejected and shortened (diffrax's convention for an implicit step
+    that did not converge). First-same-as-last: f at the step's end is the next step's first
+    stage and the slope of the cubic Hermite dense output.
+    """
+
+    rtol: ArrayLike
+    atol: ArrayLike
+    newton_iterations: int = eqx.field(default=3, static=True)
+    implicit_slider: bool = eqx.field(default=False, static=True)
+
+    term_structure = dfx.MultiTerm[tuple[dfx.AbstractTerm, dfx.AbstractTerm]]
+    interpolation_cls = dfx.ThirdOrderHermitePolynomialInterpolation.from_k
+
+    def order(self, terms):
+        return KENCARP4.order
+
+    def _stiff(self):
+        return (VT, W) if self.implicit_slider else (VT,)
+
+    def init(self, terms, t0, t1, y0, args):
+        return self._split(terms, t0, y0, args)
+
+    def _split(self, terms, t, y, args):  # (f_E, the stiff rows of f_I)
+        explicit, implicit = terms.terms
+        return explicit.vf(t, y, args), implicit.vf(t, y, args)[np.asarray(self._stiff())]
+
+    def func(self, terms, t0, y0, args):
+        fe, fi = self._split(terms, t0, y0, args)
+        return _add_rows(fe, fi, self._stiff())
+
+    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
+        del made_jump  # the right-hand side has no jumps: FSAL is always valid
+        system, tab, stiff = args, KENCARP4, self._stiff()
+        rows = np.asarray(stiff)
+        ae, ai = np.asarray(tab.a_explicit), np.asarray(tab.a_implicit)
+        b, be, c = np.asarray(tab.b), np.asarray(tab.b_error), np.asarray(tab.c)
+        explicit = terms.terms[0]
+        rtol = jnp.broadcast_to(jnp.asarray(self.rtol, y0.dtype), y0.shape)
+        atol = jnp.broadcast_to(jnp.asarray(self.atol, y0.dtype), y0.shape)
+        h = t1 - t0
+        hg = h * tab.gamma
+        fe0, fi0 = solver_state
+        ke, ki = [fe0], [fi0]
+        newton_err = jnp.zeros((), y0.dtype)
+        for i in range(1, len(b)):
+            base = y0  # the explicit rows of the stage
+            base_s = y0[rows]  # the known part of the stiff rows
+            for j in range(i):
+                if ae[i, j] != 0.0:
+                    base = base + (h * ae[i, j]) * ke[j]
+                    base_s = base_s + (h * ae[i, j]) * ke[j][rows]
+                if ai[i, j] != 0.0:
+                    base_s = base_s + (h * ai[i, j]) * ki[j]
+            guess = base_s + hg * ki[i - 1]
+            v, dv = _newton_friction(base_s[0], guess[0], hg, system, self.newton_iterations)
+            stage = base.at[VT].set(v)
+            newton_err = jnp.maximum(newton_err, jnp.max(
+                jnp.abs(dv) / (atol[VT] + rtol[VT] * jnp.abs(v))))
+            solved = [v]
+            if self.implicit_slider:
+                w, dw = _newton_slider(stage, base_s[1], guess[1], hg, system,
+                                       self.newton_iterations)
+                stage = stage.at[W].set(w)
+                newton_err = jnp.maximum(newton_err, jnp.max(
+                    jnp.abs(dw) / (atol[W] + rtol[W] * jnp.abs(w))))
+                solved.append(w)
+            ki.append((jnp.stack(solved) - base_s) / hg)  # = f_I(stage) at the solution
+            ke.append(explicit.vf(t0 + c[i] * h, stage, system))
+        y1, y_err = y0, jnp.zeros_like(y0)
+        y1_s, y_err_s = jnp.zeros_like(ki[0]), jnp.zeros_like(ki[0])
+        for j in range(len(b)):
+            if b[j] != 0.0:
+                y1 = y1 + (h * b[j]) * ke[j]
+                y1_s = y1_s + (h * b[j]) * ki[j]
+            if be[j] != 0.0:
+                y_err = y_err + (h * be[j]) * ke[j]
+                y_err_s = y_err_s + (h * be[j]) * ki[j]
+        y1 = _add_rows(y1, y1_s, stiff)
+        y_err = _add_rows(y_err, y_err_s, stiff)
+        # An implicit stage that did not converge: reject the step (and shrink it).
+        y_err = jnp.where(newton_err <= 1.0, y_err, jnp.inf)
+        fe1, fi1 = self._split(terms, t1, y1, system)
+        k = jnp.stack([h * _add_rows(fe0, fi0, stiff), h * _add_rows(fe1, fi1, stiff)])
+        return y1, y_err, dict(y0=y0, y1=y1, k=k), (fe1, fi1), dfx.RESULTS.successful
+
+
+def _add_rows(a, stiff_rows, stiff):  # a (5, N) + the stiff rows
+    for r, row in enumerate(stiff):
+        a = a.at[row].add(stiff_rows[r])
+    return a
+
+
+class _TwoTolerances(dfx.AbstractAdaptiveStepSizeController):
+    """diffrax's PI controller with one tolerance pair and largest step before `t_switch` and
+    another from then on; `pid` carries the second (a step lands on `t_switch` through the
+    `ClipStepSizeController` around it)."""
+
+    pid: dfx.PIDController
+    transient_rtol: ArrayLike
+    transient_atol: ArrayLike
+    t_switch: ArrayLike
+    transient_dtmax: ArrayLike
+
+    @property
+    def rtol(self):
+        return self.pid.rtol
+
+    @property
+    def atol(self):
+        return self.pid.atol
+
+    @property
+    def norm(self):
+        return self.pid.norm
+
+    def _at(self, t):
+        before = t < self.t_switch
+        return eqx.tree_at(lambda c: (c.rtol, c.atol, c.dtmax), self.pid,
+                           (jnp.where(before, self.transient_rtol, self.pid.rtol),
+                            jnp.where(before, self.transient_atol, self.pid.atol),
+                            jnp.where(before, self.transient_dtmax, self.pid.dtmax)))
+
+    def wrap(self, direction):
+        return self
+
+    def init(self, terms, t0, t1, y0, dt0, args, func, error_order):
+        return self._at(t0).init(terms, t0, t1, y0, dt0, args, func, error_order)
+
+    def adapt_step_size(self, t0, t1, y0, y1_candidate, args, y_error, error_order,
+                        controller_state):
+        return self._at(t0).adapt_step_size(t0, t1, y0, y1_candidate, args, y_error,
+                                            error_order, controller_state)
+
+
 def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, atol,
-                    max_steps, dt0=None, dtmax=None, tableau: ARKTableau = KENCARP4,
-                    implicit_slider: bool = True, newton_iterations: int = 4,
-                    save_rows=None, saves_per_step: int = 2, pcoeff: float = 0.4,
+                    max_steps, dt0=None, dtmax=None, implicit_slider: bool = True,
+                    newton_iterations: int = 4, save_rows=None, saves_per_step: int = 2,
+                    pcoeff: float = 0.4,
                     icoeff: float = 0.3, safety: float = 0.9, factormin: float = 0.2,
                     factormax: float = 10.0, transient_end=None, transient_rtol=None,
                     transient_atol=None) -> Solution:
@@ -155,174 +305,89 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
     t0 = jnp.asarray(t0, dtype)
     t_end = jnp.asarray(t_end, dtype)
     save_ts = jnp.asarray(save_ts, dtype)
-    rows = tuple(range(y0.shape[0])) if save_rows is None else tuple(save_rows)
-    rows_idx = np.asarray(rows)
-    n_save = save_ts.shape[0]
-    # Tolerances: (rtol_t, atol_t) before `transient_end`, (rtol_w, atol_w) from then on.
+    rows = np.asarray(tuple(range(y0.shape[0])) if save_rows is None else tuple(save_rows))
     atol_w = jnp.broadcast_to(jnp.asarray(atol, dtype), y0.shape)
     rtol_w = jnp.broadcast_to(jnp.asarray(rtol, dtype), y0.shape)
     if transient_end is None:
         transient_end, transient_rtol, transient_atol = t0, rtol, atol
     t_switch = jnp.asarray(transient_end, dtype)
-    atol_t = jnp.broadcast_to(jnp.asarray(transient_atol, dtype), y0.shape)
-    rtol_t = jnp.broadcast_to(jnp.asarray(transient_rtol, dtype), y0.shape)
-    atol = jnp.where(t0 < t_switch, atol_t, atol_w)
-    rtol = jnp.where(t0 < t_switch, rtol_t, rtol_w)
-    tab = tableau
-    s = len(tab.b)
-    ae, ai = np.asarray(tab.a_explicit), np.asarray(tab.a_implicit)
-    b, be, c = np.asarray(tab.b), np.asarray(tab.b_error), np.asarray(tab.c)
-    k_exp = tab.order  # local error of the embedded (order − 1) solution ~ h^order
-    beta1, beta2 = (pcoeff + icoeff) / k_exp, pcoeff / k_exp
+    # Where save points are due, a step spans at most `saves_per_step` of their intervals: the
+    # cubic Hermite dense output is one order below the method, and on smooth stretches (the
+    # linear disk) the error control alone lets a step span dozens of samples (measured 4.6e-4
+    # of the amplitude at rtol 3e-4 against 2.6e-5 with the cap, tests/test_end_to_end.py).
+    largest = jnp.asarray(jnp.inf if dtmax is None else dtmax, dtype)
+    spacing = (jnp.min(jnp.diff(save_ts)) if save_ts.shape[0] > 1
+               else jnp.asarray(jnp.inf, dtype))
+    window_dtmax = jnp.minimum(largest, saves_per_step * spacing)
+    pid = dfx.PIDController(
+        rtol=rtol_w, atol=atol_w, pcoeff=pcoeff, icoeff=icoeff, safety=safety,
+        factormin=factormin, factormax=factormax, dtmax=window_dtmax, norm=_rms)
+    controller = _TwoTolerances(
+        pid, jnp.broadcast_to(jnp.asarray(transient_rtol, dtype), y0.shape),
+        jnp.broadcast_to(jnp.asarray(transient_atol, dtype), y0.shape), t_switch, largest)
+    # Both the tolerances and the Newton's convergence test use the tolerance of the part
+    # (transient or window) a step lies in.
+    terms = dfx.MultiTerm(dfx.ODETerm(lambda t, y, s: explicit_rhs(t, y, s, implicit_slider)),
+                          dfx.ODETerm(lambda t, y, s: implicit_rhs(t, y, s, implicit_slider)))
+    solver = _SwitchingSolver(
+        FrictionKenCarp4(rtol_w, atol_w, newton_iterations, implicit_slider),
+        controller.transient_rtol, controller.transient_atol, t_switch)
+    sol = dfx.diffeqsolve(
+        terms, solver, t0, t_end, dt0, y0, args=system,
+        saveat=dfx.SaveAt(subs=[dfx.SubSaveAt(ts=save_ts, fn=lambda t, y, s: y[rows]),
+                                dfx.SubSaveAt(t1=True)]),
+        stepsize_controller=dfx.ClipStepSizeController(controller, step_ts=t_switch[None]),
+        max_steps=max_steps, throw=False)
+    ys, y_final = sol.ys[0], sol.ys[1][-1]
+    # Save points the solve never reached stay NaN, so one cannot pass as a number (diffrax
+    # leaves them inf, as it does their times).
+    # Save points at t0 are y0 and those at t_end the end state itself (not the dense output
+    # there, which equals it only to rounding), also when no step was accepted.
+    at_start, at_end = (save_ts <= t0)[:, None, None], (save_ts >= t_end)[:, None, None]
+    written = jnp.isfinite(sol.ts[0]) | (save_ts <= t0)
+    ys = jnp.where(written[:, None, None], ys, jnp.full((), jnp.nan, dtype))
+    ys = jnp.where(at_start, y0[rows][None], ys)
+    ys = jnp.where(at_end & (sol.result == dfx.RESULTS.successful), y_final[rows][None], ys)
+    finite = jnp.all(jnp.isfinite(y_final)) & jnp.all(jnp.isfinite(jnp.where(
+        written[:, None, None], ys, 0.0)))
+    status = jnp.where(
+        ~finite, 2,
+        jnp.where(sol.result == dfx.RESULTS.successful, 0,
+                  jnp.where(sol.result == dfx.RESULTS.max_steps_reached, 1, 3)))
+    # Reaching t_end with a save point unwritten is a defect, never a result.
+    status = jnp.where((status == 0) & ~jnp.all(written), 4, status)
+    n_steps = sol.stats["num_steps"]
+    n_acc = sol.stats["num_accepted_steps"]
+    return Solution(ys, y_final, n_steps, status.astype(jnp.int32), n_acc, n_steps - n_acc)
 
-    fe = lambda t, y: explicit_rhs(t, y, system, implicit_slider)  # noqa: E731
-    # Only the stiff rows of f_I are carried (the others are zero): v_t, and w if implicit.
-    stiff = (VT, W) if implicit_slider else (VT,)
-    fi = lambda y: implicit_rhs(None, y, system, implicit_slider)[np.asarray(stiff)]  # noqa: E731
 
-    def add_rows(a, rows_val):  # a (5, N) + the stiff rows
-        for r, row in enumerate(stiff):
-            a = a.at[row].add(rows_val[r])
-        return a
+class _SwitchingSolver(dfx.AbstractAdaptiveSolver):
+    """`FrictionKenCarp4` whose Newton convergence test uses the transient's tolerances for a
+    step that starts before `t_switch` (as the step control does)."""
 
-    def scale(ya, yb, atol=atol, rtol=rtol):
-        return atol + rtol * jnp.maximum(jnp.abs(ya), jnp.abs(yb))
+    solver: FrictionKenCarp4
+    transient_rtol: ArrayLike
+    transient_atol: ArrayLike
+    t_switch: ArrayLike
 
-    fe0, fi0 = fe(t0, y0), fi(y0)
-    if dt0 is None:
-        # Hairer, Nørsett & Wanner's starting step (Solving ODEs I, II.4), one extra evaluation.
-        f0 = add_rows(fe0, fi0)
-        sc = scale(y0, y0)
-        d0, d1 = _rms(y0 / sc), _rms(f0 / sc)
-        h0 = jnp.where((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / d1)
-        y1 = y0 + h0 * f0
-        f1 = add_rows(fe(t0 + h0, y1), fi(y1))
-        d2 = _rms((f1 - f0) / sc) / h0
-        h1 = jnp.where(jnp.maximum(d1, d2) <= 1e-15, jnp.maximum(1e-6, h0 * 1e-3),
-                       (0.01 / jnp.maximum(d1, d2)) ** (1.0 / (tab.order + 1)))
-        dt0 = jnp.minimum(100 * h0, h1)
-    dt0 = jnp.asarray(dt0, dtype)
-    dt0 = jnp.minimum(jnp.where(jnp.isfinite(dt0) & (dt0 > 0), dt0, 1e-6), t_end - t0)
-    hmax = (t_end - t0) if dtmax is None else jnp.asarray(dtmax, dtype)
+    term_structure = FrictionKenCarp4.term_structure
+    interpolation_cls = FrictionKenCarp4.interpolation_cls
 
-    # Save points at or before t0 take y0; `idx` is the first save point still to come.
-    before = save_ts <= t0
-    # Unwritten save points stay NaN, so one the loop never reached cannot pass as a number.
-    ys = jnp.where(before[:, None, None], y0[rows_idx][None], jnp.full((), jnp.nan, dtype))
-    ys = jnp.broadcast_to(ys, (n_save, len(rows)) + y0.shape[1:])
-    idx0 = jnp.sum(before).astype(jnp.int32)
-    K = saves_per_step
+    def order(self, terms):
+        return self.solver.order(terms)
 
-    def step(carry):
-        (t, h, y, fe_n, fi_n, err_prev, idx, ys, n_steps, n_acc, status) = carry
-        # At most K save points per step: t + h ≤ save_ts[idx + K − 1].
-        cap_idx = idx + K - 1
-        cap = save_ts[jnp.minimum(cap_idx, n_save - 1)] - t
-        h_proposed = h
-        h = jnp.where(cap_idx < n_save, jnp.minimum(h, cap), h)
-        in_transient = t < t_switch
-        atol = jnp.where(in_transient, atol_t, atol_w)
-        rtol = jnp.where(in_transient, rtol_t, rtol_w)
-        land = in_transient & (t + h >= t_switch)
-        h = jnp.where(land, t_switch - t, h)
-        last = t + h >= t_end
-        h = jnp.where(last, t_end - t, h)
-        hg = h * tab.gamma
-        ke, ki = [fe_n], [fi_n]
-        newton_err = jnp.zeros((), dtype)
-        for i in range(1, s):
-            base = y  # the explicit rows of the stage
-            base_s = y[np.asarray(stiff)]  # the known part of the stiff rows
-            for j in range(i):
-                if ae[i, j] != 0.0:
-                    base = base + (h * ae[i, j]) * ke[j]
-                    base_s = base_s + (h * ae[i, j]) * ke[j][np.asarray(stiff)]
-                if ai[i, j] != 0.0:
-                    base_s = base_s + (h * ai[i, j]) * ki[j]
-            guess = base_s + hg * ki[i - 1]
-            v, dv = _newton_friction(base_s[0], guess[0], hg, system, newton_iterations)
-            stage = base.at[VT].set(v)
-            newton_err = jnp.maximum(newton_err, jnp.max(
-                jnp.abs(dv) / (atol[VT] + rtol[VT] * jnp.abs(v))))
-            solved = [v]
-            if implicit_slider:
-                w, dw = _newton_slider(stage, base_s[1], guess[1], hg, system, newton_iterations)
-                stage = stage.at[W].set(w)
-                newton_err = jnp.maximum(newton_err, jnp.max(
-                    jnp.abs(dw) / (atol[W] + rtol[W] * jnp.abs(w))))
-                solved.append(w)
-            ki.append((jnp.stack(solved) - base_s) / hg)  # = f_I(stage) at the solution
-            ke.append(fe(t + c[i] * h, stage))
-        y_new, y_err = y, jnp.zeros_like(y)
-        y_new_s, y_err_s = jnp.zeros_like(ki[0]), jnp.zeros_like(ki[0])
-        for j in range(s):
-            if b[j] != 0.0:
-                y_new = y_new + (h * b[j]) * ke[j]
-                y_new_s = y_new_s + (h * b[j]) * ki[j]
-            if be[j] != 0.0:
-                y_err = y_err + (h * be[j]) * ke[j]
-                y_err_s = y_err_s + (h * be[j]) * ki[j]
-        y_new = add_rows(y_new, y_new_s)
-        y_err = add_rows(y_err, y_err_s)
-        err = _rms(y_err / scale(y, y_new, atol, rtol))
-        finite = jnp.isfinite(err) & jnp.all(jnp.isfinite(y_new)) & jnp.isfinite(newton_err)
-        accept = finite & (err <= 1.0) & (newton_err <= 1.0)
-        t_new = jnp.where(last, t_end, jnp.where(land, t_switch, t + h))
-        fe_new, fi_new = fe(t_new, y_new), fi(y_new)
+    def init(self, terms, t0, t1, y0, args):
+        return self.solver.init(terms, t0, t1, y0, args)
 
-        # PI control (Gustafsson; as diffrax.PIDController): h·safety·err^−β1·err_prev^β2.
-        safe_err = jnp.where(finite, jnp.maximum(err, newton_err), jnp.inf)
-        inv = 1.0 / jnp.maximum(safe_err, 1e-10)
-        factor_ok = safety * inv**beta1 * err_prev**beta2
-        factor_rej = safety * inv ** (1.0 / k_exp)
-        factor = jnp.where(accept, factor_ok, jnp.minimum(factor_rej, 0.9))
-        factor = jnp.where(finite, jnp.clip(factor, factormin, factormax), factormin)
-        # After a step shortened to land on a save point, do not shrink below the proposal.
-        h_next = jnp.where(accept & (h < h_proposed), jnp.maximum(h * factor, h_proposed),
-                           h * factor)
-        h_next = jnp.minimum(h_next, hmax)
+    def func(self, terms, t0, y0, args):
+        return self.solver.func(terms, t0, y0, args)
 
-        # Cubic Hermite output for the save points in (t, t_new].
-        f_a = add_rows(fe_n, fi_n)[rows_idx]
-        f_b = add_rows(fe_new, fi_new)[rows_idx]
-        y_a, y_b = y[rows_idx], y_new[rows_idx]
-
-        # The save points of this step are idx, idx + 1, ... counted from the step's first one
-        # (counting from an idx already advanced would skip every second point and leave the
-        # last one unwritten).
-        n_due = jnp.zeros_like(idx)
-        for k in range(K):
-            j = idx + k
-            due = accept & (j < n_save) & (save_ts[jnp.minimum(j, n_save - 1)] <= t_new)
-            th = (save_ts[jnp.minimum(j, n_save - 1)] - t) / h
-            th2, th3 = th * th, th * th * th
-            val = ((2 * th3 - 3 * th2 + 1) * y_a + (th3 - 2 * th2 + th) * h * f_a
-                   + (3 * th2 - 2 * th3) * y_b + (th3 - th2) * h * f_b)
-            ys = ys.at[jnp.minimum(j, n_save - 1)].set(val, pred=due)
-            n_due = n_due + due.astype(idx.dtype)
-        idx = idx + n_due
-
-        h_tiny = (h <= 1e-14 * jnp.maximum(jnp.abs(t), 1.0)) | ~jnp.isfinite(h)
-        status = jnp.where(~finite & h_tiny, 2, status)
-        sel = lambda a_new, a_old: jnp.where(accept, a_new, a_old)  # noqa: E731
-        return (sel(t_new, t), h_next, sel(y_new, y), sel(fe_new, fe_n), sel(fi_new, fi_n),
-                sel(jnp.maximum(safe_err, 1e-4), err_prev), idx, ys, n_steps + 1,
-                n_acc + accept.astype(n_acc.dtype), status)
-
-    def cond(carry):
-        t, n_steps, status = carry[0], carry[8], carry[10]
-        return (t < t_end) & (n_steps < max_steps) & (status == 0)
-
-    carry = (t0, dt0, y0, fe0, fi0, jnp.ones((), dtype), idx0, ys, jnp.asarray(0),
-             jnp.asarray(0), jnp.asarray(0))
-    # equinox's while loop makes the writes to `ys` in place, also under vmap (a plain
-    # lax.while_loop copies the whole output buffer on every step once batched).
-    (t, _, y, _, _, _, idx, ys, n_steps, n_acc, status) = eqxi.while_loop(
-        cond, step, carry, buffers=lambda carry: carry[7], kind="lax")
-    status = jnp.where((status == 0) & (t < t_end), 1, status)
-    # Reaching t_end with a save point unwritten is a defect of the loop, never a result.
-    status = jnp.where((status == 0) & (idx < n_save), 4, status)
-    return Solution(ys, y, n_steps, status, n_acc, n_steps - n_acc)
+    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
+        before = t0 < self.t_switch
+        at = eqx.tree_at(lambda s: (s.rtol, s.atol), self.solver,
+                         (jnp.where(before, self.transient_rtol, self.solver.rtol),
+                          jnp.where(before, self.transient_atol, self.solver.atol)))
+        return at.step(terms, t0, t1, y0, args, solver_state, made_jump)
 
 
 def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: ArrayLike,
@@ -346,11 +411,12 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
     - `rtol`, `atol`: tolerances of the error test, RMS over all 5N components of
       err/(atol + rtol·max(|y_n|, |y_n+1|)); `atol` may be an array broadcasting to (5, N).
     - `max_steps`: most steps (accepted plus rejected) before giving up.
-    - `**options`: `tableau` (KENCARP4, the only one), `implicit_slider` (True),
-      `newton_iterations` (4), `save_rows` (rows of the state to save; default all five, e.g.
-      `(1,)` for x_b alone, which makes `ys` (M, 1, N)), `saves_per_step` (2; steps are cut
-      to end on a save point rather than pass more), `dt0` (default: Hairer's starting step),
-      `dtmax`, and the PI controller's `pcoeff` (0.4), `icoeff` (0.3), `safety` (0.9),
+    - `**options`: `implicit_slider` (True), `newton_iterations` (4), `save_rows` (rows of
+      the state to save; default all five, e.g. `(1,)` for x_b alone, which makes `ys`
+      (M, 1, N)), `saves_per_step` (2: where save points are due, a step is at most this
+      many of their intervals long), `dt0` (default: diffrax's starting step), `dtmax`, and
+      the PI controller's
+      `pcoeff` (0.4), `icoeff` (0.3), `safety` (0.9),
       `factormin` (0.2), `factormax` (10); `transient_end` (s), `transient_rtol`,
       `transient_atol`: other tolerances before `transient_end`, where a step then ends
       exactly (default: none).
@@ -358,7 +424,8 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
     **Returns:** `(ys, y_final, num_steps, status)`: the state at `save_ts` (M, 5, N); the state
     at the end (5, N); the number of steps taken (accepted plus rejected, as diffrax's
     `num_steps`); a status code, 0 success, 1 `max_steps` reached, 2 non-finite values,
-    4 a save point left unwritten (a defect of the loop; those samples are NaN).
+    3 another diffrax failure, 4 a save point left unwritten (a defect; those samples are NaN).
+    Save points the solve did not reach are NaN.
     """
     sol = integrate_stats(system, y0, t0, t_end, save_ts, rtol=rtol, atol=atol,
                           max_steps=max_steps, **options)
