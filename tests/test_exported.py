@@ -1,0 +1,137 @@
+"""Chunk programs kept once per machine (_exported.py): loaded instead of traced, the traced
+program's bits, and a fallback with one warning for every way a kept program can fail."""
+
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import bladejax as bj
+from bladejax import _exported
+
+@pytest.fixture
+def kept(tmp_path, monkeypatch):
+    """A fresh per-user cache folder, the program cache on, nothing kept in this process."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    monkeypatch.delenv("BLADEJAX_NO_COMPILE_CACHE", raising=False)
+    monkeypatch.setattr(_exported, "_programs", {})
+    monkeypatch.setattr(_exported, "_state", {"warned": False})
+    assert _exported.enabled()  # conftest turns jax's persistent cache on
+    return tmp_path / "xdg" / "bladejax" / "exported"
+
+
+def _counted(calls):
+    def fn(x, y):
+        calls["n"] += 1  # runs only when jax traces fn
+        return jnp.sin(x) * y, jnp.cumsum(x)
+
+    return fn
+
+
+ARGS = (jnp.linspace(0.0, 1.0, 7), jnp.asarray(3.0))
+DEVICE = tuple(jax.local_devices()[:1])
+
+
+def _call(fn):
+    return _exported.call("toy", fn, "toy", ARGS, DEVICE)
+
+
+def test_a_kept_program_is_loaded_not_traced(kept):
+    calls = {"n": 0}
+    fn = _counted(calls)
+    first = _call(fn)
+    assert calls["n"] == 1 and len(list(kept.glob("toy-*.bin"))) == 1
+    _exported._programs.clear()  # as in a new process
+    second = _call(fn)
+    assert calls["n"] == 1  # read from the file, not traced
+    expected = jax.jit(fn)(*ARGS)
+    for a, b, c in zip(first, second, expected):
+        np.testing.assert_array_equal(a, c)
+        np.testing.assert_array_equal(b, c)
+    # another shape is another program
+    _exported.call("toy", fn, "toy", (jnp.zeros(3), jnp.asarray(1.0)), DEVICE)
+    assert calls["n"] == 3 and len(list(kept.glob("toy-*.bin"))) == 2
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncated", "flipped"])
+def test_a_damaged_file_is_replaced_with_one_warning(kept, damage):
+    calls = {"n": 0}
+    fn = _counted(calls)
+    _call(fn)
+    (path,) = kept.glob("toy-*.bin")
+    data = path.read_bytes()
+    path.write_bytes({"garbage": b"not a program",
+                      "truncated": data[: len(data) // 2],
+                      "flipped": data[:-10] + bytes(b ^ 0xFF for b in data[-10:])}[damage])
+    _exported._programs.clear()
+    with pytest.warns(RuntimeWarning, match="could not be read") as record:
+        out = _call(fn)
+    assert len([w for w in record if "bladejax" in str(w.message)]) == 1
+    for a, c in zip(out, jax.jit(fn)(*ARGS)):
+        np.testing.assert_array_equal(a, c)
+    assert path.read_bytes() == data  # exported again, whole
+    _exported._programs.clear()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _call(fn)
+    assert calls["n"] == 2  # the first export and the one after the damage
+
+
+def test_no_export_falls_back_to_tracing_with_one_warning(kept, monkeypatch):
+    def no_flatbuffers(*args):
+        raise ModuleNotFoundError("No module named 'flatbuffers'")
+
+    monkeypatch.setattr(_exported, "_export", no_flatbuffers)
+    calls = {"n": 0}
+    fn = _counted(calls)
+    with pytest.warns(RuntimeWarning, match="flatbuffers") as record:
+        out = _call(fn)
+        _exported.call("toy", fn, "other", ARGS, DEVICE)  # a second program: no second warning
+    assert len(record) == 1
+    for a, c in zip(out, jax.jit(fn)(*ARGS)):
+        np.testing.assert_array_equal(a, c)
+    assert not kept.exists()
+
+
+def test_an_error_of_the_program_itself_is_raised_without_a_warning(kept):
+    def bad(x, y):
+        raise ValueError("samples_per_period = 8 is not allowed")
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match="samples_per_period = 8"):
+            _call(bad)
+
+
+def test_the_compile_cache_opt_out_turns_it_off(kept, monkeypatch):
+    monkeypatch.setenv("BLADEJAX_NO_COMPILE_CACHE", "1")
+    assert not _exported.enabled()
+    calls = {"n": 0}
+    _call(_counted(calls))
+    assert calls["n"] == 1 and not kept.exists()
+    monkeypatch.delenv("BLADEJAX_NO_COMPILE_CACHE")
+    before = jax.config.jax_compilation_cache_dir
+    try:
+        bj.compilation_cache(False)
+        assert not _exported.enabled()
+    finally:
+        bj.compilation_cache(before is not None, before)
+    assert _exported.enabled()
+
+
+def test_the_key_changes_with_what_changes_the_program():
+    key = _exported.program_key("chunk", "s", ARGS, 1)
+    assert key == _exported.program_key("chunk", "s", ARGS, 1)
+    assert key != _exported.program_key("chunk", "t", ARGS, 1)
+    assert key != _exported.program_key("chunk", "s", ARGS, 2)
+    assert key != _exported.program_key("chunk", "s", (ARGS[0][:3], ARGS[1]), 1)
+    assert key != _exported.program_key("chunk", "s", (ARGS[0].astype(jnp.float32), ARGS[1]),
+                                        1)
+    text = _exported.static_text(bj.Disk(), bj.SolveOptions())
+    assert text == _exported.static_text(bj.Disk(), bj.SolveOptions())
+    assert text != _exported.static_text(bj.Disk(n_blades=10), bj.SolveOptions())
+    assert text != _exported.static_text(bj.Disk(), bj.SolveOptions(rtol=1e-4))
+    assert text != _exported.static_text(
+        bj.Disk(shroud_law=bj.JenkinsElement(exponent=50.0)), bj.SolveOptions())
