@@ -1,6 +1,10 @@
 """Chunk programs kept once per machine (_exported.py): loaded instead of traced, the traced
 program's bits, and a fallback with one warning for every way a kept program can fail."""
 
+import json
+import os
+import subprocess
+import sys
 import warnings
 
 import jax
@@ -9,7 +13,14 @@ import numpy as np
 import pytest
 
 import bladejax as bj
-from bladejax import _exported
+from bladejax import _batch, _exported
+
+# The sweep sizes of test_sweep.py / test_devices.py: the suite compiles these programs once.
+SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
+CASES = dict(depths=[0.8e-3, 1.3e-3, 0.0], locations=[0.065] * 3, seeds=[0, 3, 3],
+             blades=[0, 0, 0])
+FIELDS = tuple(bj.Features.__dataclass_fields__)
+
 
 @pytest.fixture
 def kept(tmp_path, monkeypatch):
@@ -135,3 +146,79 @@ def test_the_key_changes_with_what_changes_the_program():
     assert text != _exported.static_text(bj.Disk(), bj.SolveOptions(rtol=1e-4))
     assert text != _exported.static_text(
         bj.Disk(shroud_law=bj.JenkinsElement(exponent=50.0)), bj.SolveOptions())
+
+
+def _features(**kw):
+    return _batch.run_cases(bj.Disk(), **CASES, chunk_size=4, progress=False, devices=1,
+                            options=bj.SolveOptions(**SMALL), **kw)
+
+
+def test_the_kept_chunk_program_gives_the_traced_bits(kept, monkeypatch):
+    loaded = _features()  # exported, then run from the bytes written
+    assert len(list(kept.glob("chunk-*.bin"))) == 1
+    _exported._programs.clear()
+    traces = {"n": 0}
+    real = _batch.solve_window
+
+    def counting(*args):
+        traces["n"] += 1
+        return real(*args)
+
+    monkeypatch.setattr(_batch, "solve_window", counting)
+    again = _features()  # as in a new process: loaded, not traced
+    assert traces["n"] == 0
+    monkeypatch.setenv("BLADEJAX_NO_COMPILE_CACHE", "1")
+    traced = _features()
+    assert traces["n"] == 1
+    for k in FIELDS:
+        np.testing.assert_array_equal(getattr(loaded, k), getattr(traced, k), err_msg=k)
+        np.testing.assert_array_equal(getattr(again, k), getattr(traced, k), err_msg=k)
+
+
+# Two devices need a fresh interpreter (the count is fixed when jax's backend starts).
+SCRIPT = """
+import json, sys, jax, numpy as np
+jax.config.update("jax_enable_x64", True)
+import bladejax as bj
+from bladejax import _batch
+traces = {{"n": 0}}
+real = _batch.solve_window
+def counting(*args):
+    traces["n"] += 1
+    return real(*args)
+_batch.solve_window = counting
+panel = bj.SensorPanel(sensors=(bj.ExactSensor(), bj.WhiteNoise(std=1e-7)))
+out = {{}}
+for name, m in (("exact", None), ("panel", panel)):
+    f = _batch.run_cases(bj.Disk(), **{cases!r}, chunk_size=4, progress=False, devices=2,
+                         measurement=m, measurement_seed=5, options=bj.SolveOptions(**{small!r}))
+    out.update({{name + "_" + k: np.asarray(getattr(f, k)) for k in bj.Features.__dataclass_fields__}})
+np.savez(sys.argv[1], **out)
+print(json.dumps({{"traces": traces["n"], "devices": len(jax.local_devices())}}))
+"""
+
+
+def _process(tmp_path, name, **env):
+    environ = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    environ.update(XDG_CACHE_HOME=str(tmp_path / "xdg"),
+                   XLA_FLAGS="--xla_force_host_platform_device_count=2", **env)
+    script = SCRIPT.format(cases=CASES, small=SMALL)
+    proc = subprocess.run([sys.executable, "-c", script, str(tmp_path / f"{name}.npz")],
+                          env=environ, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    assert "could not" not in proc.stderr, proc.stderr  # no fallback warning
+    return json.loads(proc.stdout.strip().splitlines()[-1]), np.load(tmp_path / f"{name}.npz")
+
+
+@pytest.mark.slow  # three fresh interpreters that compile 2-device programs (~2 min here)
+def test_two_devices_second_process_loads_and_gives_the_traced_bits(tmp_path):
+    first, exported = _process(tmp_path, "first")
+    assert first["devices"] == 2 and first["traces"] > 0
+    assert len(list((tmp_path / "xdg" / "bladejax" / "exported").glob("chunk-*.bin"))) == 3
+    second, loaded = _process(tmp_path, "second")
+    assert second["traces"] == 0  # nothing traced: every program read from its file
+    third, traced = _process(tmp_path, "traced", BLADEJAX_NO_COMPILE_CACHE="1")
+    assert third["traces"] > 0
+    for k in traced.files:
+        np.testing.assert_array_equal(exported[k], traced[k], err_msg=k)
+        np.testing.assert_array_equal(loaded[k], traced[k], err_msg=k)

@@ -14,6 +14,10 @@ on its share. XLA compiles that program differently from the one-device program,
 with a one-device run (and with `simulate`) to the solver's tolerance, not to the last bit; for
 a given number of devices they still do not depend on the chunk size. The number of devices is
 part of a checkpoint's fingerprint.
+
+How a chunk's windows become Features is an object (`ExactMeasurement` for `measurement=None`,
+or an `AbstractMeasurement` such as the sensor panel), so there is one chunk program for both;
+it is kept once per machine (`_exported.py`), so a new process loads it instead of tracing it.
 """
 
 import abc
@@ -30,22 +34,63 @@ import numpy as np
 from ._checkpoint import Checkpoint, keyed_folder
 from ._disk import Crack, Disk, _host_bound
 from ._dynamics import _assemble
-from ._features import Features
 from ._devices import resolve_devices
-from ._solve import SolveOptions, solve_features, solve_window, traced_disk, zero_state
+from ._exported import call, static_text
+from ._features import Features, window_features
+from ._solve import SolveOptions, solve_window, traced_disk, zero_state
 from ._validate import boolean, folder, instance, integer, real_array
 
 
 MIN_WIDTH = 2
 
 
-class AbstractMeasurement(eqx.Module):
+FIELDS = tuple(Features.__dataclass_fields__)
+
+
+class _AbstractReading(eqx.Module):
+    """How the solved windows of a chunk become its Features: one part inside the vmapped solve
+    (each case, on every device the chunk is split over), one after it (the whole chunk, on one
+    device). Its two kinds are final `ExactMeasurement` (`run_cases(measurement=None)`) and the
+    subclasses of `AbstractMeasurement`; the chunk program (`_chunk_features`) is the same for
+    both. Static (hashable): part of the program and of a checkpoint's fingerprint."""
+
+    @abc.abstractmethod
+    def kept(self, ys, status, steps, *, options) -> tuple:
+        """What one case's solve keeps (a tuple of arrays) from its window `ys` (time, 2, N)
+        (m), `status` and `steps`; inside the vmapped solve."""
+
+    @abc.abstractmethod
+    def chunk_features(self, kept: tuple, index, seed, *, period, options) -> Features:
+        """The Features of a chunk from what its cases kept (leading case axis), `index` their
+        indices in the flat case list and `seed` the measurement seed (PRNG keys)."""
+
+    @abc.abstractmethod
+    def fingerprint_text(self, measurement_seed: int) -> str:
+        """What this reading adds to a checkpoint's fingerprint."""
+
+
+class ExactMeasurement(_AbstractReading):
+    """The features of the exact windows (what `measurement=None` means), taken inside the
+    vmapped solve, so that a sweep gives what `simulate` gives, to the last bit."""
+
+    def kept(self, ys, status, steps, *, options):
+        features = window_features(ys[:, 1], ys[:, 0], options.window_periods, status, steps)
+        return tuple(getattr(features, k) for k in FIELDS)
+
+    def chunk_features(self, kept, index, seed, *, period, options):
+        return Features(*kept)
+
+    def fingerprint_text(self, measurement_seed):
+        return ""  # the same hash as before measurements existed: old checkpoints resume
+
+
+class AbstractMeasurement(_AbstractReading):
     """How each solved window is read before its features are taken (`run_cases(measurement=
-    ...)`; None there: the features of the exact windows, inside the vmapped solve).
+    ...)`; None there: `ExactMeasurement`, the features of the exact windows).
 
     A measurement is static (hashable: part of a checkpoint's fingerprint); `features` is
-    traced, one case at a time (`_measure`), so a chunk size never changes its bits. Its leaves
-    may add leading axes. `SensorPanel` is the Monte Carlo studies' one.
+    traced, one case at a time (`chunk_features`), so a chunk size never changes its bits. Its
+    leaves may add leading axes. `SensorPanel` is the Monte Carlo studies' one.
     """
 
     @abc.abstractmethod
@@ -54,49 +99,35 @@ class AbstractMeasurement(eqx.Module):
         `status` and `num_steps` are the solve's."""
         raise NotImplementedError
 
+    def kept(self, ys, status, steps, *, options):
+        return ys, status, steps  # the windows: the sensors read them after the solve
 
-def _chunk_features(disk, depths, locations, seeds, blades, y0, period, options,
-                    measurement=None, keys=None, devices=None):
-    """The features of a chunk of cases; the solves split over `devices` (a tuple) if more
-    than one."""
-    if devices is None or len(devices) == 1:
-        return _vmapped_features(disk, depths, locations, seeds, blades, y0, period, options,
-                                 measurement, keys)
-    if measurement is None:
-        return _sharded(disk, depths, locations, seeds, blades, y0, period, options,
-                        tuple(devices), windows=False)
-    # With a sensor model only the solves are split; the sensor then runs on one device as in
-    # a one-device run (XLA's multi-device CPU program of the tip-timing least squares hangs).
-    ys, status, steps = _sharded(disk, depths, locations, seeds, blades, y0, period, options,
-                                 tuple(devices), windows=True)
-    return _measured_features(*jax.device_put((ys, status, steps, keys), devices[0]),
-                              measurement, period, options)
+    def chunk_features(self, kept, index, seed, *, period, options):
+        # Case i's key is fold_in(PRNGKey(seed), i): a chunk size or a resume keeps the noise.
+        root = jax.random.PRNGKey(seed)
+        keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(index)
+
+        def measured(args):
+            ys, status, steps, key = args
+            # The sensor model sees the displacement windows before any feature is taken.
+            return self.features(ys[:, 1], ys[:, 0], key, period=period, options=options,
+                                 status=status, num_steps=steps)
+
+        # One case at a time (a loop, not vmap): the sensor's reductions and least squares
+        # then compile the same for every batch width, so a chunk size never changes the bits.
+        return jax.lax.map(measured, (*kept, keys))
+
+    def fingerprint_text(self, measurement_seed):
+        return f"measurement={self!r};seed={int(measurement_seed)}"
+
+
+def _reading(measurement) -> _AbstractReading:
+    """The reading of `run_cases(measurement=...)`: None is the exact windows' features."""
+    return ExactMeasurement() if measurement is None else measurement
 
 
 def _case_system(disk, depth, location, seed, blade):
     return _assemble(disk, Crack(blade=blade, depth=depth, location=location), seed)
-
-
-@eqx.filter_jit
-def _sharded(disk, depths, locations, seeds, blades, y0, period, options, devices, windows):
-    """Features (or, if `windows`, the windows, status and steps) of the cases, the batch split
-    evenly over `devices` by shard_map: each device runs the vmapped solve on its share."""
-    from jax.sharding import Mesh, PartitionSpec
-
-    def local(depths, locations, seeds, blades, y0):
-        def one(depth, location, seed, blade, y0):
-            system = _case_system(disk, depth, location, seed, blade)
-            solve = solve_window if windows else solve_features
-            return solve(system, y0, period, options)
-
-        return jax.vmap(one, in_axes=(0, 0, 0, 0, _y0_axis(y0)))(depths, locations, seeds,
-                                                                 blades, y0)
-
-    per_case = PartitionSpec("cases")
-    y0_spec = per_case if _y0_axis(y0) == 0 else PartitionSpec()
-    return jax.shard_map(local, mesh=Mesh(np.asarray(devices), ("cases",)),
-                         in_specs=(per_case,) * 4 + (y0_spec,), out_specs=per_case,
-                         check_vma=False)(depths, locations, seeds, blades, y0)
 
 
 def _y0_axis(y0):
@@ -104,38 +135,60 @@ def _y0_axis(y0):
     return 0 if y0.ndim == 3 else None
 
 
-@eqx.filter_jit
-def _vmapped_features(disk, depths, locations, seeds, blades, y0, period, options, measurement,
-                      keys):
-    axes = (0, 0, 0, 0, _y0_axis(y0))
-    if measurement is None:
+def _chunk_features(disk, depths, locations, seeds, blades, y0, index, seed, period, options,
+                    reading, devices) -> Features:
+    """The Features of a chunk of cases; the solves split over `devices` (a tuple) if more
+    than one.
+
+    One program per chunk shape, called through `_exported.call` (kept once per machine, so a
+    new process does not trace it): a function of flat arrays (the disk's arrays, then the
+    cases) with the static parts (the disk's laws and sizes, `period`, `options`, `reading`)
+    closed over. On one device it is the vmapped solve and the reading of the chunk; on
+    several, the solve split evenly over them by `jax.shard_map` (each device runs the same
+    vmapped solve on its share), then the reading of the chunk on the first device alone
+    (XLA's multi-device CPU program of the tip-timing least squares hangs).
+    """
+    dynamic, static = eqx.partition(disk, eqx.is_array)
+    disk_leaves, disk_tree = jax.tree.flatten(dynamic)
+    n_disk = len(disk_leaves)
+    cases = (depths, locations, seeds, blades, y0)
+    y0_axis = _y0_axis(y0)
+    text = static_text(static, period, options, reading)
+
+    def solved(*leaves):
+        disk = eqx.combine(jax.tree.unflatten(disk_tree, leaves[:n_disk]), static)
+
         def one(depth, location, seed, blade, y0):
             system = _case_system(disk, depth, location, seed, blade)
-            return solve_features(system, y0, period, options)
+            ys, status, steps = solve_window(system, y0, period, options)
+            return reading.kept(ys, status, steps, options=options)
 
-        return jax.vmap(one, in_axes=axes)(depths, locations, seeds, blades, y0)
+        return jax.vmap(one, in_axes=(0, 0, 0, 0, y0_axis))(*leaves[n_disk:])
 
-    def window(depth, location, seed, blade, y0):
-        return solve_window(_case_system(disk, depth, location, seed, blade), y0, period,
-                            options)
+    def read(index, seed, *kept):
+        out = reading.chunk_features(kept, index, seed, period=period, options=options)
+        return tuple(getattr(out, k) for k in FIELDS)
 
-    ys, status, steps = jax.vmap(window, in_axes=axes)(depths, locations, seeds, blades, y0)
-    return _measure(ys, status, steps, keys, measurement, period, options)
+    if len(devices) == 1:
+        def program(*leaves):
+            return read(*leaves[-2:], *solved(*leaves[:-2]))
 
+        return Features(*call("chunk", program, text, (*disk_leaves, *cases, index, seed),
+                              devices))
 
-def _measure(ys, status, steps, keys, measurement, period, options):
-    def measured(args):
-        ys, status, steps, key = args
-        # The sensor model sees the displacement windows before any feature is taken.
-        return measurement.features(ys[:, 1], ys[:, 0], key, period=period, options=options,
-                                    status=status, num_steps=steps)
+    from jax.sharding import Mesh, PartitionSpec
 
-    # One case at a time (a loop, not vmap): the sensor's reductions and least squares then
-    # compile the same for every batch width, so a chunk size never changes the last bits.
-    return jax.lax.map(measured, (ys, status, steps, keys))
+    per_case = PartitionSpec("cases")
+    specs = ((PartitionSpec(),) * n_disk + (per_case,) * 4
+             + (per_case if y0_axis == 0 else PartitionSpec(),))
 
+    def split(*leaves):
+        return jax.shard_map(solved, mesh=Mesh(np.asarray(devices), ("cases",)),
+                             in_specs=specs, out_specs=per_case, check_vma=False)(*leaves)
 
-_measured_features = eqx.filter_jit(_measure)
+    kept = call("chunk-split", split, text, (*disk_leaves, *cases), devices)
+    args = jax.device_put((index, seed, *kept), devices[0])
+    return Features(*call("chunk-read", read, text, args, devices[:1]))
 
 
 def _fingerprint(disk: Disk, cases: dict, options: SolveOptions, measurement=None,
@@ -146,8 +199,8 @@ def _fingerprint(disk: Disk, cases: dict, options: SolveOptions, measurement=Non
         h.update(f"devices={n_devices}".encode())
     h.update(repr(disk).encode())
     h.update(repr(options).encode())
-    if measurement is not None:  # absent: the same hash as before measurements existed
-        h.update(f"measurement={measurement!r};seed={int(measurement_seed)}".encode())
+    # measurement None (ExactMeasurement): nothing, the same hash as before measurements existed
+    h.update(_reading(measurement).fingerprint_text(measurement_seed).encode())
     h.update(str(jnp.result_type(float)).encode())
     for name in sorted(cases):
         h.update(name.encode())
@@ -178,17 +231,14 @@ def solve_chunk(disk: Disk, chunk: dict, options: SolveOptions, measurement, mea
     with jax.default_device(devices[0]):
         # Per-case initial states (a warm start) or every case from rest.
         y0 = chunk["y0"] if "y0" in chunk else zero_state(disk)
-        args = (traced_disk(disk), jnp.asarray(chunk["depth"], dtype),
-                jnp.asarray(chunk["location"], dtype),
-                jnp.asarray(chunk["seed"]), jnp.asarray(chunk["blade"]),
-                jnp.asarray(y0, dtype), float(disk.period), options)
-        if measurement is not None:
-            root = jax.random.PRNGKey(int(measurement_seed))
-            keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(
-                jnp.asarray(chunk["index"], dtype=jnp.uint32))
-        else:
-            keys = None
-        out = _chunk_features(*args, measurement, keys, devices)
+        out = _chunk_features(
+            traced_disk(disk), jnp.asarray(chunk["depth"], dtype),
+            jnp.asarray(chunk["location"], dtype), jnp.asarray(chunk["seed"]),
+            jnp.asarray(chunk["blade"]), jnp.asarray(y0, dtype),
+            jnp.asarray(chunk["index"], dtype=jnp.uint32),
+            # PRNGKey's own conversion of a Python int seed (int64, then jax's default int).
+            jnp.asarray(np.int64(int(measurement_seed))), float(disk.period), options,
+            _reading(measurement), tuple(devices))
     return jax.tree.map(lambda a: np.asarray(a)[: chunk["n"]], out)
 
 
@@ -231,7 +281,8 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
       With an `executor`, a folder every worker can write (a shared file system). A path
       with `{fingerprint}` in it is keyed by the study: that text is replaced by the first 16
       hex digits of the study's fingerprint (`_checkpoint.keyed_folder`), one folder per study.
-    - `measurement`: None (the features of the exact windows), or an `AbstractMeasurement`
+    - `measurement`: None (`ExactMeasurement`: the features of the exact windows, inside the
+      vmapped solve), or an `AbstractMeasurement`
       applied to the windows inside the batched solve, before the features (static, part of
       the fingerprint; e.g. `bladejax.SensorPanel`, the sensors of `montecarlo`).
     - `measurement_seed`: case i gets the key `fold_in(PRNGKey(measurement_seed), i)`, i its
