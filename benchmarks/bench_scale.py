@@ -9,7 +9,8 @@ and the executor's per-chunk overhead, two ways:
                               and returning a chunk's Features: submit → result, per task
   1 worker − in process       (LocalCluster 1 x 1 time − in-process 1-device time) / chunks
 
-Cases: Disk(), cracks 1.3 mm at 65 mm in blade 0, mistuning seeds 0..N−1. Default size reduced
+Cases: Disk() (the default laws, printed in the header), cracks 1.3 mm at 65 mm in blade 0,
+mistuning seeds 0..N−1. Default size reduced
 to fit a shared 2-core machine (--transient 10 --window 4 --samples 64); --standard for the
 standard case (50 + 16 periods, 256 samples per period).
 
@@ -18,6 +19,7 @@ standard case (50 + 16 periods, 256 samples per period).
 """
 
 import argparse
+import dataclasses
 import os
 import time
 
@@ -65,6 +67,12 @@ def main():
           f"{len(jax.local_devices())} local devices; {n} cases in {n_chunks} chunks of "
           f"{args.chunk}; {args.transient} + {args.window} periods, {args.samples}/period; "
           f"load {os.getloadavg()}", flush=True)
+    # The laws of the numbers (the library's defaults at this commit; they change the steps),
+    # every field shown (a Module's repr leaves out the fields at their defaults).
+    print("laws: " + ", ".join(f"{name} {_fields(getattr(disk, name))}" for name in (
+        "tenon_law", "gap_law", "shroud_law", "breathing_law"))
+          + f"; solver {_fields(options.solver)}, rtol {options.rtol:g}, atol {options.atol:g}",
+          flush=True)
 
     def timed(**kw):
         start = time.perf_counter()
@@ -134,6 +142,11 @@ def main():
               f"{overhead['round_trip'] * 1e3:.1f} ms; (LocalCluster 1x1 − in-process 1 device)"
               f" / {n_chunks} chunks = {overhead['diff'] * 1e3:.0f} ms")
     print(f"load at the end {os.getloadavg()}")
+
+
+def _fields(module) -> str:
+    return f"{type(module).__name__}(" + ", ".join(
+        f"{f.name}={getattr(module, f.name)!r}" for f in dataclasses.fields(module)) + ")"
 
 
 def _identical(a, b):
