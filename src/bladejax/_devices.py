@@ -14,7 +14,9 @@ Both defaults are set once, when `bladejax` is imported (`configure_on_import`):
 - **Compile once per machine.** jax's persistent compilation cache, in a per-user folder
   (`platformdirs.user_cache_dir("bladejax")/jax`). A user's own `JAX_COMPILATION_CACHE_DIR`
   (or `jax_compilation_cache_dir`) is left alone; `BLADEJAX_NO_COMPILE_CACHE=1` or
-  `bladejax.compilation_cache(False)` turns it off.
+  `bladejax.compilation_cache(False)` turns it off. The traced chunk programs are kept too
+  (`_exported.py`, `.../bladejax/exported`), so a new process skips tracing them; the same
+  opt-out turns both off.
 
 A cached program is the program XLA compiled, so it gives the same bits as a fresh compile.
 """
