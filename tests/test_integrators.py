@@ -6,6 +6,7 @@ right-hand side, its tableaux (diffrax's), its status codes and under vmap.
 """
 
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -268,3 +269,29 @@ def test_solve_options_round_trip_through_attributes(options):
     again = bladejax.SolveOptions.from_attributes({k: np.asarray(v)[()] if not isinstance(v, str)
                                                    else v for k, v in attrs.items()})
     assert again == options
+
+
+@pytest.mark.slow  # a reverse-mode compile of the solve (~1 min on 2 cores)
+def test_reverse_mode_gradient_through_the_imex_solve():
+    """What driving the IMEX solver by `diffrax.diffeqsolve` buys: reverse-mode derivatives
+    (diffrax's checkpointed adjoint) through the default solve. d(Σ x_b(t_end)²)/d(blade
+    stiffness) over a fifth of a period from a random state, against central differences of the
+    same solve at a tight tolerance (the step sequence is the same on both sides)."""
+    y0 = _random_state(2) * 0.1
+    ts = jnp.asarray([0.2 * T])
+    system = _system(0)
+
+    def objective(stiffness):
+        s = eqx.tree_at(lambda s: s.blade_stiffness, system, stiffness)
+        ys, _, _, status = integrators.integrate(s, y0, 0.0, ts[-1], ts, rtol=1e-9,
+                                                 atol=1e-12, max_steps=4096)
+        return jnp.sum(ys[-1, 1] ** 2) * 1e6, status
+
+    k = system.blade_stiffness
+    grad, status = jax.jit(jax.grad(objective, has_aux=True))(k)
+    assert int(status) == 0
+    value = jax.jit(lambda kk: objective(kk)[0])
+    for blade in (0, 5):
+        dk = 1e-6 * k[blade]
+        fd = (value(k.at[blade].add(dk)) - value(k.at[blade].add(-dk))) / (2 * dk)
+        np.testing.assert_allclose(float(grad[blade]), float(fd), rtol=1e-4)

@@ -126,11 +126,30 @@ def _load(path: Path, devices: tuple):
     return _caller(exported, devices)
 
 
+@contextlib.contextmanager
+def _runtime_checks_as_nan():
+    """Trace with equinox's runtime checks (`eqx.error_if`: diffrax's checks of the save times,
+    the white-noise sensor's std ≥ 0) in their "nan" mode: a failed check makes that case's
+    numbers NaN (reported per case as non-finite, status 2) instead of a host callback that
+    raises for the whole batch, which jax.export could not serialise either. Every value
+    they guard is also checked on the host before any solve (`_validate.py`). equinox reads
+    its mode (`EQX_ON_ERROR`) from this module global at trace time."""
+    from equinox import _errors
+
+    before = _errors.EQX_ON_ERROR
+    _errors.EQX_ON_ERROR = "nan"
+    try:
+        yield
+    finally:
+        _errors.EQX_ON_ERROR = before
+
+
 def _export(path: Path, jitted, args, devices: tuple):
     """Export `jitted` for the shapes of `args`, keep it at `path`, and return the program
     read back from those bytes."""
     specs = [jax.ShapeDtypeStruct(np.shape(a), a.dtype) for a in args]
-    payload = jax.export.export(jitted)(*specs).serialize()
+    with _runtime_checks_as_nan():
+        payload = jax.export.export(jitted)(*specs).serialize()
     data = MAGIC + hashlib.sha256(payload).hexdigest().encode() + bytes(payload)
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(path, data, "exported chunk program")
@@ -188,7 +207,8 @@ def call(name: str, fn, static: str, args, devices: tuple) -> tuple:
                 if problem is not None:
                     _warn(problem)
                 return out
-    out = jitted(*args)  # a problem of the program itself is raised here, with no warning
+    with _runtime_checks_as_nan():  # the same program as an exported one
+        out = jitted(*args)  # a problem of the program itself is raised here, with no warning
     _programs[(key, use_kept)] = jitted
     if problem is not None:
         _warn(problem)

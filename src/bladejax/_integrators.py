@@ -319,9 +319,13 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
     spacing = (jnp.min(jnp.diff(save_ts)) if save_ts.shape[0] > 1
                else jnp.asarray(jnp.inf, dtype))
     window_dtmax = jnp.minimum(largest, saves_per_step * spacing)
+    # A step size collapsing to round-off means a non-finite right-hand side (every trial step
+    # is rejected): stop there (status 2) instead of rejecting until max_steps.
+    dtmin = 1e-14 * jnp.maximum(jnp.abs(t_end), 1.0)
     pid = dfx.PIDController(
         rtol=rtol_w, atol=atol_w, pcoeff=pcoeff, icoeff=icoeff, safety=safety,
-        factormin=factormin, factormax=factormax, dtmax=window_dtmax, norm=_rms)
+        factormin=factormin, factormax=factormax, dtmax=window_dtmax, dtmin=dtmin,
+        force_dtmin=False, norm=_rms)
     controller = _TwoTolerances(
         pid, jnp.broadcast_to(jnp.asarray(transient_rtol, dtype), y0.shape),
         jnp.broadcast_to(jnp.asarray(transient_atol, dtype), y0.shape), t_switch, largest)
@@ -351,7 +355,7 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
     finite = jnp.all(jnp.isfinite(y_final)) & jnp.all(jnp.isfinite(jnp.where(
         written[:, None, None], ys, 0.0)))
     status = jnp.where(
-        ~finite, 2,
+        ~finite | (sol.result == dfx.RESULTS.dt_min_reached), 2,
         jnp.where(sol.result == dfx.RESULTS.successful, 0,
                   jnp.where(sol.result == dfx.RESULTS.max_steps_reached, 1, 3)))
     # Reaching t_end with a save point unwritten is a defect, never a result.
