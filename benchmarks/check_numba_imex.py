@@ -1,0 +1,185 @@
+"""Check the numba IMEX baseline (`_numba_imex.py`) against the library it ports, and time both.
+
+1. The split: f_E + f_I of the numba IMEX equals `_numpy_model._rhs` (the explicit kernel's
+   right-hand side) on random states, relative to each row's largest entry.
+2. The standard case (default Disk, Crack 1.3 mm at 65 mm on blade 0, seed 0, `--transient`
+   + `--window` periods at 256 samples per period): every blade's 1x–5x of the numba IMEX
+   against `bladejax.simulate(disk, crack, seed=0)` (the library's default solve), worst
+   error over the allowance max(0.1 % of itself, 1e-5 of the blade's 1x); the step counts of
+   both (the library's attempted steps from the public `bladejax.IMEX().steady_window`, which
+   is what `simulate` runs).
+3. Times (min of `--repeats`, load average printed beside each): one case (numba `imex_batch`
+   of 1 case; library `bladejax.simulate`), and `--batch` cases on all numba threads against
+   `bladejax.run_cases` (the library's own devices) on the same seeds; µs per case-step =
+   seconds per case / attempted steps per case (the library's run_cases reports accepted
+   steps only: its µs per accepted step is printed too).
+
+    python benchmarks/check_numba_imex.py [--transient 50] [--window 16] [--batch 8]
+                                          [--repeats 2] [--no-batch]
+
+Keep it small on a shared machine: the defaults are the standard case and 8 cases.
+"""
+
+import argparse
+import os
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+import bladejax as bj  # noqa: E402  (first: it exposes every core as a jax device)
+import jax  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp  # noqa: E402
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+
+import _numba_imex as ni  # noqa: E402
+import _numpy_model as nm  # noqa: E402
+import _solvers  # noqa: E402
+
+
+def load():
+    return "load %.2f %.2f %.2f" % os.getloadavg()
+
+
+def timed(fn, repeats):
+    best, out = np.inf, None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - start)
+    return best, out
+
+
+def split_check(row, n, n_states=50, seed=0):
+    """Largest |f_E + f_I − f| / max|f row| over rows and random states; v_t spans the stick
+    (|v| ~ v_s) and slip regimes so that both branches of the one-exp tanh are exercised."""
+    rng = np.random.default_rng(seed)
+    c, ki, dk, cph, sph = nm._constants(row, n)
+    iex = int(c[nm.C_EX])
+    g, s = np.empty(n), np.empty(n)
+    scale = np.array([1e-5, 1e-4, 1e-3, 1e-1, 1e-5])[:, None]
+    worst = 0.0
+    for _ in range(n_states):
+        y = rng.standard_normal((5, n)) * scale
+        y[2] *= rng.choice([1e-2, 1e-1, 1.0], n)
+        y = y.ravel()
+        t = rng.uniform(0.0, 0.01)
+        full, fe, fi = np.empty(5 * n), np.empty(5 * n), np.empty(n)
+        nm._rhs(t, y, n, c, ki, dk, cph, sph, iex, full, g, s)
+        ni._rhs_explicit(t, y, n, c, ki, dk, cph, sph, iex, fe, g, s)
+        ni._rhs_implicit(y, n, c, fi)
+        fe[2 * n:3 * n] += fi
+        diff = np.abs(fe - full).reshape(5, n).max(1)
+        ref = np.abs(full).reshape(5, n).max(1)
+        worst = max(worst, float(np.max(np.where(ref > 0, diff / np.where(ref > 0, ref, 1), diff))))
+    return worst
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--transient", type=int, default=nm.N_TRANSIENT)
+    p.add_argument("--window", type=int, default=nm.N_WINDOW)
+    p.add_argument("--batch", type=int, default=8)
+    p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--no-batch", action="store_true", help="skip the batch timing")
+    args = p.parse_args()
+
+    disk = bj.Disk()
+    crack = bj.Crack(**_solvers.STANDARD_CRACK)
+    options = _solvers.standard_options(args.transient, args.window)
+    ts = nm.standard_times(disk.period, args.transient, args.window)
+    seeds = np.arange(max(args.batch, 1))
+    system, rows = nm.cases(seeds, disk, crack)
+    n = disk.n_blades
+    print(f"numba {numba.__version__}, {numba.config.NUMBA_NUM_THREADS} threads; jax "
+          f"{jax.__version__}, {len(jax.devices())} devices; {os.cpu_count()} cores; {load()}")
+    print(f"case: {args.transient} + {args.window} periods, {ts.size} samples; laws: slip "
+          f"velocity {disk.tenon_law.slip_velocity:g} m/s, Jenkins exponent "
+          f"{disk.shroud_law.exponent:g}; IMEX transient rtol {options.solver.transient_rtol:g}"
+          f", window rtol {options.rtol:g}, atol {options.atol:g}, Newton iterations "
+          f"{options.solver.newton_iterations}, implicit slider "
+          f"{options.solver.implicit_slider}", flush=True)
+
+    print(f"1. split: max |f_E + f_I − f| / max|f row| = {split_check(rows[0], n):.3g} "
+          f"(50 random states)", flush=True)
+
+    # ---- 2. accuracy and steps, seed 0
+    start = time.perf_counter()
+    ni.solve_numba_imex(rows[:1], ts[:4] * 1e-3 + 1e-7)
+    print(f"   numba compile (or cache load) {time.perf_counter() - start:.1f} s", flush=True)
+    t_numba, out = timed(lambda: ni.solve_numba_imex(rows[:1], ts, options.rtol, options.atol,
+                                                     options.solver.transient_rtol,
+                                                     options.solver.newton_iterations,
+                                                     options.max_steps), args.repeats)
+    xb, _, acc, rej, status = out
+    load_numba = load()
+    feat_numba = nm.features_from_xb(xb, args.window)[0]
+    steps_numba = int(acc[0] + rej[0])
+
+    start = time.perf_counter()
+    res = bj.simulate(disk, crack, seed=0, options=options)
+    first = time.perf_counter() - start
+    t_lib, res = timed(lambda: jax.block_until_ready(
+        bj.simulate(disk, crack, seed=0, options=options).features), args.repeats)
+    load_lib = load()
+    res = bj.simulate(disk, crack, seed=0, options=options)
+    feat_lib = np.asarray(res.features.harmonics)
+    one = jax.tree.map(lambda a: a[0], system)
+    sw = jax.jit(lambda s: options.solver.steady_window(
+        s, jnp.zeros((5, n)), jnp.asarray(ts), rtol=options.rtol, atol=options.atol,
+        max_steps=options.max_steps, save_rows=(1,)))(one)
+    lib_acc, lib_steps = int(sw.num_accepted), int(sw.num_steps)
+    ok, worst = nm.check_features(feat_numba, feat_lib)
+    _, worst_sw = nm.check_features(nm.features_from_xb(np.asarray(sw.ys)[:, 0], args.window),
+                                    feat_lib)
+    print("2. seed 0, numba IMEX vs bladejax.simulate:")
+    print(f"   features: worst |Δ|/allowance = {worst:.3g} ({'PASS' if ok else 'FAIL'}); "
+          f"steady_window's own features vs simulate's: {worst_sw:.3g}")
+    print(f"   numba IMEX: {int(acc[0])} accepted, {steps_numba} attempted "
+          f"({int(rej[0])} rejected), status {int(status[0])}")
+    print(f"   bladejax:   {lib_acc} accepted, {lib_steps} attempted "
+          f"({lib_steps - lib_acc} rejected), status {int(sw.status)}; simulate's num_steps "
+          f"{int(res.features.num_steps)}")
+    print("3. one case (min of %d):" % args.repeats)
+    print(f"   numba IMEX   {t_numba:8.3f} s  {t_numba / steps_numba * 1e6:7.2f} us/step  "
+          f"({load_numba})")
+    print(f"   bj.simulate  {t_lib:8.3f} s  {t_lib / lib_steps * 1e6:7.2f} us/step  "
+          f"({load_lib}; first call {first:.1f} s)", flush=True)
+
+    if args.no_batch:
+        return
+    # ---- batch: numba prange on all threads vs run_cases on the library's devices
+    b = args.batch
+    t_nb, out = timed(lambda: ni.solve_numba_imex(rows[:b], ts, options.rtol, options.atol,
+                                                  options.solver.transient_rtol,
+                                                  options.solver.newton_iterations,
+                                                  options.max_steps), args.repeats)
+    load_nb = load()
+    xb, _, acc, rej, status = out
+    steps_nb = float(np.mean(acc + rej))
+    start = time.perf_counter()
+    _solvers.run_library(disk, seeds[:b], options)
+    first = time.perf_counter() - start
+    t_lb, lib = timed(lambda: _solvers.run_library(disk, seeds[:b], options), args.repeats)
+    load_lb = load()
+    lib_acc = float(np.mean(np.asarray(lib.num_steps)))
+    fn = nm.features_from_xb(xb, args.window)
+    worst_b = max(nm.check_features(fn[k], np.asarray(lib.harmonics)[k])[1] for k in range(b))
+    print(f"4. batch of {b} (seeds 0..{b - 1}), min of {args.repeats}; features numba vs "
+          f"run_cases: worst {worst_b:.3g}; status numba {np.unique(status)}, library "
+          f"{np.unique(np.asarray(lib.status))}")
+    print(f"   numba IMEX ({numba.get_num_threads()} threads)  {t_nb:8.3f} s  "
+          f"{t_nb / b:7.3f} s/case  {np.mean(acc):.0f} acc / {steps_nb:.0f} att steps/case  "
+          f"{t_nb / b / steps_nb * 1e6:7.2f} us/case-step  ({load_nb})")
+    print(f"   run_cases ({len(jax.devices())} devices)  {t_lb:8.3f} s  {t_lb / b:7.3f} s/case"
+          f"  {lib_acc:.0f} acc steps/case  {t_lb / b / lib_acc * 1e6:7.2f} us/case-acc-step"
+          f"  ({load_lb}; first call {first:.1f} s)", flush=True)
+
+
+if __name__ == "__main__":
+    main()
