@@ -19,12 +19,18 @@ Methods (rows); the library only through its public API (`import bladejax`):
   numba-1t   the same on one thread
   numba-old  the numba loop before it was tightened (commit ef6281b, read from git;
              profile_numba.py), all threads: the old baseline beside the new in one run
+  numba-imex numba njit(parallel) port of the library's KenCarp4 IMEX loop (_numba_imex.py:
+             tenon friction implicit, the library's tolerances, transient switch and
+             controller), one case per prange iteration: the strongest baseline for the
+             stiff default laws, where the explicit loop is stability-limited
+  numba-imex-1t  the same on one thread (batches up to --numba-1t-max-batch)
   rk45, dop853  scipy.integrate.solve_ivp in a Python loop over cases (numpy RHS); timed on
              --scipy-cases cases and extrapolated per case (its cost is linear in cases)
 
     python benchmarks/bench_cpu.py                      # batch sizes 1,32,256
     python benchmarks/bench_cpu.py --batch-sizes 1,32 --methods bladejax,numba
     python benchmarks/bench_cpu.py --quick              # tiny smoke run (short horizon)
+    python benchmarks/bench_cpu.py --quick --methods numba-imex   # smallest: one cheap row
 
 Times are the minimum over --repeats runs (the machine is shared). Steps are attempted steps
 (accepted + rejected) per case; scipy's are nfev/stages. Memory per case: jax from XLA's
@@ -50,7 +56,8 @@ def _parse():
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--batch-sizes", default="1,32,256")
     p.add_argument("--methods",
-                   default="bladejax,bladejax-1dev,tsit5,numba,numba-1t,rk45,dop853")
+                   default="bladejax,bladejax-1dev,tsit5,numba,numba-1t,numba-imex,numba-imex-1t,"
+                           "rk45,dop853")
     p.add_argument("--quick", action="store_true",
                    help="smoke run: batch 1,2, 2 periods transient + 2 periods window, "
                         "reference = numba DP5 at rtol 1e-10 (not independent)")
@@ -76,6 +83,7 @@ import jax.numpy as jnp  # noqa: E402
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
+import _numba_imex  # noqa: E402
 import _numpy_model as nm  # noqa: E402
 import _reference  # noqa: E402
 import _solvers  # noqa: E402
@@ -159,7 +167,8 @@ def main():
     imex = library_options.solver
     print(f"tolerances: bladejax {type(imex).__name__} transient {imex.transient_rtol:g} / window "
           f"{library_options.rtol:g}, atol {library_options.atol:g}; tsit5 rtol "
-          f"{_solvers.TSIT5_RTOL:g}; numba rtol {NUMBA_RTOL:g}; scipy rtol {SCIPY_RTOL} "
+          f"{_solvers.TSIT5_RTOL:g}; numba rtol {NUMBA_RTOL:g}; numba-imex as bladejax; "
+          f"scipy rtol {SCIPY_RTOL} "
           f"(atol = 1e-3·rtol)", flush=True)
     print(f"model: the library's defaults in this checkout (tenon slip velocity "
           f"{disk.tenon_law.slip_velocity:g} m/s, Jenkins exponent {disk.shroud_law.exponent:g}, "
@@ -215,6 +224,44 @@ def main():
                     worst=worst, mem=mem, note=f"{threads} thread(s), {runs} runs"
                     + ("" if not np.any(status) else f", status {np.unique(status)}"))
             numba.set_num_threads(all_threads)
+
+    # ---------------------------------------------------------------- numba IMEX
+    # At the library's own tolerances and IMEX settings (library_options: in --quick one
+    # tolerance throughout, as the library row): the same algorithm, so the same steps.
+    imex_variants = [(name, threads) for name, threads in
+                     (("numba-imex", all_threads), ("numba-imex-1t", 1)) if name in methods]
+    if imex_variants:
+        def solve_imex(rb):
+            return _numba_imex.solve_numba_imex(
+                rb, ts_np, rtol=library_options.rtol, atol=library_options.atol,
+                transient_rtol=imex.transient_rtol, newton_iterations=imex.newton_iterations,
+                max_steps=library_options.max_steps)
+
+        start = time.perf_counter()
+        _numba_imex.solve_numba_imex(rows_all[:1], ts_np[:4] * 1e-3 + 1e-7)
+        imex_compile = time.perf_counter() - start
+        for b in batch_sizes:
+            rb = rows_all[:b]
+            for name, threads in imex_variants:
+                if threads == 1 and b > args.numba_1t_max_batch:
+                    continue
+                numba.set_num_threads(threads)
+                best, out, runs = timed(lambda: solve_imex(rb), args.repeats,
+                                        args.repeat_budget)
+                xb, _, acc_, rej, status = out
+                feats = nm.features_from_xb(xb, n_win)
+                steps = float(np.mean(acc_ + rej))
+                verdict, worst = accuracy(feats, range(b), refs)
+                kept[(name, b)] = feats
+                # outputs (x_b, stats) + per-case work arrays: 5 state-sized vectors, the
+                # 6 stages' f_E (6·5N) and f_I (6·N), 4 N-vectors, the constants.
+                mem = (ts_np.size * n * 8 + 3 * 8 + (5 + 6) * 5 * n * 8 + 6 * n * 8
+                       + 4 * n * 8 + (15 + 4 * n) * 8)
+                add(method=name, batch=b, s_case=best / b, steps=steps,
+                    us_step=best / b / steps * 1e6, compile=imex_compile, acc=verdict,
+                    worst=worst, mem=mem, note=f"{threads} thread(s), {runs} runs"
+                    + ("" if not np.any(status) else f", status {np.unique(status)}"))
+        numba.set_num_threads(all_threads)
 
     # ---------------------------------------------------------------- plain diffrax (baseline)
     if "tsit5" in methods:
