@@ -251,6 +251,12 @@ def imex_case(p, n, save_ts, rtol, atol, transient_rtol, newton_iterations, max_
                     v_next = v_newton if lo <= v_newton <= hi else 0.5 * (lo + hi)
                     dv = v_next - v
                     v = v_next
+                    # A zero correction is a fixed point: the remaining iterations would
+                    # repeat it, so stopping gives the library's fixed count bit for bit
+                    # (checked on 10 + 4 periods). Stopping on a small nonzero correction
+                    # would not: the last correction enters the PI controller's error.
+                    if dv == 0.0:
+                        break
                 stage[vt0 + q] = v
                 newton_err = max(newton_err, abs(dv) / (at + rt * abs(v)))
                 fi[i, q] = (v - base) / hg  # = f_I(stage) at the solution

@@ -9,7 +9,8 @@
    both (the library's attempted steps from the public `bladejax.IMEX().steady_window`, which
    is what `simulate` runs).
 3. Times (min of `--repeats`, load average printed beside each): one case (numba `imex_batch`
-   of 1 case; library `bladejax.simulate`), and `--batch` cases on all numba threads against
+   of 1 case; library `bladejax.simulate`, which solves a pair of copies, and the jitted
+   `bladejax.IMEX().steady_window` of the case alone), and `--batch` cases on all numba threads against
    `bladejax.run_cases` (the library's own devices) on the same seeds; µs per case-step =
    seconds per case / attempted steps per case (the library's run_cases reports accepted
    steps only: its µs per accepted step is printed too).
@@ -130,9 +131,13 @@ def main():
     res = bj.simulate(disk, crack, seed=0, options=options)
     feat_lib = np.asarray(res.features.harmonics)
     one = jax.tree.map(lambda a: a[0], system)
-    sw = jax.jit(lambda s: options.solver.steady_window(
+    sw_fn = jax.jit(lambda s: options.solver.steady_window(
         s, jnp.zeros((5, n)), jnp.asarray(ts), rtol=options.rtol, atol=options.atol,
-        max_steps=options.max_steps, save_rows=(1,)))(one)
+        max_steps=options.max_steps, save_rows=(1,)))
+    sw = jax.block_until_ready(sw_fn(one))
+    # One case alone, unbatched (simulate solves a pair of copies, see _solve._simulate_jit).
+    t_sw, _ = timed(lambda: jax.block_until_ready(sw_fn(one)), args.repeats)
+    load_sw = load()
     lib_acc, lib_steps = int(sw.num_accepted), int(sw.num_steps)
     ok, worst = nm.check_features(feat_numba, feat_lib)
     _, worst_sw = nm.check_features(nm.features_from_xb(np.asarray(sw.ys)[:, 0], args.window),
@@ -149,7 +154,9 @@ def main():
     print(f"   numba IMEX   {t_numba:8.3f} s  {t_numba / steps_numba * 1e6:7.2f} us/step  "
           f"({load_numba})")
     print(f"   bj.simulate  {t_lib:8.3f} s  {t_lib / lib_steps * 1e6:7.2f} us/step  "
-          f"({load_lib}; first call {first:.1f} s)", flush=True)
+          f"({load_lib}; first call {first:.1f} s; a batch of 2 copies)")
+    print(f"   jit(IMEX().steady_window) one case  {t_sw:8.3f} s  "
+          f"{t_sw / lib_steps * 1e6:7.2f} us/step  ({load_sw})", flush=True)
 
     if args.no_batch:
         return
