@@ -17,6 +17,7 @@
 
     python benchmarks/check_numba_imex.py [--transient 50] [--window 16] [--batch 8]
                                           [--repeats 2] [--no-batch]
+    python benchmarks/check_numba_imex.py --explicit-rounds 3 --only-explicit   # DP5 vs IMEX
 
 Keep it small on a shared machine: the defaults are the standard case and 8 cases.
 """
@@ -40,6 +41,8 @@ import numpy as np  # noqa: E402
 import _numba_imex as ni  # noqa: E402
 import _numpy_model as nm  # noqa: E402
 import _solvers  # noqa: E402
+
+NUMBA_RTOL = 1e-3  # bench_cpu.NUMBA_RTOL (not imported: bench_cpu configures jax on import)
 
 
 def load():
@@ -80,6 +83,39 @@ def split_check(row, n, n_states=50, seed=0):
     return worst
 
 
+def explicit_vs_imex(row, ts, options, window, rounds):
+    """The explicit DP5 kernel (at bench_cpu's NUMBA_RTOL) and the IMEX on one case, runs
+    interleaved so that a change of the shared machine's load hits both."""
+    def dp5():
+        return nm.solve_numba(row, ts, rtol=NUMBA_RTOL, atol=NUMBA_RTOL * _solvers.ATOL_PER_RTOL)
+
+    def imex():
+        return ni.solve_numba_imex(row, ts, options.rtol, options.atol,
+                                   options.solver.transient_rtol,
+                                   options.solver.newton_iterations, options.max_steps)
+
+    nm.solve_numba(row, ts[:4] * 1e-3 + 1e-7)
+    ni.solve_numba_imex(row, ts[:4] * 1e-3 + 1e-7)
+    times = {"dp5": [], "imex": []}
+    outs = {}
+    for r in range(rounds):
+        for name, fn in (("dp5", dp5), ("imex", imex)):
+            start = time.perf_counter()
+            outs[name] = fn()
+            times[name].append(time.perf_counter() - start)
+            steps = int(outs[name][2][0] + outs[name][3][0])
+            print(f"   round {r} {name:4s} {times[name][-1]:8.3f} s  {steps:8d} steps  "
+                  f"{times[name][-1] / steps * 1e6:6.2f} us/step  ({load()})", flush=True)
+    f_dp5 = nm.features_from_xb(outs["dp5"][0][0], window)
+    f_imex = nm.features_from_xb(outs["imex"][0][0], window)
+    ratio = [a / b for a, b in zip(times["dp5"], times["imex"])]
+    print(f"   explicit DP5 rtol {NUMBA_RTOL:g} / IMEX, s per case: min {min(times['dp5']):.3f} / "
+          f"{min(times['imex']):.3f} = {min(times['dp5']) / min(times['imex']):.1f}x; per "
+          f"round {', '.join(f'{x:.1f}' for x in ratio)}; features DP5 vs IMEX: worst "
+          f"{nm.check_features(f_dp5, f_imex)[1]:.3g} of the allowance; status "
+          f"{int(outs['dp5'][4][0])}, {int(outs['imex'][4][0])}", flush=True)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -88,6 +124,11 @@ def main():
     p.add_argument("--batch", type=int, default=8)
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--no-batch", action="store_true", help="skip the batch timing")
+    p.add_argument("--explicit-rounds", type=int, default=0,
+                   help="also time the explicit numba DP5 (bench_cpu's rtol) against the IMEX "
+                        "on seed 0, interleaved, this many rounds (each DP5 run takes ~25 s)")
+    p.add_argument("--only-explicit", action="store_true",
+                   help="with --explicit-rounds: skip everything else")
     args = p.parse_args()
 
     disk = bj.Disk()
@@ -108,6 +149,11 @@ def main():
 
     print(f"1. split: max |f_E + f_I − f| / max|f row| = {split_check(rows[0], n):.3g} "
           f"(50 random states)", flush=True)
+
+    if args.explicit_rounds:
+        explicit_vs_imex(rows[:1], ts, options, args.window, args.explicit_rounds)
+        if args.only_explicit:
+            return
 
     # ---- 2. accuracy and steps, seed 0
     start = time.perf_counter()
