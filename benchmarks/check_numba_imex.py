@@ -10,8 +10,8 @@
    is what `simulate` runs).
 3. Times (min of `--repeats`, load average printed beside each): one case (numba `imex_batch`
    of 1 case; library `bladejax.simulate`, which solves a pair of copies, and the jitted
-   `bladejax.IMEX().steady_window` of the case alone), and `--batch` cases on all numba threads against
-   `bladejax.run_cases` (the library's own devices) on the same seeds; µs per case-step =
+   `bladejax.IMEX().steady_window` of the case alone), and `--batch` cases on all numba
+   threads against `bladejax.run_cases` (the library's own devices) on the same seeds; µs per case-step =
    seconds per case / attempted steps per case (the library's run_cases reports accepted
    steps only: its µs per accepted step is printed too).
 
@@ -79,7 +79,8 @@ def split_check(row, n, n_states=50, seed=0):
         fe[2 * n:3 * n] += fi
         diff = np.abs(fe - full).reshape(5, n).max(1)
         ref = np.abs(full).reshape(5, n).max(1)
-        worst = max(worst, float(np.max(np.where(ref > 0, diff / np.where(ref > 0, ref, 1), diff))))
+        rel = np.where(ref > 0, diff / np.where(ref > 0, ref, 1.0), diff)  # a zero row: absolute
+        worst = max(worst, float(np.max(rel)))
     return worst
 
 
