@@ -11,9 +11,9 @@
 3. Times (min of `--repeats`, load average printed beside each): one case (numba `imex_batch`
    of 1 case; library `bladejax.simulate`, which solves a pair of copies, and the jitted
    `bladejax.IMEX().steady_window` of the case alone), and `--batch` cases on all numba
-   threads against `bladejax.run_cases` (the library's own devices) on the same seeds; µs per case-step =
-   seconds per case / attempted steps per case (the library's run_cases reports accepted
-   steps only: its µs per accepted step is printed too).
+   threads against `bladejax.run_cases` (the library's own devices) on the same seeds; µs
+   per case-step = seconds per case / attempted steps per case (the library's run_cases
+   reports accepted steps only: its µs per accepted step is printed too).
 
     python benchmarks/check_numba_imex.py [--transient 50] [--window 16] [--batch 8]
                                           [--repeats 2] [--no-batch]
