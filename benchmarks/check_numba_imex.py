@@ -18,6 +18,7 @@
     python benchmarks/check_numba_imex.py [--transient 50] [--window 16] [--batch 8]
                                           [--repeats 2] [--no-batch]
     python benchmarks/check_numba_imex.py --explicit-rounds 3 --only-explicit   # DP5 vs IMEX
+    python benchmarks/check_numba_imex.py --no-batch --repeats 1 --explicit-rounds 1 --tight 1e-7
 
 Keep it small on a shared machine: the defaults are the standard case and 8 cases.
 """
@@ -115,6 +116,25 @@ def explicit_vs_imex(row, ts, options, window, rounds):
           f"round {', '.join(f'{x:.1f}' for x in ratio)}; features DP5 vs IMEX: worst "
           f"{nm.check_features(f_dp5, f_imex)[1]:.3g} of the allowance; status "
           f"{int(outs['dp5'][4][0])}, {int(outs['imex'][4][0])}", flush=True)
+    return {f"numba DP5 rtol {NUMBA_RTOL:g}": f_dp5, "numba IMEX (default tolerances)": f_imex}
+
+
+def tight_check(row, ts, window, rtol, feats):
+    """Every feature set in `feats` against a numba IMEX solve at `rtol` throughout (transient
+    too; atol = 1e-3·rtol): an error estimate of each at its tolerance (not an independent
+    reference: the same model and method, the tolerance far tighter; the library's default
+    tolerances were chosen against an rtol-1e-7 IMEX solve, docs/regularisation.md)."""
+    start = time.perf_counter()
+    xb, _, acc, rej, status = ni.solve_numba_imex(row, ts, rtol, rtol * _solvers.ATOL_PER_RTOL,
+                                                  transient_rtol=rtol, max_steps=50_000_000)
+    ref = nm.features_from_xb(xb, window)[0]
+    print(f"5. against a numba IMEX solve at rtol {rtol:g} (transient too), atol "
+          f"{rtol * _solvers.ATOL_PER_RTOL:g}: {int(acc[0])} accepted / "
+          f"{int(acc[0] + rej[0])} attempted steps, status {int(status[0])}, "
+          f"{time.perf_counter() - start:.1f} s ({load()})")
+    for name, f in feats.items():
+        print(f"   {name:40s} worst |Δ|/allowance {nm.check_features(f, ref)[1]:.3g}",
+              flush=True)
 
 
 def main():
@@ -129,7 +149,10 @@ def main():
                    help="also time the explicit numba DP5 (bench_cpu's rtol) against the IMEX "
                         "on seed 0, interleaved, this many rounds (each DP5 run takes ~25 s)")
     p.add_argument("--only-explicit", action="store_true",
-                   help="with --explicit-rounds: skip everything else")
+                   help="with --explicit-rounds: skip the library and the batch")
+    p.add_argument("--tight", type=float, default=None,
+                   help="also compare every feature set with a numba IMEX solve at this rtol "
+                        "(e.g. 1e-7)")
     args = p.parse_args()
 
     disk = bj.Disk()
@@ -151,9 +174,12 @@ def main():
     print(f"1. split: max |f_E + f_I − f| / max|f row| = {split_check(rows[0], n):.3g} "
           f"(50 random states)", flush=True)
 
+    feats = {}  # seed 0's features by solver, for --tight
     if args.explicit_rounds:
-        explicit_vs_imex(rows[:1], ts, options, args.window, args.explicit_rounds)
+        feats.update(explicit_vs_imex(rows[:1], ts, options, args.window, args.explicit_rounds))
         if args.only_explicit:
+            if args.tight:
+                tight_check(rows[:1], ts, args.window, args.tight, feats)
             return
 
     # ---- 2. accuracy and steps, seed 0
@@ -177,6 +203,8 @@ def main():
     load_lib = load()
     res = bj.simulate(disk, crack, seed=0, options=options)
     feat_lib = np.asarray(res.features.harmonics)
+    feats["numba IMEX (default tolerances)"] = feat_numba
+    feats["bladejax.simulate (default)"] = feat_lib
     one = jax.tree.map(lambda a: a[0], system)
     sw_fn = jax.jit(lambda s: options.solver.steady_window(
         s, jnp.zeros((5, n)), jnp.asarray(ts), rtol=options.rtol, atol=options.atol,
@@ -205,6 +233,8 @@ def main():
     print(f"   jit(IMEX().steady_window) one case  {t_sw:8.3f} s  "
           f"{t_sw / lib_steps * 1e6:7.2f} us/step  ({load_sw})", flush=True)
 
+    if args.tight:
+        tight_check(rows[:1], ts, args.window, args.tight, feats)
     if args.no_batch:
         return
     # ---- batch: numba prange on all threads vs run_cases on the library's devices
