@@ -32,8 +32,10 @@ Methods (rows); the library only through its public API (`import bladejax`):
     python benchmarks/bench_cpu.py --quick              # tiny smoke run (short horizon)
     python benchmarks/bench_cpu.py --quick --methods numba-imex   # smallest: one cheap row
 
-Times are the minimum over --repeats runs (the machine is shared). Steps are attempted steps
-(accepted + rejected) per case; scipy's are nfev/stages. Memory per case: jax from XLA's
+The table's this/… column divides by the numba-imex row of the same batch size when that
+row ran, else by the numba row. Times are the minimum over --repeats runs (the machine is
+shared). Steps are attempted steps (accepted + rejected) per case, except the bladejax rows
+(accepted); scipy's are nfev/stages. Memory per case: jax from XLA's
 compiled memory analysis (arguments + outputs + temporaries, / B); numba from the arrays it
 allocates (outputs + per-case work arrays); scipy from tracemalloc's peak for one case.
 """
@@ -348,7 +350,10 @@ def main():
                 if (r["method"], r["batch"]) in kept:
                     f = kept[(r["method"], r["batch"])]
                     r["acc"], r["worst"] = accuracy(f, range(len(f)), refs)
-    print_table(rows)
+    # Ratios against the strongest baseline that ran: with the stiff default laws the numba
+    # IMEX (the explicit loop is stability-limited to millions of steps per case).
+    print_table(rows, baseline="numba-imex" if any(r["method"] == "numba-imex" for r in rows)
+                else "numba")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(dict(rows=rows, argv=sys.argv, date=datetime.datetime.now().isoformat(),
