@@ -229,7 +229,8 @@ def main():
 
     # ---------------------------------------------------------------- numba IMEX
     # At the library's own tolerances and IMEX settings (library_options: in --quick one
-    # tolerance throughout, as the library row): the same algorithm, so the same steps.
+    # tolerance throughout, as the library row): the same algorithm, so nearly the same steps
+    # (within 0.03 % on the standard case: rounding differs, check_numba_imex.py).
     imex_variants = [(name, threads) for name, threads in
                      (("numba-imex", all_threads), ("numba-imex-1t", 1)) if name in methods]
     if imex_variants:
@@ -256,9 +257,10 @@ def main():
                 verdict, worst = accuracy(feats, range(b), refs)
                 kept[(name, b)] = feats
                 # outputs (x_b, stats) + per-case work arrays: 5 state-sized vectors, the
-                # 6 stages' f_E (6·5N) and f_I (6·N), 4 N-vectors, the constants.
+                # 6 stages' f_E (6·5N) and f_I (6·N), 4 N-vectors, 2·6 stage coefficients,
+                # the constants (15 + 4N).
                 mem = (ts_np.size * n * 8 + 3 * 8 + (5 + 6) * 5 * n * 8 + 6 * n * 8
-                       + 4 * n * 8 + (15 + 4 * n) * 8)
+                       + 4 * n * 8 + 12 * 8 + (15 + 4 * n) * 8)
                 add(method=name, batch=b, s_case=best / b, steps=steps,
                     us_step=best / b / steps * 1e6, compile=imex_compile, acc=verdict,
                     worst=worst, mem=mem, note=f"{threads} thread(s), {runs} runs"
