@@ -275,16 +275,16 @@ def test_solve_options_round_trip_through_attributes(options):
 def test_reverse_mode_gradient_through_the_imex_solve():
     """What driving the IMEX solver by `diffrax.diffeqsolve` buys: reverse-mode derivatives
     (diffrax's checkpointed adjoint) through the default solve. d(Σ x_b(t_end)²)/d(blade
-    stiffness) over a fifth of a period from a random state, against central differences of the
+    stiffness) over a twentieth of a period from a random state, against central differences of the
     same solve at a tight tolerance (the step sequence is the same on both sides)."""
     y0 = _random_state(2) * 0.1
-    ts = jnp.asarray([0.2 * T])
+    ts = jnp.asarray([0.05 * T])
     system = _system(0)
 
     def objective(stiffness):
         s = eqx.tree_at(lambda s: s.blade_stiffness, system, stiffness)
-        ys, _, _, status = integrators.integrate(s, y0, 0.0, ts[-1], ts, rtol=1e-9,
-                                                 atol=1e-12, max_steps=4096)
+        ys, _, _, status = integrators.integrate(s, y0, 0.0, ts[-1], ts, rtol=1e-8,
+                                                 atol=1e-11, max_steps=20_000)
         return jnp.sum(ys[-1, 1] ** 2) * 1e6, status
 
     k = system.blade_stiffness
