@@ -10,6 +10,17 @@ max(0.1 % of itself, 1e-5 of that blade's 1x); the table gives, per harmonic, th
 |HB − TI| / allowance over the blades (≤ 1 passes).
 
     python sweeps/hb_validation.py [--cache DIR] [--harmonics 30] [--out docs/harmonic_balance_grid.md]
+
+The grid above is of the soft laws (`--soft`: tests/helpers.SOFT, which Dopri8 integrates).
+At the default laws (2026-12-17) the reference is the tight IMEX solve of
+tests/test_accuracy.py (rtol 1e-7, atol 1e-10, transient 1e-5), and `--study` runs the
+truncation study of docs/harmonic_balance.md on the uncracked disk and the standard crack:
+
+    python sweeps/hb_validation.py --study 10:8192,20:8192,30:8192 [--cache DIR]
+
+one cold `solve_periodic` per (H, M) and case, with its truncation check; printed per case:
+status, evaluations, seconds (compile apart), the worst |HB − ref| / allowance per harmonic
+and the check's estimate of it.
 """
 
 import argparse
@@ -33,8 +44,55 @@ LAWS = {"jenkins": bj.JenkinsElement, "memoryless": bj.MemorylessFriction,
         "cosine": bj.CosineBreathing, "response": bj.ResponseBreathing}
 
 
-def disk_of(shroud, breathing):
-    return bj.Disk(shroud_law=LAWS[shroud](), breathing_law=LAWS[breathing]())
+SOFT = dict(tenon_law=bj.MacroslipFriction(slip_velocity=1e-3),
+            shroud_law=bj.JenkinsElement(exponent=50.0))  # as tests/helpers.SOFT
+
+
+def disk_of(shroud, breathing, soft=True):
+    laws = dict(SOFT) if soft else {}
+    if shroud != "jenkins" or not soft:
+        laws["shroud_law"] = LAWS[shroud]()
+    return bj.Disk(breathing_law=LAWS[breathing](), **laws)
+
+
+def default_reference(cache, name, crack):
+    """Trunk harmonics (N, 5) of the tight IMEX solve at the default laws, cached."""
+    path = Path(cache) / f"imex_tight_default_{name}.npz"
+    if not path.exists():
+        t = time.time()
+        r = bj.simulate(bj.Disk(), crack, seed=0, solver=bj.IMEX(transient_rtol=1e-5),
+                        rtol=1e-7, atol=1e-10)
+        np.savez(path, h=np.asarray(r.harmonics), status=int(r.status),
+                 steps=int(r.num_steps), steadiness=float(r.steadiness),
+                 seconds=time.time() - t)
+    with np.load(path) as data:
+        return data["h"]
+
+
+def study(cache, plan):
+    """The truncation study at the default laws (module docstring)."""
+    cases = {"uncracked": None, "crack 1.3 mm at 65 mm": bj.Crack(blade=0, depth=1.3e-3,
+                                                                  location=0.065)}
+    print("| case | H | M | status | evaluations | s (run) | s (compile) | worst err/allowance "
+          "1x 2x 3x 4x 5x | check's estimate | load (1 min) |")
+    for name, crack in cases.items():
+        ref = default_reference(cache, name.split()[0], crack)
+        allowance = np.maximum(1e-3 * ref, 1e-5 * ref[:, :1])
+        system = bj.assemble(bj.Disk(), crack, 0)
+        for h, m in plan:
+            hb = bj.HarmonicBalance(harmonics=h, samples_per_period=m)
+            t = time.time()
+            solve = jax.jit(lambda s: bj.solve_periodic(s, hb)).lower(system).compile()
+            compile_s = time.time() - t
+            t = time.time()
+            sol = jax.block_until_ready(solve(system))
+            run_s = time.time() - t
+            c = np.asarray(sol.coefficients)[1]
+            amp = np.hypot(c[:, 1:6], c[:, h + 1:h + 6])
+            ratio = (np.abs(amp - ref) / allowance).max(axis=0)
+            print(f"| {name} | {h} | {m} | {int(sol.status)} | {int(sol.iterations)} | "
+                  f"{run_s:.0f} | {compile_s:.0f} | " + " ".join(f"{r:.3g}" for r in ratio)
+                  + f" | {float(sol.truncation):.3g} | {os.getloadavg()[0]:.1f} |", flush=True)
 
 
 def reference(cache, shroud, breathing, depth, location, seed):
@@ -59,9 +117,14 @@ def main():
     p.add_argument("--out", default="docs/harmonic_balance_grid.md")
     p.add_argument("--shroud", nargs="+", default=["jenkins", "memoryless"])
     p.add_argument("--breathing", nargs="+", default=["cosine", "response"])
+    p.add_argument("--study", default=None, help="H:M,H:M,... truncation study at the default "
+                   "laws (instead of the grid)")
     args = p.parse_args()
     os.makedirs(args.cache, exist_ok=True)
-    hb = bj.HarmonicBalance(harmonics=args.harmonics)
+    if args.study:
+        study(args.cache, [tuple(map(int, x.split(":"))) for x in args.study.split(",")])
+        return
+    hb = bj.HarmonicBalance(harmonics=args.harmonics)  # at the soft laws
     options = bj.SolveOptions(solver=hb)
     rows = []
     for shroud, breathing in itertools.product(args.shroud, args.breathing):

@@ -37,6 +37,12 @@ def test_validation_names_field_value_and_range():
         bladejax.HarmonicBalance(continuation=(3.0, 10.0))
     with pytest.raises(TypeError, match=r"continuation = \[10.0\]"):
         bladejax.HarmonicBalance(continuation=[10.0])
+    with pytest.raises(ValueError, match=r"check_factor = 1.0 .*\(1, 4\]"):
+        bladejax.HarmonicBalance(check_factor=1.0)
+    with pytest.raises(ValueError, match=r"samples_per_period = 48 .*check at 12 .*> 48"):
+        bladejax.HarmonicBalance(harmonics=6, samples_per_period=48)
+    with pytest.raises(TypeError, match=r"truncation_check = 'yes' .*True, False"):
+        bladejax.HarmonicBalance(truncation_check="yes")
 
 
 def test_options_round_trip_and_lookup():
@@ -45,6 +51,14 @@ def test_options_round_trip_and_lookup():
     assert bladejax.SolveOptions.from_attributes(options.attributes()) == options
     assert bladejax._solve.solver_named("HarmonicBalance") == bladejax.HarmonicBalance()
     assert bladejax.STATUS_MESSAGES[_harmonic.NOT_CONVERGED].startswith("harmonic balance")
+    assert bladejax.STATUS_MESSAGES[_harmonic.TRUNCATED] == (
+        "harmonic balance: truncation above the accuracy criterion")
+    checked = bladejax.HarmonicBalance(harmonics=9, check_factor=1.5, truncation_check=False)
+    options = bladejax.SolveOptions(solver=checked)
+    assert bladejax.SolveOptions.from_attributes(options.attributes()) == options
+    assert _harmonic.check_harmonics(checked) == 14
+    assert _harmonic.check_harmonics(bladejax.HarmonicBalance(harmonics=1,
+                                                              check_factor=1.1)) == 2
 
 
 def test_fourier_pieces_match_explicit_sums():
@@ -109,7 +123,8 @@ def test_structured_jacobian_equals_jacfwd(n_blades, shroud, breathing):
     disk = bladejax.Disk(n_blades=n_blades, shroud_law=shroud, breathing_law=breathing)
     system = bladejax.assemble(disk, bladejax.Crack(blade=1, depth=1.3e-3, location=0.065), 0)
     h = 2
-    hb = bladejax.HarmonicBalance(harmonics=h, samples_per_period=16, slider_substeps=1)
+    hb = bladejax.HarmonicBalance(harmonics=h, samples_per_period=16, slider_substeps=1,
+                                  truncation_check=False)
     rng = np.random.default_rng(0)
     scale = np.array([2e-5, 1e-3])[:, None, None] / (1.0 + np.arange(2 * h + 1))
     c = jnp.asarray(rng.normal(size=(2, n_blades, 2 * h + 1)) * scale)
@@ -148,9 +163,11 @@ def test_linear_limit_matches_frequency_domain_solve():
     """No tenon friction, gaps of 1 m (never closed), no shroud spring, no crack: the disk is
     linear and time-invariant, so its response is the 1x complex solve alone (1e-8)."""
     disk = bladejax.Disk(tenon_friction=0.0, gap_left=1.0, gap_right=1.0, shroud_stiffness=0.0)
-    hb = bladejax.HarmonicBalance(harmonics=3, samples_per_period=16, continuation=())
+    hb = bladejax.HarmonicBalance(harmonics=3, samples_per_period=32, continuation=())
     result = bladejax.simulate(disk, None, seed=3, solver=hb, window_periods=2,
                                samples_per_period=16)
+    # status 0 also says the truncation check (on by default, here a step at H_c = 6) passed:
+    # a pure 1x response is the same at any H (the check must not fire on it)
     assert int(result.status) == 0
     exact = _linear_reference(disk, 3)
     np.testing.assert_allclose(result.harmonics[:, 0], np.abs(exact[1]), rtol=1e-8)
@@ -161,6 +178,49 @@ def test_linear_limit_matches_frequency_domain_solve():
     expected = np.real(exact[1][None, :] * np.exp(1j * disk.excitation_frequency * t[:, None]))
     np.testing.assert_allclose(result.blade_displacement, expected,
                                atol=1e-8 * np.abs(exact[1]).max())
+
+
+def _truncated_case():
+    disk = bladejax.Disk(n_blades=4, **SOFT)
+    crack = bladejax.Crack(blade=1, depth=1.3e-3, location=0.065)
+    system = bladejax.assemble(disk, crack, 0)
+    hb = bladejax.HarmonicBalance(harmonics=3, samples_per_period=64, slider_substeps=4,
+                                  continuation=())
+    return system, hb, jax.jit(_harmonic.solve_periodic, static_argnums=1)(system, hb)
+
+
+def test_truncation_check_flags_a_case_outside_the_criterion():
+    """4 blades, the softer laws, a crack, H = 3: Newton converges, but 4x and 5x are not even
+    represented: the check's Newton step at H_c = 6 moves them (and 2x, 3x) by far more than
+    the allowance: status 6, never a silent number. (The linear limit above is the case where
+    the check must pass.)"""
+    _, hb, checked = _truncated_case()
+    assert int(checked.status) == _harmonic.TRUNCATED
+    assert float(checked.residual) <= hb.tolerance  # converged: the check alone flags it
+    assert float(checked.truncation) > 1.0
+    assert bladejax.STATUS_MESSAGES[int(checked.status)].endswith("accuracy criterion")
+
+
+@pytest.mark.slow  # 300 s wall at load 9 (compiles the dense jacfwd of the H = 6 residual)
+def test_truncation_estimate_is_one_dense_newton_step():
+    """The check's estimate recomputed with a dense `jacfwd` Newton step at H_c = 6."""
+    system, hb, checked = _truncated_case()
+    high = bladejax.HarmonicBalance(harmonics=6, samples_per_period=64, slider_substeps=4,
+                                    continuation=(), truncation_check=False)
+    c = np.asarray(checked.coefficients)
+    padded = np.zeros((2, 4, 13))
+    padded[..., :4], padded[..., 7:10] = c[..., :4], c[..., 4:]
+    padded = jnp.asarray(padded)
+    r = _harmonic.residual(system, padded, high)
+    jac = jax.jacfwd(lambda cc: _harmonic.residual(system, cc, high))(padded)
+    stepped = padded - jnp.linalg.solve(jac.reshape(r.size, r.size), r.reshape(-1)).reshape(
+        r.shape)
+    a = np.zeros((4, 5))
+    a[:, :3] = np.hypot(c[1, :, 1:4], c[1, :, 4:7])
+    a_step = np.hypot(np.asarray(stepped)[1, :, 1:6], np.asarray(stepped)[1, :, 7:12])
+    allowed = np.maximum(1e-3 * a, 1e-5 * a[:, :1])
+    np.testing.assert_allclose(float(checked.truncation), np.max(np.abs(a - a_step) / allowed),
+                               rtol=1e-6)
 
 
 @pytest.mark.slow

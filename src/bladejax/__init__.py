@@ -72,7 +72,9 @@ from ._features import (
 from ._integrators import IMEX as IMEX
 from ._harmonic import (
     HarmonicBalance as HarmonicBalance,
+    PeriodicSensitivities as PeriodicSensitivities,
     PeriodicSolution as PeriodicSolution,
+    periodic_sensitivities as periodic_sensitivities,
     solve_periodic as solve_periodic,
 )
 from ._solve import (

@@ -43,6 +43,24 @@ def project(samples: Float[Array, "n ..."], harmonics: int) -> Float[Array, "...
                            axis=-1)
 
 
+def resize(coefficients: Float[Array, "... K"], harmonics: int) -> Float[Array, "... K2"]:
+    """The same series with `harmonics` harmonics: truncated, or padded with zero harmonics."""
+    h = harmonics_of(coefficients)
+    m = min(h, harmonics)
+    pad = [(0, 0)] * (coefficients.ndim - 1) + [(0, harmonics - m)]
+    a = jnp.pad(coefficients[..., 1:m + 1], pad)
+    b = jnp.pad(coefficients[..., h + 1:h + 1 + m], pad)
+    return jnp.concatenate([coefficients[..., :1], a, b], axis=-1)
+
+
+def amplitudes(coefficients: Float[Array, "... K"], n: int) -> Float[Array, "... n"]:
+    """Single-sided amplitudes √(a_k² + b_k²) of harmonics 1 … n (zero beyond H), as the
+    window's FFT gives them."""
+    c = resize(coefficients, max(n, harmonics_of(coefficients)))
+    h = harmonics_of(c)
+    return jnp.hypot(c[..., 1:n + 1], c[..., h + 1:h + 1 + n])
+
+
 def derivative(coefficients: Float[Array, "... K"], frequency) -> Float[Array, "... K"]:
     """Coefficients of dx/dt for x(ωt) (`frequency` ω in rad/s): a_k' = kω b_k, b_k' = −kω a_k."""
     h = harmonics_of(coefficients)

@@ -32,11 +32,15 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from ._cyclic import cyclic_block_solve
-from ._dynamics import BladedDiskSystem, equations_of_motion
-from ._fourier import (derivative, derivative_matrix, n_coefficients, product_block, project,
-                       synthesize)
+from ._disk import Crack, Disk
+from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
+from ._validate import instance, integer
+from ._fourier import (amplitudes, derivative, derivative_matrix, n_coefficients, product_block,
+                       project, resize, synthesize)
 
 NOT_CONVERGED = 5  # status code of a case whose Newton iteration did not converge
+TRUNCATED = 6  # status code of a converged case whose truncation check exceeds the criterion
+CHECKED_HARMONICS = 5  # the features the truncation check covers: 1x … 5x of every trunk
 CONTINUATION_TOLERANCE = 1e-6  # max|R|/f0 of the smoothed solves that start the next one
 
 
@@ -57,20 +61,33 @@ class HarmonicBalance(eqx.Module):
       N, f0 the airflow force amplitude), in (0, 1).
     - `max_iterations`: residual evaluations per Newton solve (each continuation level and the
       final one) before a case is declared not converged, ≥ 1.
-    - `continuation`: factors (> 1, decreasing) by which the slip velocities of the tenon
-      friction (and of a shroud law that has one) are first enlarged, one Newton solve each,
-      to reach the sharp default laws (empty: none).
+    - `continuation`: factors (> 1, decreasing) by which every contact law is first made
+      smoother (`_relaxed`: slip velocities × factor, the Jenkins exponent and the memoryless
+      law's sharpness ÷ factor, not below 1), one Newton solve each, to reach the disk's own
+      laws (empty: none).
     - `slider_substeps`: RK4 steps of the shroud slider march per AFT interval, ≥ 1.
     - `slider_periods`: periods the slider is marched (the last one is used), ≥ 2.
+    - `truncation_check`: after convergence, take one Newton step towards the solution with
+      H_c = ⌈`check_factor`·H⌉ harmonics and give the case status 6 (TRUNCATED) where it
+      moves any trunk's 1x…5x by more than the accuracy criterion max(0.1 % of itself, 1e-5
+      of the trunk's 1x) (`solve_periodic`); bool.
+    - `check_factor`: H_c / H of that check, in (1, 4]; `samples_per_period` must exceed
+      4·H_c.
     """
 
-    harmonics: int = eqx.field(default=30, static=True)
-    samples_per_period: int = eqx.field(default=256, static=True)
+    # Defaults from the truncation study at the default laws (docs/harmonic_balance.md,
+    # 2026-12-17): M must resolve the sharp regularisations (a 2e-5 m/s tanh against tenon
+    # velocities of ~40 mm/s: with M = 64 Newton stalls at max|R| ≈ 0.2·f0 on every level).
+    harmonics: int = eqx.field(default=20, static=True)
+    samples_per_period: int = eqx.field(default=8192, static=True)
     tolerance: float = eqx.field(default=1e-9, static=True)
     max_iterations: int = eqx.field(default=40, static=True)
-    slider_substeps: int = eqx.field(default=4, static=True)
+    slider_substeps: int = eqx.field(default=1, static=True)
     slider_periods: int = eqx.field(default=2, static=True)
-    continuation: tuple[float, ...] = eqx.field(default=(10.0, 3.16), static=True)
+    continuation: tuple[float, ...] = eqx.field(default=(500.0, 158.0, 50.0, 15.8, 5.0, 1.58),
+                                                static=True)
+    truncation_check: bool = eqx.field(default=True, static=True)
+    check_factor: float = eqx.field(default=2.0, static=True)
 
     def __check_init__(self):
         for name, low in (("harmonics", 1), ("max_iterations", 1), ("slider_substeps", 1),
@@ -82,10 +99,26 @@ class HarmonicBalance(eqx.Module):
             if value < low:
                 raise ValueError(f"HarmonicBalance.{name} = {value!r} is out of range: allowed "
                                  f"[{low}, inf).")
+        if not isinstance(self.truncation_check, (bool, np.bool_)):
+            raise TypeError(f"HarmonicBalance.truncation_check = {self.truncation_check!r} must "
+                            "be a bool (allowed True, False).")
+        factor = self.check_factor
+        if isinstance(factor, bool) or not isinstance(factor, (float, int, np.floating,
+                                                               np.integer)):
+            raise TypeError(f"HarmonicBalance.check_factor = {factor!r} must be a number "
+                            "(allowed (1, 4]).")
+        if not (np.isfinite(factor) and 1 < factor <= 4):
+            raise ValueError(f"HarmonicBalance.check_factor = {factor!r} is out of range: "
+                             "allowed (1, 4].")
         m, h = self.samples_per_period, self.harmonics
         if m <= 4 * h or m % 2:
             raise ValueError(f"HarmonicBalance.samples_per_period = {m!r} is out of range: "
                              f"allowed even integers > 4·harmonics = {4 * h}.")
+        if self.truncation_check and m <= 4 * check_harmonics(self):
+            raise ValueError(f"HarmonicBalance.samples_per_period = {m!r} is out of range for "
+                             f"the truncation check at {check_harmonics(self)} harmonics: allowed "
+                             f"even integers > {4 * check_harmonics(self)} (or "
+                             "truncation_check=False).")
         steps = self.continuation
         if not isinstance(steps, tuple) or not all(
                 isinstance(f, (float, int, np.floating, np.integer)) and not isinstance(f, bool)
@@ -110,13 +143,18 @@ class PeriodicSolution(eqx.Module):
 
     `coefficients` (m), shape (2, N, K): rows x_t, x_b, real Fourier coefficients
     `[a_0, a_1 … a_H, b_1 … b_H]` of x(ωt); `residual` max|R| / f0 (dimensionless);
-    `iterations` residual evaluations; `status` 0 ok, 2 non-finite, 4 not converged.
+    `iterations` residual evaluations (the truncation check's included); `truncation` the
+    truncation check's estimate (`solve_periodic`), the worst over trunks and 1x…5x of
+    |A_k(H) − A_k(H_c step)| / max(10⁻³·A_k(H), 10⁻⁵·A_1(H)) (dimensionless; > 1 fails;
+    0 without a check); `status` 0 ok, 2 non-finite,
+    5 not converged, 6 truncation above the accuracy criterion.
     """
 
     coefficients: Float[Array, "... 2 blades K"]
     residual: Float[Array, "..."]
     iterations: Int[Array, "..."]
     status: Int[Array, "..."]
+    truncation: Float[Array, "..."]
 
 
 def _sample_times(system: BladedDiskSystem, n: int) -> Array:
@@ -274,12 +312,19 @@ def _residual_and_jacobian(system, c, hb):
 
 
 def _relaxed(system: BladedDiskSystem, factor: float) -> BladedDiskSystem:
-    """The system with every velocity-regularised friction `factor` times smoother: the tenon
-    law, and the shroud law too where it has a slip velocity (MemorylessFriction's sign of ḋ)."""
-    def smoother(law):  # laws are static fields: replaced, not tree_at
-        if "slip_velocity" not in {f.name for f in dataclasses.fields(law)}:
-            return law
-        return dataclasses.replace(law, slip_velocity=law.slip_velocity * factor)
+    """The system with every regularised contact law `factor` times smoother: slip velocities
+    (the tenon law's, a shroud law's) × factor, sharpness exponents (the Jenkins element's
+    `exponent`, the memoryless law's `sharpness`) ÷ factor (not below 1). Laws are static
+    fields: they are replaced, not `tree_at`."""
+    def smoother(law):
+        names = {f.name for f in dataclasses.fields(law)}
+        changes = {}
+        if "slip_velocity" in names:
+            changes["slip_velocity"] = law.slip_velocity * factor
+        for name in ("exponent", "sharpness"):
+            if name in names:
+                changes[name] = max(float(getattr(law, name)) / factor, 1.0)
+        return dataclasses.replace(law, **changes) if changes else law
 
     return dataclasses.replace(system, tenon_law=smoother(system.tenon_law),
                                shroud_law=smoother(system.shroud_law))
@@ -330,34 +375,180 @@ def _newton(system, c0, hb, tolerance, max_iterations):
     return out["c"], out["top"], out["it"]
 
 
+def _implicit(hb: HarmonicBalance):
+    """c ↦ c at a root of R(·; system), differentiable in `system` by the implicit function
+    theorem: ċ = −J⁻¹·(∂R/∂system)·ṡystem, with J the structured Jacobian at the root and the
+    cyclic block solve, so that no derivative ever passes through the Newton loop (whose
+    iterates carry no tangent: `solve_periodic` stops their gradients)."""
+
+    @jax.custom_jvp
+    def at_root(system, c):
+        return c
+
+    @at_root.defjvp
+    def at_root_jvp(primals, tangents):
+        system, c = primals
+        system_dot, _ = tangents  # the root does not depend on where Newton started
+        _, r_dot = jax.jvp(lambda s: residual(s, c, hb), (system,), (system_dot,))
+        _, jac = _residual_and_jacobian(system, c, hb)
+        return c, _block_solve(jac, -r_dot)
+
+    return at_root
+
+
+def _block_solve(jac, rhs):
+    """Δ (2, N, K) with J·Δ = rhs (2, N, K), J the cyclic blocks (N, 3, 2K, 2K)."""
+    n, k = rhs.shape[1], rhs.shape[2]
+    flat = jnp.transpose(rhs, (1, 0, 2)).reshape(n, 2 * k)
+    step = cyclic_block_solve(jac[:, 0], jac[:, 1], jac[:, 2], flat)
+    return jnp.transpose(step.reshape(n, 2, k), (1, 0, 2))
+
+
+def truncation_estimate(c: Float[Array, "2 blades K"], c_check: Float[Array, "2 blades Kc"]
+                        ) -> Float[Array, ""]:
+    # c_check: the check's coefficients (any number of harmonics)
+    """Worst |A_k − A_k,check| / max(10⁻³·A_k, 10⁻⁵·A_1) over trunks and k = 1 … 5
+    (dimensionless, the accuracy criterion's units: > 1 fails), A the trunk amplitudes (m)."""
+    a = amplitudes(c[1], CHECKED_HARMONICS)
+    a_check = amplitudes(c_check[1], CHECKED_HARMONICS)
+    allowance = jnp.maximum(1e-3 * a, 1e-5 * a[:, :1])
+    return jnp.max(jnp.abs(a - a_check) / allowance)
+
+
+def check_harmonics(hb) -> int:
+    """H_c, the harmonics of the truncation check's Newton step: ⌈check_factor · H⌉ > H."""
+    return max(hb.harmonics + 1, int(np.ceil(hb.check_factor * hb.harmonics)))
+
+
 def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
                    initial: Float[Array, "2 blades K"] | None = None) -> PeriodicSolution:
     """The periodic steady state of one case (vmappable over `system`), MODEL.md §6.
 
     Newton starts from c = 0, whose first step is the linear solution (tenon stuck in the
     viscous part of its regularised friction, gaps open, shroud sliders stuck). With the sharp
-    default tenon friction (slip velocity 1 mm/s against tenon velocities of ~40 mm/s) Newton
-    from there wanders: it is first solved with that friction regularised `continuation` times
-    more smoothly (to `CONTINUATION_TOLERANCE`), each solution starting the next, down to the
-    disk's own law. Only the last solve, with the disk's own laws, decides the status.
+    default laws Newton from there wanders: it is first solved with every contact law
+    regularised `continuation` times more smoothly (`_relaxed`; to `CONTINUATION_TOLERANCE`),
+    each solution starting the next, down to the disk's own laws. Only the last solve, with
+    the disk's own laws, decides convergence.
 
     With `initial` (coefficients (2, N, K) in m, e.g. the `coefficients` of the same seed's
     uncracked disk) Newton starts there, on the disk's own laws, without continuation.
+
+    **Truncation check** (`hb.truncation_check`): the converged solution is padded to
+    H_c = ⌈`check_factor`·H⌉ harmonics (`check_harmonics`), where its residual is no longer
+    zero: the AFT forces have harmonics above H that the H solution left unbalanced. One
+    Newton step of the H_c system from there (one residual, Jacobian and block solve at H_c)
+    is a first-order estimate of what the discarded harmonics change; its change of any
+    trunk's 1x…5x over the accuracy criterion's allowance (`truncation_estimate`) estimates
+    the truncation error of the H solution (validated against the true error in
+    docs/harmonic_balance.md). Above 1 the case gets status 6 (TRUNCATED): its numbers are not
+    within the criterion, and a sweep reports it as a failed case. The step costs one
+    evaluation, counted in `iterations`; the returned coefficients are the H solution's.
+
+    **Derivatives:** the coefficients are differentiable (forward mode: `jax.jvp`,
+    `jax.jacfwd`) with respect to every array of `system`, by the implicit function theorem
+    at the converged root (`_implicit`); `residual`, `iterations`, `status` and `truncation`
+    carry no derivative. Derivatives of a case that is not converged are meaningless, as its
+    numbers are.
     """
     n, k = system.n_blades, n_coefficients(hb.harmonics)
+    fixed = jax.lax.stop_gradient(system)  # Newton's iterates carry no tangent
     warm = initial is not None
     c = (jnp.asarray(initial, system.blade_stiffness.dtype) if warm
          else jnp.zeros((2, n, k), system.blade_stiffness.dtype))
+    c = jax.lax.stop_gradient(c)
     total = jnp.zeros((), jnp.int32)
     for factor in () if warm else hb.continuation:
-        c, _, it = _newton(_relaxed(system, factor), c, hb, CONTINUATION_TOLERANCE,
+        c, _, it = _newton(_relaxed(fixed, factor), c, hb, CONTINUATION_TOLERANCE,
                            hb.max_iterations)
         total = total + it
-    c, top, it = _newton(system, c, hb, hb.tolerance, hb.max_iterations)
+    c, top, it = _newton(fixed, c, hb, hb.tolerance, hb.max_iterations)
+    total = total + it
     finite = jnp.all(jnp.isfinite(c)) & jnp.isfinite(top)
-    status = jnp.where(finite, jnp.where(top <= hb.tolerance, 0, NOT_CONVERGED), 2)
-    return PeriodicSolution(coefficients=c, residual=top, iterations=total + it,
-                            status=status.astype(jnp.int32))
+    converged = top <= hb.tolerance
+    status = jnp.where(finite, jnp.where(converged, 0, NOT_CONVERGED), 2)
+    estimate = jnp.zeros((), c.dtype)
+    if hb.truncation_check:
+        high = dataclasses.replace(hb, harmonics=check_harmonics(hb), truncation_check=False)
+        padded = resize(c, high.harmonics)
+        res_high, jac_high = _residual_and_jacobian(fixed, padded, high)
+        stepped = padded + _block_solve(jac_high, -res_high)
+        total = total + 1
+        estimate = truncation_estimate(c, stepped)
+        estimate = jnp.where(jnp.isnan(estimate), jnp.inf, estimate)
+        status = jnp.where((status == 0) & ~(estimate <= 1.0), TRUNCATED, status)
+    c = _implicit(hb)(system, c)
+    return PeriodicSolution(coefficients=c, residual=top, iterations=total,
+                            status=status.astype(jnp.int32), truncation=estimate)
+
+
+class PeriodicSensitivities(eqx.Module):
+    """Trunk harmonics of one case and their derivatives through the converged harmonic
+    balance solution (implicit function theorem; `periodic_sensitivities`).
+
+    `harmonics` (m), shape (N, 5): every trunk's 1x…5x amplitude of x_b; `d_depth` (m/m) and
+    `d_location` (m/m), shape (N, 5): their derivatives with respect to the crack depth a and
+    the crack's distance from the tip l_c; `d_stiffness` (m/(N/m)), shape (N, 5, N):
+    ∂A_i,k / ∂k_j, k_j the mistuned (rotating) stiffness of trunk j with the crack's
+    flexibility ΔC held fixed (the cracked trunk's open stiffness is 1/(1/k_j + ΔC));
+    `solution` the `PeriodicSolution` (its status decides whether any of it may be used).
+    """
+
+    harmonics: Float[Array, "blades 5"]
+    d_depth: Float[Array, "blades 5"]
+    d_location: Float[Array, "blades 5"]
+    d_stiffness: Float[Array, "blades 5 blades"]
+    solution: PeriodicSolution
+
+
+def _with_stiffness(system: BladedDiskSystem, stiffness: Array) -> BladedDiskSystem:
+    """The system with trunk stiffnesses `stiffness` (N/m) and each trunk's crack flexibility
+    ΔC = 1/k_open − 1/k (m/N; exactly 0 on an intact trunk) kept."""
+    flexibility = 1.0 / system.open_stiffness - 1.0 / system.blade_stiffness
+    return dataclasses.replace(system, blade_stiffness=stiffness,
+                               open_stiffness=1.0 / (1.0 / stiffness + flexibility))
+
+
+@eqx.filter_jit
+def _sensitivities(disk, blade, depth, location, seed, hb):
+    k0 = _assemble(disk, Crack(blade=blade, depth=depth, location=location), seed).blade_stiffness
+
+    def features(depth, location, stiffness):
+        system = _assemble(disk, Crack(blade=blade, depth=depth, location=location), seed)
+        solution = solve_periodic(_with_stiffness(system, stiffness), hb)
+        return amplitudes(solution.coefficients[1], CHECKED_HARMONICS), solution
+
+    (d_a, d_l, d_k), solution = jax.jacfwd(features, argnums=(0, 1, 2), has_aux=True)(
+        depth, location, k0)
+    return PeriodicSensitivities(
+        harmonics=amplitudes(solution.coefficients[1], CHECKED_HARMONICS), d_depth=d_a,
+        d_location=d_l, d_stiffness=d_k, solution=solution)
+
+
+def periodic_sensitivities(disk: Disk, crack: Crack, seed: int = 0,
+                           solver: HarmonicBalance | None = None) -> PeriodicSensitivities:
+    """Every trunk's 1x…5x amplitude (m) of the periodic steady state and its derivatives with
+    respect to the crack depth, the crack location and the trunk stiffnesses (MODEL.md §2–3, §6).
+
+    One harmonic balance solve (`solver`, default `HarmonicBalance()`) and one tangent solve
+    per parameter (N + 2 of them, sharing the structured Jacobian at the root): forward-mode
+    implicit differentiation of `solve_periodic`, never through the Newton loop. Check
+    `result.solution.status` (0 ok) before using any number.
+
+    **Arguments:** `disk` a Disk; `crack` a Crack (depth in [0, H) m, location in [0, L] m);
+    `seed` the mistuning seed (integer ≥ 0); `solver` a HarmonicBalance or None.
+
+    **Returns:** a `PeriodicSensitivities`.
+    """
+    instance("disk", disk, Disk, "a bladejax.Disk")
+    instance("crack", crack, Crack, "a bladejax.Crack")
+    crack.validate(disk)
+    integer("seed", seed, low=0)
+    hb = HarmonicBalance() if solver is None else solver
+    instance("solver", hb, HarmonicBalance, "None or a bladejax.HarmonicBalance")
+    dtype = jnp.result_type(float)
+    return _sensitivities(disk, int(crack.blade), jnp.asarray(crack.depth, dtype),
+                          jnp.asarray(crack.location, dtype), jnp.asarray(seed), hb)
 
 
 def periodic_window(solution: PeriodicSolution, sample_phases: Float[Array, " time"]

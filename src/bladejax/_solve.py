@@ -18,7 +18,7 @@ from jaxtyping import Array, Float, Int
 from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem, _assemble
 from ._features import Features, window_features
-from ._harmonic import NOT_CONVERGED, HarmonicBalance
+from ._harmonic import NOT_CONVERGED, TRUNCATED, HarmonicBalance
 from ._integrators import IMEX
 from ._solvers import method_of
 from ._validate import host_float, host_int, instance, integer, real
@@ -30,6 +30,7 @@ STATUS_MESSAGES = {
     3: "solver failed (step size or other diffrax error)",
     4: "solver left a window sample unwritten (NaN)",
     NOT_CONVERGED: "harmonic balance: Newton did not converge",
+    TRUNCATED: "harmonic balance: truncation above the accuracy criterion",
 }
 
 
@@ -47,7 +48,8 @@ class SolveOptions(eqx.Module):
       PID step control over the whole run).
       Or `bladejax.HarmonicBalance()`: the periodic steady state directly (issue 13;
       `transient_periods`, `rtol`, `atol`, `max_steps` and `y0` are then unused, the window is
-      synthesised from the Fourier coefficients; status 5 if Newton did not converge).
+      synthesised from the Fourier coefficients; status 5 if Newton did not converge, 6 if
+      its truncation check exceeds the accuracy criterion).
     - `rtol`, `atol`: tolerances of the adaptive step controller over the window (atol in the
       state's units, m and m/s). None: the solver's default, 3e-4 and 3e-7 for `IMEX` (with
       its transient at 1e-3: the loosest measured that keep every 1x–5x amplitude of the
