@@ -37,10 +37,8 @@ def test_validation_names_field_value_and_range():
         bladejax.HarmonicBalance(continuation=(3.0, 10.0))
     with pytest.raises(TypeError, match=r"continuation = \[10.0\]"):
         bladejax.HarmonicBalance(continuation=[10.0])
-    with pytest.raises(ValueError, match=r"check_factor = 1.0 .*\(1, 4\]"):
-        bladejax.HarmonicBalance(check_factor=1.0)
-    with pytest.raises(ValueError, match=r"samples_per_period = 48 .*check at 12 .*> 48"):
-        bladejax.HarmonicBalance(harmonics=6, samples_per_period=48)
+    with pytest.raises(ValueError, match=r"check_fraction = 1.0 .*\(0, 1\)"):
+        bladejax.HarmonicBalance(check_fraction=1.0)
     with pytest.raises(TypeError, match=r"truncation_check = 'yes' .*True, False"):
         bladejax.HarmonicBalance(truncation_check="yes")
 
@@ -53,12 +51,11 @@ def test_options_round_trip_and_lookup():
     assert bladejax.STATUS_MESSAGES[_harmonic.NOT_CONVERGED].startswith("harmonic balance")
     assert bladejax.STATUS_MESSAGES[_harmonic.TRUNCATED] == (
         "harmonic balance: truncation above the accuracy criterion")
-    checked = bladejax.HarmonicBalance(harmonics=9, check_factor=1.5, truncation_check=False)
+    checked = bladejax.HarmonicBalance(harmonics=9, check_fraction=0.3, truncation_check=False)
     options = bladejax.SolveOptions(solver=checked)
     assert bladejax.SolveOptions.from_attributes(options.attributes()) == options
-    assert _harmonic.check_harmonics(checked) == 14
-    assert _harmonic.check_harmonics(bladejax.HarmonicBalance(harmonics=1,
-                                                              check_factor=1.1)) == 2
+    assert _harmonic.check_harmonics(checked) == 2
+    assert _harmonic.check_harmonics(bladejax.HarmonicBalance(harmonics=1)) == 1
 
 
 def test_fourier_pieces_match_explicit_sums():
@@ -166,8 +163,8 @@ def test_linear_limit_matches_frequency_domain_solve():
     hb = bladejax.HarmonicBalance(harmonics=3, samples_per_period=32, continuation=())
     result = bladejax.simulate(disk, None, seed=3, solver=hb, window_periods=2,
                                samples_per_period=16)
-    # status 0 also says the truncation check (on by default, here a step at H_c = 6) passed:
-    # a pure 1x response is the same at any H (the check must not fire on it)
+    # status 0 also says the truncation check (on by default, here at H_c = 1) passed: a
+    # pure 1x response is the same at any H (the check must not fire on it)
     assert int(result.status) == 0
     exact = _linear_reference(disk, 3)
     np.testing.assert_allclose(result.harmonics[:, 0], np.abs(exact[1]), rtol=1e-8)
@@ -189,37 +186,27 @@ def _truncated_case():
     return system, hb, jax.jit(_harmonic.solve_periodic, static_argnums=1)(system, hb)
 
 
+@pytest.mark.slow  # 202 s wall at load 7 (compiles two Newton loops and an H = 1 solve)
 def test_truncation_check_flags_a_case_outside_the_criterion():
-    """4 blades, the softer laws, a crack, H = 3: Newton converges, but 4x and 5x are not even
-    represented: the check's Newton step at H_c = 6 moves them (and 2x, 3x) by far more than
-    the allowance: status 6, never a silent number. (The linear limit above is the case where
-    the check must pass.)"""
-    _, hb, checked = _truncated_case()
+    """4 blades, the softer laws, a crack, H = 3: Newton converges, but the check's solve at
+    H_c = 1 has no 2x or 3x, which the H = 3 solution has far above the allowance (1e-5 of
+    1x): status 6, never a silent number. (The linear limit above is the case where the check
+    must pass.) The estimate is recomputed here from a separate H = 1 solve."""
+    system, hb, checked = _truncated_case()
     assert int(checked.status) == _harmonic.TRUNCATED
     assert float(checked.residual) <= hb.tolerance  # converged: the check alone flags it
     assert float(checked.truncation) > 1.0
     assert bladejax.STATUS_MESSAGES[int(checked.status)].endswith("accuracy criterion")
-
-
-@pytest.mark.slow  # 300 s wall at load 9 (compiles the dense jacfwd of the H = 6 residual)
-def test_truncation_estimate_is_one_dense_newton_step():
-    """The check's estimate recomputed with a dense `jacfwd` Newton step at H_c = 6."""
-    system, hb, checked = _truncated_case()
-    high = bladejax.HarmonicBalance(harmonics=6, samples_per_period=64, slider_substeps=4,
-                                    continuation=(), truncation_check=False)
-    c = np.asarray(checked.coefficients)
-    padded = np.zeros((2, 4, 13))
-    padded[..., :4], padded[..., 7:10] = c[..., :4], c[..., 4:]
-    padded = jnp.asarray(padded)
-    r = _harmonic.residual(system, padded, high)
-    jac = jax.jacfwd(lambda cc: _harmonic.residual(system, cc, high))(padded)
-    stepped = padded - jnp.linalg.solve(jac.reshape(r.size, r.size), r.reshape(-1)).reshape(
-        r.shape)
+    low = _harmonic.solve_periodic(system, bladejax.HarmonicBalance(
+        harmonics=1, samples_per_period=64, slider_substeps=4, continuation=(),
+        truncation_check=False))
+    c, c_low = np.asarray(checked.coefficients)[1], np.asarray(low.coefficients)[1]
     a = np.zeros((4, 5))
-    a[:, :3] = np.hypot(c[1, :, 1:4], c[1, :, 4:7])
-    a_step = np.hypot(np.asarray(stepped)[1, :, 1:6], np.asarray(stepped)[1, :, 7:12])
+    a[:, :3] = np.hypot(c[:, 1:4], c[:, 4:7])
+    a_low = np.zeros((4, 5))
+    a_low[:, 0] = np.hypot(c_low[:, 1], c_low[:, 2])
     allowed = np.maximum(1e-3 * a, 1e-5 * a[:, :1])
-    np.testing.assert_allclose(float(checked.truncation), np.max(np.abs(a - a_step) / allowed),
+    np.testing.assert_allclose(float(checked.truncation), np.max(np.abs(a - a_low) / allowed),
                                rtol=1e-6)
 
 

@@ -67,19 +67,21 @@ class HarmonicBalance(eqx.Module):
       laws (empty: none).
     - `slider_substeps`: RK4 steps of the shroud slider march per AFT interval, ≥ 1.
     - `slider_periods`: periods the slider is marched (the last one is used), ≥ 2.
-    - `truncation_check`: after convergence, take one Newton step towards the solution with
-      H_c = ⌈`check_factor`·H⌉ harmonics and give the case status 6 (TRUNCATED) where it
-      moves any trunk's 1x…5x by more than the accuracy criterion max(0.1 % of itself, 1e-5
-      of the trunk's 1x) (`solve_periodic`); bool.
-    - `check_factor`: H_c / H of that check, in (1, 4]; `samples_per_period` must exceed
-      4·H_c.
+    - `truncation_check`: solve the case a second time with H_c = ⌊`check_fraction`·H⌋
+      harmonics (same continuation) and give it status 6 (TRUNCATED) where the two solutions'
+      trunk 1x…5x differ by more than the accuracy criterion max(0.1 % of itself, 1e-5 of the
+      trunk's 1x) (`solve_periodic`); bool.
+    - `check_fraction`: H_c / H of that check, in (0, 1).
     """
 
     # Defaults from the truncation study at the default laws (docs/harmonic_balance.md,
-    # 2026-12-17): M must resolve the sharp regularisations (a 2e-5 m/s tanh against tenon
-    # velocities of ~40 mm/s: with M = 64 Newton stalls at max|R| ≈ 0.2·f0 on every level).
-    harmonics: int = eqx.field(default=20, static=True)
-    samples_per_period: int = eqx.field(default=8192, static=True)
+    # 2026-12-17). M must resolve the sharp regularisations (a 2e-5 m/s tanh against tenon
+    # velocities of ~40 mm/s): with M = 64 Newton stalls at max|R| ≈ 0.2·f0 on every level;
+    # M = 4096 and 8192 give the same harmonics to 3 digits (H = 10). No practical H meets
+    # the accuracy criterion on 2x–5x (H = 30: 2x, 4x still 24× over it), so H is the cheapest
+    # with 1x inside it (H = 10: 0.44 of the allowance); the truncation check flags the rest.
+    harmonics: int = eqx.field(default=10, static=True)
+    samples_per_period: int = eqx.field(default=4096, static=True)
     tolerance: float = eqx.field(default=1e-9, static=True)
     max_iterations: int = eqx.field(default=40, static=True)
     slider_substeps: int = eqx.field(default=1, static=True)
@@ -87,7 +89,7 @@ class HarmonicBalance(eqx.Module):
     continuation: tuple[float, ...] = eqx.field(default=(500.0, 158.0, 50.0, 15.8, 5.0, 1.58),
                                                 static=True)
     truncation_check: bool = eqx.field(default=True, static=True)
-    check_factor: float = eqx.field(default=2.0, static=True)
+    check_fraction: float = eqx.field(default=0.5, static=True)
 
     def __check_init__(self):
         for name, low in (("harmonics", 1), ("max_iterations", 1), ("slider_substeps", 1),
@@ -102,23 +104,18 @@ class HarmonicBalance(eqx.Module):
         if not isinstance(self.truncation_check, (bool, np.bool_)):
             raise TypeError(f"HarmonicBalance.truncation_check = {self.truncation_check!r} must "
                             "be a bool (allowed True, False).")
-        factor = self.check_factor
-        if isinstance(factor, bool) or not isinstance(factor, (float, int, np.floating,
-                                                               np.integer)):
-            raise TypeError(f"HarmonicBalance.check_factor = {factor!r} must be a number "
-                            "(allowed (1, 4]).")
-        if not (np.isfinite(factor) and 1 < factor <= 4):
-            raise ValueError(f"HarmonicBalance.check_factor = {factor!r} is out of range: "
-                             "allowed (1, 4].")
+        fraction = self.check_fraction
+        if isinstance(fraction, bool) or not isinstance(fraction, (float, int, np.floating,
+                                                                   np.integer)):
+            raise TypeError(f"HarmonicBalance.check_fraction = {fraction!r} must be a number "
+                            "(allowed (0, 1)).")
+        if not (np.isfinite(fraction) and 0 < fraction < 1):
+            raise ValueError(f"HarmonicBalance.check_fraction = {fraction!r} is out of range: "
+                             "allowed (0, 1).")
         m, h = self.samples_per_period, self.harmonics
         if m <= 4 * h or m % 2:
             raise ValueError(f"HarmonicBalance.samples_per_period = {m!r} is out of range: "
                              f"allowed even integers > 4·harmonics = {4 * h}.")
-        if self.truncation_check and m <= 4 * check_harmonics(self):
-            raise ValueError(f"HarmonicBalance.samples_per_period = {m!r} is out of range for "
-                             f"the truncation check at {check_harmonics(self)} harmonics: allowed "
-                             f"even integers > {4 * check_harmonics(self)} (or "
-                             "truncation_check=False).")
         steps = self.continuation
         if not isinstance(steps, tuple) or not all(
                 isinstance(f, (float, int, np.floating, np.integer)) and not isinstance(f, bool)
@@ -145,8 +142,8 @@ class PeriodicSolution(eqx.Module):
     `[a_0, a_1 … a_H, b_1 … b_H]` of x(ωt); `residual` max|R| / f0 (dimensionless);
     `iterations` residual evaluations (the truncation check's included); `truncation` the
     truncation check's estimate (`solve_periodic`), the worst over trunks and 1x…5x of
-    |A_k(H) − A_k(H_c step)| / max(10⁻³·A_k(H), 10⁻⁵·A_1(H)) (dimensionless; > 1 fails;
-    0 without a check); `status` 0 ok, 2 non-finite,
+    |A_k(H) − A_k(H_c)| / max(10⁻³·A_k(H), 10⁻⁵·A_1(H)) (dimensionless; > 1 fails; inf if
+    the check's solve did not converge; 0 without a check); `status` 0 ok, 2 non-finite,
     5 not converged, 6 truncation above the accuracy criterion.
     """
 
@@ -416,8 +413,8 @@ def truncation_estimate(c: Float[Array, "2 blades K"], c_check: Float[Array, "2 
 
 
 def check_harmonics(hb) -> int:
-    """H_c, the harmonics of the truncation check's Newton step: ⌈check_factor · H⌉ > H."""
-    return max(hb.harmonics + 1, int(np.ceil(hb.check_factor * hb.harmonics)))
+    """H_c, the harmonics of the truncation check's solve: ⌊check_fraction · H⌋, at least 1."""
+    return max(1, int(hb.check_fraction * hb.harmonics))
 
 
 def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
@@ -434,16 +431,16 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
     With `initial` (coefficients (2, N, K) in m, e.g. the `coefficients` of the same seed's
     uncracked disk) Newton starts there, on the disk's own laws, without continuation.
 
-    **Truncation check** (`hb.truncation_check`): the converged solution is padded to
-    H_c = ⌈`check_factor`·H⌉ harmonics (`check_harmonics`), where its residual is no longer
-    zero: the AFT forces have harmonics above H that the H solution left unbalanced. One
-    Newton step of the H_c system from there (one residual, Jacobian and block solve at H_c)
-    is a first-order estimate of what the discarded harmonics change; its change of any
-    trunk's 1x…5x over the accuracy criterion's allowance (`truncation_estimate`) estimates
-    the truncation error of the H solution (validated against the true error in
-    docs/harmonic_balance.md). Above 1 the case gets status 6 (TRUNCATED): its numbers are not
-    within the criterion, and a sweep reports it as a failed case. The step costs one
-    evaluation, counted in `iterations`; the returned coefficients are the H solution's.
+    **Truncation check** (`hb.truncation_check`): the case is solved a second time, from
+    c = 0 through the same continuation, with H_c = ⌊`check_fraction`·H⌋ harmonics
+    (`check_harmonics`; a start from the truncated H solution does not converge at the default
+    laws: measured, docs/harmonic_balance.md). The difference of the two solutions' trunk
+    1x…5x over the accuracy criterion's allowance (`truncation_estimate`) estimates the
+    truncation error of the H solution (from above while the error falls with H; validated
+    against the true error in docs/harmonic_balance.md). Above 1, or if the check's solve does
+    not converge, the case gets status 6 (TRUNCATED): its numbers are not within the
+    criterion, and a sweep reports it as a failed case. Its evaluations are counted in
+    `iterations`; the returned coefficients are the H solution's.
 
     **Derivatives:** the coefficients are differentiable (forward mode: `jax.jvp`,
     `jax.jacfwd`) with respect to every array of `system`, by the implicit function theorem
@@ -469,12 +466,15 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
     status = jnp.where(finite, jnp.where(converged, 0, NOT_CONVERGED), 2)
     estimate = jnp.zeros((), c.dtype)
     if hb.truncation_check:
-        high = dataclasses.replace(hb, harmonics=check_harmonics(hb), truncation_check=False)
-        padded = resize(c, high.harmonics)
-        res_high, jac_high = _residual_and_jacobian(fixed, padded, high)
-        stepped = padded + _block_solve(jac_high, -res_high)
-        total = total + 1
-        estimate = truncation_estimate(c, stepped)
+        low = dataclasses.replace(hb, harmonics=check_harmonics(hb), truncation_check=False)
+        c_low = jnp.zeros((2, n, n_coefficients(low.harmonics)), c.dtype)
+        for factor in () if warm else hb.continuation:
+            c_low, _, it = _newton(_relaxed(fixed, factor), c_low, low,
+                                   CONTINUATION_TOLERANCE, hb.max_iterations)
+            total = total + it
+        c_low, top_low, it = _newton(fixed, c_low, low, hb.tolerance, hb.max_iterations)
+        total = total + it
+        estimate = jnp.where(top_low <= hb.tolerance, truncation_estimate(c, c_low), jnp.inf)
         estimate = jnp.where(jnp.isnan(estimate), jnp.inf, estimate)
         status = jnp.where((status == 0) & ~(estimate <= 1.0), TRUNCATED, status)
     c = _implicit(hb)(system, c)
