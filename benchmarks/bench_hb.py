@@ -8,6 +8,10 @@ are shared, so only rows of one run, at a similar load, are compared.
 
     python benchmarks/bench_hb.py --batch 4 --harmonics 10,20,30 --blades 12,24,48 \
         [--hb-blades-harmonics 20] [--no-imex]
+
+The harmonic balance rows use the defaults of `HarmonicBalance` but for `harmonics` (since
+2026-12-17: M = 4096, the continuation to the default laws, and the truncation check, whose
+status 6 counts as not converged in the "converged" column: "ok" is status 0).
 """
 
 import argparse

@@ -51,6 +51,8 @@ def test_derivatives_match_central_differences():
     fd_depth = (harmonics(depth=CRACK.depth + h) - harmonics(depth=CRACK.depth - h)) / (2 * h)
     fd_loc = (harmonics(location=CRACK.location + h)
               - harmonics(location=CRACK.location - h)) / (2 * h)
+    print(f"central differences: depth {_relative(result.d_depth[:, :3], fd_depth[:, :3]):.2e}, "
+          f"location {_relative(result.d_location[:, :3], fd_loc[:, :3]):.2e}")
     assert _relative(result.d_depth[:, :3], fd_depth[:, :3]) < 1e-6
     assert _relative(result.d_location[:, :3], fd_loc[:, :3]) < 1e-6
     # the derivative is not trivially zero, and it is largest on the cracked trunk's 1x
@@ -65,6 +67,7 @@ def test_derivatives_match_central_differences():
         dk = np.zeros_like(k0)
         dk[j] = 1e-5 * k0[j]
         fd = (np.asarray(solve(k0 + dk)) - np.asarray(solve(k0 - dk))) / (2 * dk[j])
+        print(f"central differences: k_{j} {_relative(result.d_stiffness[:, :3, j], fd[:, :3]):.2e}")
         assert _relative(result.d_stiffness[:, :3, j], fd[:, :3]) < 1e-6
 
 
@@ -89,6 +92,8 @@ def test_tangent_solve_matches_jacfwd_through_newton_steps():
 
     d_depth, d_loc = jax.jit(jax.jacfwd(unrolled, argnums=(0, 1)))(
         jnp.asarray(CRACK.depth), jnp.asarray(CRACK.location))
+    print(f"unrolled Newton: depth {_relative(result.d_depth[:, :3], d_depth[:, :3]):.2e}, "
+          f"location {_relative(result.d_location[:, :3], d_loc[:, :3]):.2e}")
     assert _relative(result.d_depth[:, :3], d_depth[:, :3]) < 1e-7
     assert _relative(result.d_location[:, :3], d_loc[:, :3]) < 1e-7
 

@@ -21,6 +21,11 @@ few colour-grouped jvps give every pointwise derivative, and the projected block
 slider's memory enters through the jvp of the march (K directions); the result is a cyclic
 block-tridiagonal matrix with blocks of 2K (`_cyclic.py`). Newton with a backtracking line
 search starts from c = 0, so its first step is the linear (stuck, gaps open) solution.
+
+Every converged case is checked against a second solve with fewer harmonics (status 6 where
+they differ by more than the accuracy criterion), and the solution is differentiable with
+respect to the system's arrays by the implicit function theorem (`_implicit`,
+`periodic_sensitivities`), with the same structured Jacobian and block solve.
 """
 
 import dataclasses
