@@ -67,8 +67,9 @@ def test_derivatives_match_central_differences():
         dk = np.zeros_like(k0)
         dk[j] = 1e-5 * k0[j]
         fd = (np.asarray(solve(k0 + dk)) - np.asarray(solve(k0 - dk))) / (2 * dk[j])
-        print(f"central differences: k_{j} {_relative(result.d_stiffness[:, :3, j], fd[:, :3]):.2e}")
-        assert _relative(result.d_stiffness[:, :3, j], fd[:, :3]) < 1e-6
+        error = _relative(result.d_stiffness[:, :3, j], fd[:, :3])
+        print(f"central differences: k_{j} {error:.2e}")
+        assert error < 1e-6
 
 
 @pytest.mark.slow  # 189 s wall, ~50 s CPU at load 6 (compile)
