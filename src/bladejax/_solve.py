@@ -26,7 +26,7 @@ from ._validate import host_float, host_int, instance, integer, real
 STATUS_MESSAGES = {
     0: "ok",
     1: "solver reached max_steps",
-    2: "non-finite state (NaN or inf)",
+    2: "non-finite state (NaN or inf; or a step size collapsing on one)",
     3: "solver failed (step size or other diffrax error)",
     4: "solver left a window sample unwritten (NaN)",
     NOT_CONVERGED: "harmonic balance: Newton did not converge",
