@@ -69,7 +69,7 @@ def test_engine_order_2_breathing_crack_every_sample_matches_harmonic_balance(so
     for row, field in enumerate(("tenon_displacement", "blade_displacement")):
         got = np.asarray(getattr(solved, field))
         error = np.max(np.abs(got - exact[:, row])) / np.max(np.abs(exact[:, row]))
-        assert error < 2e-4, (field, error)  # measured 2.6e-5
+        assert error < 2e-4, (field, error)  # measured 2.8e-5 (4.6e-4 without the step cap)
     # The features of the cracked blade: 1x … 5x within max(0.1 %, 1e-5 of 1x) of the exact.
     orders, x = breathing_steady_state(DISK, CRACK, SEED)
     want = np.array([2 * abs(x[orders == k][0, 1]) for k in range(1, 6)])

@@ -315,7 +315,7 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
     # Where save points are due, a step spans at most `saves_per_step` of their intervals: the
     # cubic Hermite dense output is one order below the method, and on smooth stretches (the
     # linear disk) the error control alone lets a step span dozens of samples (measured 4.6e-4
-    # of the amplitude at rtol 3e-4 against 2.6e-5 with the cap, tests/test_end_to_end.py).
+    # of the amplitude at rtol 3e-4 without the cap, 2.8e-5 with it: tests/test_end_to_end.py).
     largest = jnp.asarray(jnp.inf if dtmax is None else dtmax, dtype)
     spacing = (jnp.min(jnp.diff(save_ts)) if save_ts.shape[0] > 1
                else jnp.asarray(jnp.inf, dtype))
