@@ -422,6 +422,19 @@ def check_harmonics(hb) -> int:
     return max(1, int(hb.check_fraction * hb.harmonics))
 
 
+def _continued(system, c, hb, warm):
+    """Newton through `hb.continuation` (none if `warm`) and then on the system's own laws,
+    with `hb.max_iterations` per level; returns (c, max|R|/f0 of the last level, evaluations
+    of all levels)."""
+    total = jnp.zeros((), jnp.int32)
+    for factor in () if warm else hb.continuation:
+        c, _, it = _newton(_relaxed(system, factor), c, hb, CONTINUATION_TOLERANCE,
+                           hb.max_iterations)
+        total = total + it
+    c, top, it = _newton(system, c, hb, hb.tolerance, hb.max_iterations)
+    return c, top, total + it
+
+
 def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
                    initial: Float[Array, "2 blades K"] | None = None) -> PeriodicSolution:
     """The periodic steady state of one case (vmappable over `system`), MODEL.md §6.
@@ -459,13 +472,7 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
     c = (jnp.asarray(initial, system.blade_stiffness.dtype) if warm
          else jnp.zeros((2, n, k), system.blade_stiffness.dtype))
     c = jax.lax.stop_gradient(c)
-    total = jnp.zeros((), jnp.int32)
-    for factor in () if warm else hb.continuation:
-        c, _, it = _newton(_relaxed(fixed, factor), c, hb, CONTINUATION_TOLERANCE,
-                           hb.max_iterations)
-        total = total + it
-    c, top, it = _newton(fixed, c, hb, hb.tolerance, hb.max_iterations)
-    total = total + it
+    c, top, total = _continued(fixed, c, hb, warm)
     finite = jnp.all(jnp.isfinite(c)) & jnp.isfinite(top)
     converged = top <= hb.tolerance
     status = jnp.where(finite, jnp.where(converged, 0, NOT_CONVERGED), 2)
@@ -473,11 +480,7 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
     if hb.truncation_check:
         low = dataclasses.replace(hb, harmonics=check_harmonics(hb), truncation_check=False)
         c_low = jnp.zeros((2, n, n_coefficients(low.harmonics)), c.dtype)
-        for factor in () if warm else hb.continuation:
-            c_low, _, it = _newton(_relaxed(fixed, factor), c_low, low,
-                                   CONTINUATION_TOLERANCE, hb.max_iterations)
-            total = total + it
-        c_low, top_low, it = _newton(fixed, c_low, low, hb.tolerance, hb.max_iterations)
+        c_low, top_low, it = _continued(fixed, c_low, low, warm)
         total = total + it
         estimate = jnp.where(top_low <= hb.tolerance, truncation_estimate(c, c_low), jnp.inf)
         estimate = jnp.where(jnp.isnan(estimate), jnp.inf, estimate)

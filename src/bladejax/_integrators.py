@@ -168,6 +168,10 @@ class FrictionKenCarp4(dfx.AbstractAdaptiveSolver):
     atol: ArrayLike
     newton_iterations: int = eqx.field(default=3, static=True)
     implicit_slider: bool = eqx.field(default=False, static=True)
+    # Before `t_switch` (the transient) the Newton's test uses these, as the step control does.
+    transient_rtol: ArrayLike | None = None
+    transient_atol: ArrayLike | None = None
+    t_switch: ArrayLike | None = None
 
     term_structure = dfx.MultiTerm[tuple[dfx.AbstractTerm, dfx.AbstractTerm]]
     interpolation_cls = dfx.ThirdOrderHermitePolynomialInterpolation.from_k
@@ -198,6 +202,10 @@ class FrictionKenCarp4(dfx.AbstractAdaptiveSolver):
         explicit = terms.terms[0]
         rtol = jnp.broadcast_to(jnp.asarray(self.rtol, y0.dtype), y0.shape)
         atol = jnp.broadcast_to(jnp.asarray(self.atol, y0.dtype), y0.shape)
+        if self.t_switch is not None:
+            before = t0 < self.t_switch
+            rtol = jnp.where(before, self.transient_rtol, rtol)
+            atol = jnp.where(before, self.transient_atol, atol)
         h = t1 - t0
         hg = h * tab.gamma
         fe0, fi0 = solver_state
@@ -330,13 +338,12 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
     controller = _TwoTolerances(
         pid, jnp.broadcast_to(jnp.asarray(transient_rtol, dtype), y0.shape),
         jnp.broadcast_to(jnp.asarray(transient_atol, dtype), y0.shape), t_switch, largest)
-    # Both the tolerances and the Newton's convergence test use the tolerance of the part
-    # (transient or window) a step lies in.
+    # Both the step control and the Newton's convergence test use the tolerances of the part
+    # (transient or window) a step starts in.
     terms = dfx.MultiTerm(dfx.ODETerm(lambda t, y, s: explicit_rhs(t, y, s, implicit_slider)),
                           dfx.ODETerm(lambda t, y, s: implicit_rhs(t, y, s, implicit_slider)))
-    solver = _SwitchingSolver(
-        FrictionKenCarp4(rtol_w, atol_w, newton_iterations, implicit_slider),
-        controller.transient_rtol, controller.transient_atol, t_switch)
+    solver = FrictionKenCarp4(rtol_w, atol_w, newton_iterations, implicit_slider,
+                              controller.transient_rtol, controller.transient_atol, t_switch)
     sol = dfx.diffeqsolve(
         terms, solver, t0, t_end, dt0, y0, args=system,
         saveat=dfx.SaveAt(subs=[dfx.SubSaveAt(ts=save_ts, fn=lambda t, y, s: y[rows]),
@@ -364,35 +371,6 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
     n_steps = sol.stats["num_steps"]
     n_acc = sol.stats["num_accepted_steps"]
     return Solution(ys, y_final, n_steps, status.astype(jnp.int32), n_acc, n_steps - n_acc)
-
-
-class _SwitchingSolver(dfx.AbstractAdaptiveSolver):
-    """`FrictionKenCarp4` whose Newton convergence test uses the transient's tolerances for a
-    step that starts before `t_switch` (as the step control does)."""
-
-    solver: FrictionKenCarp4
-    transient_rtol: ArrayLike
-    transient_atol: ArrayLike
-    t_switch: ArrayLike
-
-    term_structure = FrictionKenCarp4.term_structure
-    interpolation_cls = FrictionKenCarp4.interpolation_cls
-
-    def order(self, terms):
-        return self.solver.order(terms)
-
-    def init(self, terms, t0, t1, y0, args):
-        return self.solver.init(terms, t0, t1, y0, args)
-
-    def func(self, terms, t0, y0, args):
-        return self.solver.func(terms, t0, y0, args)
-
-    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
-        before = t0 < self.t_switch
-        at = eqx.tree_at(lambda s: (s.rtol, s.atol), self.solver,
-                         (jnp.where(before, self.transient_rtol, self.solver.rtol),
-                          jnp.where(before, self.transient_atol, self.solver.atol)))
-        return at.step(terms, t0, t1, y0, args, solver_state, made_jump)
 
 
 def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: ArrayLike,
