@@ -1,6 +1,7 @@
 """Scale benchmark: cases/s of `bladejax.run_cases` in process and on a Dask LocalCluster.
 
-Rows (same run, same cases; every row compiles first, then the minimum over --repeats runs):
+Rows (same run, same cases; every row compiles first, then the rows are timed in turn for
+--repeats rounds and each keeps its minimum):
   in-process, 1 device        run_cases(devices=1)
   in-process, all devices     run_cases() (bladejax's default: one CPU device per core)
   LocalCluster W x D          run_cases(executor=Client(LocalCluster(W workers, D devices each)))
@@ -74,34 +75,20 @@ def main():
           + f"; solver {_fields(options.solver)}, rtol {options.rtol:g}, atol {options.atol:g}",
           flush=True)
 
-    def timed(**kw):
+    def call(**kw):
         start = time.perf_counter()
         out = bj.run_cases(disk, options=options, chunk_size=args.chunk, progress=False,
                            **cases, **kw)
-        first = time.perf_counter() - start
-        best = np.inf
-        for _ in range(args.repeats):
-            start = time.perf_counter()
-            out = bj.run_cases(disk, options=options, chunk_size=args.chunk, progress=False,
-                               **cases, **kw)
-            best = min(best, time.perf_counter() - start)
-        return best, first, out
+        return time.perf_counter() - start, out
 
-    rows, results = [], {}
-
-    def add(name, best, first, out, key):
-        results[key] = out
-        rows.append((name, best, first))
-        print(f"  {name:28s} {n / best:8.3f} cases/s  {best / n:8.4f} s/case  first call "
-              f"{first:7.1f} s  load {os.getloadavg()[0]:.2f}", flush=True)
-
-    best, first, out = timed(devices=1)
-    add("in-process, 1 device", best, first, out, 1)
-    best, first, out = timed()
-    add(f"in-process, {len(jax.local_devices())} devices", best, first, out,
-        len(jax.local_devices()))
-
-    overhead = {}
+    # Every row first compiles (and each cluster starts), then the rows are timed in turn,
+    # round after round, and each keeps its minimum: on a shared machine the load drifts
+    # faster than a row runs, and interleaving gives every row the same chances.
+    rows = {"in-process, 1 device": dict(devices=1),
+            f"in-process, {len(jax.local_devices())} devices": {}}
+    devices_of = {"in-process, 1 device": 1,
+                  f"in-process, {len(jax.local_devices())} devices": len(jax.local_devices())}
+    clients = []
     for spec in args.clusters.split(","):
         w, d = spec.split("x")
         w = int(w)
@@ -109,34 +96,56 @@ def main():
         start = time.perf_counter()
         client = bj.local_cluster(w, devices_per_worker=d)
         client.wait_for_workers(w)
-        up = time.perf_counter() - start
-        try:
-            best, first, out = timed(executor=client)
-            add(f"LocalCluster {w} x {d} device(s)", best, first, out, f"{w}x{d}")
-            print(f"    cluster start {up:.1f} s; identical to in-process on {d} device(s): "
-                  f"{_identical(out, results.get(d))}", flush=True)
-            if (w, d) == (1, 1):
-                overhead["diff"] = (best - rows[0][1]) / n_chunks
-                # Round trip of a chunk's payload without the solve: the first chunk's cases
-                # (arrays of chunk length, as run_cases ships them) and its Features.
-                chunk = {"index": np.arange(args.chunk), "n": args.chunk,
-                         **{k: v[: args.chunk] for k, v in cases.items()}}
-                piece = jax.tree.map(lambda a: a[: args.chunk], results[1])
-                client.submit(_noop_chunk, disk, chunk, options, piece, pure=False).result()
-                start = time.perf_counter()
-                for _ in range(args.round_trips):
-                    client.submit(_noop_chunk, disk, chunk, options, piece, pure=False).result()
-                overhead["round_trip"] = (time.perf_counter() - start) / args.round_trips
-        finally:
+        print(f"  LocalCluster {w} x {d}: started in {time.perf_counter() - start:.1f} s",
+              flush=True)
+        clients.append(client)
+        rows[f"LocalCluster {w} x {d} device(s)"] = dict(executor=client)
+        devices_of[f"LocalCluster {w} x {d} device(s)"] = d
+    first, best, results = {}, {}, {}
+    try:
+        for name, kw in rows.items():
+            first[name], results[name] = call(**kw)
+            print(f"  {name:28s} first call {first[name]:7.1f} s", flush=True)
+        for r in range(args.repeats):
+            for name, kw in rows.items():
+                t, out = call(**kw)
+                best[name] = min(best.get(name, np.inf), t)
+                print(f"  round {r + 1}: {name:28s} {n / t:8.3f} cases/s  load "
+                      f"{os.getloadavg()[0]:.2f}", flush=True)
+        names = list(rows)
+        for name in names[2:]:
+            same = next((k for k in names[:2] if devices_of[k] == devices_of[name]), None)
+            print(f"    {name}: identical to in-process on {devices_of[name]} device(s): "
+                  f"{_identical(results[name], results[same]) if same else 'n/a'}", flush=True)
+        overhead = {}
+        one = next((c for c, name in zip(clients, names[2:]) if name.startswith(
+            "LocalCluster 1 x 1 ")), None)
+        if one is not None:
+            overhead["diff"] = (best["LocalCluster 1 x 1 device(s)"] - best[names[0]]) / n_chunks
+            # Round trip of a chunk's payload without the solve: the first chunk's cases
+            # (arrays of chunk length, as run_cases ships them) and its Features.
+            chunk = {"index": np.arange(args.chunk), "n": args.chunk,
+                     **{k: v[: args.chunk] for k, v in cases.items()}}
+            piece = jax.tree.map(lambda a: a[: args.chunk], results[names[0]])
+            one.submit(_noop_chunk, disk, chunk, options, piece, pure=False).result()
+            start = time.perf_counter()
+            for _ in range(args.round_trips):
+                one.submit(_noop_chunk, disk, chunk, options, piece, pure=False).result()
+            overhead["round_trip"] = (time.perf_counter() - start) / args.round_trips
+    finally:
+        for client in clients:
             cluster = client.cluster
             client.close()
             cluster.close()
+    rows = [(name, best[name], first[name]) for name in names]
+    in_all = best[names[1]]
 
-    print("\n| row | cases/s | s/case | vs in-process 1 device | first call s |")
-    print("|---|---|---|---|---|")
-    for name, best, first in rows:
-        print(f"| {name} | {n / best:.3f} | {best / n:.4f} | {rows[0][1] / best:.2f}x | "
-              f"{first:.1f} |")
+    print(f"\n| row | cases/s | s/case | vs in-process 1 device | vs in-process "
+          f"{devices_of[names[1]]} devices | first call s |")
+    print("|---|---|---|---|---|---|")
+    for name, t, t_first in rows:
+        print(f"| {name} | {n / t:.3f} | {t / n:.4f} | {rows[0][1] / t:.2f}x | "
+              f"{in_all / t:.2f}x | {t_first:.1f} |")
     if overhead:
         print(f"\nper-chunk executor overhead: round trip of a no-op chunk task "
               f"{overhead['round_trip'] * 1e3:.1f} ms; (LocalCluster 1x1 − in-process 1 device)"

@@ -90,6 +90,30 @@ def test_local_cluster_gives_the_in_process_numbers_and_survives_a_killed_worker
         k: v for k, v in after.items() if k != gone}
 
 
+def _affinity():
+    return sorted(os.sched_getaffinity(0))
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs 2 cores to share out")
+def test_local_cluster_workers_compute_on_cores_of_their_own(cluster):
+    # Also after the kill above: the nanny's restarted worker is pinned by the plugin again.
+    cores = list(cluster.run(_affinity).values())
+    assert len(cores) == 2 and all(len(c) == 1 for c in cores)
+    assert set(cores[0]).isdisjoint(cores[1])
+    assert set(cores[0]) | set(cores[1]) <= set(_affinity())
+
+
+def test_worker_cores_are_disjoint_blocks_that_wrap_round():
+    from bladejax._executor import worker_cores
+
+    cores = sorted(os.sched_getaffinity(0))
+    n = len(cores)
+    blocks = [worker_cores(i, 1) for i in range(n)]
+    assert sorted(c for b in blocks for c in b) == cores  # each core once
+    assert worker_cores(n, 1) == worker_cores(0, 1)  # more workers than cores: shared
+    assert worker_cores(0, n + 3) == cores  # never more cores than there are
+
+
 def test_wrong_scheduler_address_fails_within_seconds():
     start = time.monotonic()
     with pytest.raises(ValueError,

@@ -26,26 +26,53 @@ except ImportError:  # Dask is optional; _distributed() says how to get it
 
 
 class WorkerDevices(_WorkerPlugin):
-    """Give each worker's jax CPU backend `n` devices, before its first task starts it.
+    """Give each worker's jax CPU backend `n` devices, before its first task starts it, and,
+    with `pin`, its own `n` cores of this machine.
 
     Not an environment variable (XLA_FLAGS): a spawned worker imports the client's main module
     (and so, often, bladejax, which picks every core) before the nanny applies its environment,
     and the config bladejax sets wins over the flag. A plugin also configures the workers a
     nanny restarts after a crash.
+
+    Why pin: XLA's CPU runtime keeps threads besides the one that computes, and a 1-device
+    process measured 1.5 cores of CPU time for 1.05 cores' worth of speed (bench_scale, 2-core
+    machine). Two such workers on two cores took each other's time: every chunk 1.45x slower
+    than alone. Pinned to disjoint cores, a worker's extra threads wait on its own core.
+    `pin` needs the worker's name to be its index 0, 1, ... (as in a LocalCluster).
     """
 
     name = "bladejax-devices"
 
-    def __init__(self, n: int):
+    def __init__(self, n: int, pin: bool = False):
         self.n = int(n)
+        self.pin = bool(pin)
 
     def setup(self, worker):
         import jax
 
         from ._devices import _backend_started
 
+        if self.pin and hasattr(os, "sched_setaffinity"):
+            pin_process(worker_cores(int(worker.name), self.n))
         if not _backend_started():
             jax.config.update("jax_num_cpu_devices", self.n)
+
+
+def worker_cores(index: int, n: int) -> list[int]:
+    """Worker `index`'s `n` cores out of this process's cores: disjoint blocks in order,
+    wrapping round when there are more workers than blocks."""
+    cores = sorted(os.sched_getaffinity(0))
+    start = (index * n) % len(cores)
+    return [cores[(start + i) % len(cores)] for i in range(min(n, len(cores)))]
+
+
+def pin_process(cores: list[int]) -> None:
+    """Every thread of this process, and so every thread it starts later, on `cores`."""
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(tid), cores)
+        except (ProcessLookupError, PermissionError):  # a thread that ended meanwhile
+            pass
 
 
 def _distributed():
@@ -128,7 +155,8 @@ def local_cluster(n_workers: int, devices_per_worker: int | None = None):
 
     Each worker is one process (spawned, not forked: a forked jax runtime deadlocks) with one
     task thread, and an XLA CPU backend of `devices_per_worker` devices (default: its share of
-    the cores, at least 1), so the workers together use every core once.
+    the cores, at least 1), pinned to that many cores of its own, so the workers together use
+    every core once.
     """
     distributed = _distributed()
     import dask
@@ -141,5 +169,5 @@ def local_cluster(n_workers: int, devices_per_worker: int | None = None):
                                            processes=True, dashboard_address=None)
     client = distributed.Client(cluster, set_as_default=False)
     # Before anything runs on the workers (their jax backends have not started): k devices.
-    client.register_plugin(WorkerDevices(k))
+    client.register_plugin(WorkerDevices(k, pin=True))
     return client
