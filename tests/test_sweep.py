@@ -160,6 +160,9 @@ def test_save_and_load_round_trip(tmp_path, reference_sweep):
     ds = loaded.to_xarray()
     assert ds["amplitude"].attrs["units"] == "m" and ds.attrs["disk.rpm"] == 5000.0
     assert set(ds["harmonics"].dims) == {"depth", "location", "seed", "blade", "harmonic"}
+    # how the cases started is kept with them: from rest here
+    assert reference_sweep.warm_start is None and loaded.warm_start is None
+    assert ds.attrs["warm_start"] == -1
 
 
 def test_bad_sweep_input_names_the_value():

@@ -18,11 +18,15 @@ def test_warm_start_is_checked():
 
 
 @pytest.mark.slow  # three programs of its own to compile (~40 s on 2 cores)
-def test_warm_cracked_case_is_simulate_from_the_reference_end_state():
+def test_warm_cracked_case_is_simulate_from_the_reference_end_state(tmp_path):
     kw = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3], chunk_size=4,
               progress=False, **SMALL)
     cold = bj.sweep(DISK, **kw)
     warm = bj.sweep(DISK, warm_start=2, **kw)
+    # The results say how they were started, also when saved and loaded.
+    assert cold.warm_start is None and warm.warm_start == 2
+    warm.save(tmp_path / "warm.nc")
+    assert bj.load(tmp_path / "warm.nc").warm_start == 2
     # The references are the cold ones, bit for bit.
     np.testing.assert_array_equal(np.asarray(warm.reference.harmonics),
                                   np.asarray(cold.reference.harmonics))

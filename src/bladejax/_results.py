@@ -56,6 +56,10 @@ class SweepResult(eqx.Module):
     disk: Disk
     options: SolveOptions = eqx.field(static=True)
     detection_factor: float = eqx.field(default=2.0, static=True)
+    # None: every case from rest; k: the cracked cases started from their seed's uncracked
+    # steady state and ran k transient periods (`sweep(..., warm_start=k)`). Kept with the
+    # numbers, since warm-started features differ from `simulate`'s within the criterion only.
+    warm_start: int | None = eqx.field(default=None, static=True)
 
     amplitude = property(lambda self: self.cracked.amplitude)
     harmonics = property(lambda self: self.cracked.harmonics)
@@ -311,6 +315,8 @@ def sweep_to_xarray(result):
     ds.attrs.update({f"options.{k}": v for k, v in result.options.attributes().items()})
     ds.attrs.update({"crack_blade": result.crack_blade,
                      "detection_factor": result.detection_factor,
+                     # netCDF has no None: -1 = every case from rest
+                     "warm_start": -1 if result.warm_start is None else int(result.warm_start),
                      "kind": "bladejax.SweepResult", "model": "bladejax MODEL.md"})
     return ds
 
@@ -427,7 +433,13 @@ def _sweep_from_dataset(ds) -> SweepResult:
                        seeds=ds["seed"].values, crack_blade=int(ds.attrs["crack_blade"]),
                        cracked=cracked, reference=reference,
                        disk=disk_from_attributes(ds.attrs), options=_options(ds),
-                       detection_factor=float(ds.attrs["detection_factor"]))
+                       detection_factor=float(ds.attrs["detection_factor"]),
+                       warm_start=_warm_start(ds.attrs.get("warm_start", -1)))
+
+
+def _warm_start(value) -> int | None:
+    # files written before the attribute existed hold cases from rest (no warm start then)
+    return None if int(value) < 0 else int(value)
 
 
 def load(path: str | os.PathLike):

@@ -28,6 +28,9 @@ def sweep_summary(result) -> str:
                     f"{'ok' if st == 0 else STATUS_MESSAGES[st]:<6}")
     lines.append(f"(* = the cracked blade, index {blade}; detection: 2x/1x above "
                  f"{result.detection_factor:g} x the uncracked disk's)")
+    if result.warm_start is not None:
+        lines.append(f"(cracked cases warm-started: {result.warm_start} transient periods from "
+                     "their seed's uncracked steady state)")
     return "\n".join(lines)
 
 

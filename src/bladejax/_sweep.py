@@ -73,4 +73,4 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
     reference, _, cracked = layout.split(features)
     return SweepResult(depths=depths, locations=locations, seeds=seeds, crack_blade=int(crack_blade),
                        cracked=cracked, reference=reference, disk=disk, options=options,
-                       detection_factor=float(detection_factor))
+                       detection_factor=float(detection_factor), warm_start=warm_start)
