@@ -8,6 +8,12 @@
   and `sweeps/hb_validation.py` for the grid.
 """
 
+import json
+import os
+import re
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import diffrax
@@ -106,6 +112,104 @@ def test_cyclic_block_solve_and_inverse_against_dense():
                                    rtol=1e-11, atol=1e-12)
     a = rng.normal(size=(19, 19))
     np.testing.assert_allclose(inverse(jnp.asarray(a)) @ a, np.eye(19), atol=1e-11)
+
+
+def test_solve_program_calls_no_lapack():
+    """The harmonic balance's dense solves are XLA operations, no LAPACK custom call (`_cyclic`):
+    jaxlib's batched LAPACK kernels wait on XLA's intra-op pool, which hangs a chunk split over
+    as many CPU devices as that pool has threads (the 2-device test below). 4 `getrf` and 10
+    `trsm` calls here before the fix."""
+    disk = bladejax.Disk(n_blades=4)
+    hb = bladejax.HarmonicBalance(harmonics=2, samples_per_period=16, continuation=(),
+                                  truncation_check=False)
+    options = bladejax.SolveOptions(solver=hb, window_periods=2, samples_per_period=16)
+
+    def one(depth, seed):
+        system = bladejax._batch._case_system(bladejax._solve.traced_disk(disk), depth, 0.065,
+                                              seed, 0)
+        return bladejax._solve.solve_window(system, jnp.zeros((5, 4)), float(disk.period),
+                                            options)
+
+    text = jax.jit(jax.vmap(one)).lower(jnp.zeros(4), jnp.arange(4)).as_text()
+    assert re.findall(r"custom_call @(\w+)", text) == []
+
+
+# Two devices need a fresh interpreter (the count is fixed when jax's backend starts). H = 10 for
+# LAPACK-sized blocks (2K = 42: jaxlib splits a batch of those over its pool; 2K = 14 at H = 3
+# did not hang before the fix), 4 cases a device, the softer laws and one continuation level so
+# that every case converges (in 21–26 evaluations).
+_TWO_DEVICES = """
+import json, sys, jax, numpy as np
+jax.config.update("jax_enable_x64", True)
+import bladejax as bj
+hb = bj.HarmonicBalance(harmonics=10, samples_per_period=64, slider_substeps=4,
+                        continuation=(5.0,), truncation_check=False)
+disk = bj.Disk(n_blades=4, tenon_law=bj.MacroslipFriction(slip_velocity=1e-3),
+               shroud_law=bj.JenkinsElement(exponent=50.0))
+cases = dict(depths=np.linspace(0.0, 1.8e-3, 8), locations=np.full(8, 0.065),
+             seeds=np.arange(8), blades=np.zeros(8, int))
+out = {}
+for n in (2, 1):
+    f = bj.run_cases(disk, **cases, chunk_size=8, progress=False, devices=n,
+                     options=bj.SolveOptions(solver=hb, window_periods=2, samples_per_period=32))
+    out.update({f"{n}_{k}": np.asarray(getattr(f, k)) for k in bj.Features.__dataclass_fields__})
+np.savez(sys.argv[1], **out)
+print(json.dumps({"devices": len(jax.local_devices()), "module": bj.__file__}))
+"""
+
+
+def _cpu_seconds(pid):
+    """User + system CPU seconds of a live process (Linux /proc), or None where unavailable."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def test_run_cases_on_two_devices_finishes_with_the_one_device_numbers(tmp_path):
+    """A chunk of 8 harmonic balance cases split over 2 CPU devices (one per core of a 2-core
+    machine: the pool XLA's LAPACK kernels wait on had as many threads as devices) finishes,
+    with the numbers of the same chunk on one device, every field. Before the fix it hung idle
+    (benchmarks/RESULTS.md, 2026-12-17 afternoon; 3 of 3 runs of this script here, both pool
+    threads in `ParallelBatchMap` under `lapack_dgetrf_ffi`). A hang is told from a slow
+    machine by the CPU time: the compile and the solve use it all along, a deadlock none."""
+    environ = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+    path = tmp_path / "features.npz"
+    proc = subprocess.Popen([sys.executable, "-c", _TWO_DEVICES, str(path)], env=environ,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    start = since = time.monotonic()
+    used = _cpu_seconds(proc.pid)
+    try:
+        while proc.poll() is None:
+            time.sleep(1.0)
+            now, cpu = time.monotonic(), _cpu_seconds(proc.pid)
+            if cpu is None or used is None or cpu > used + 1.0:  # progress: a CPU second more
+                used, since = cpu, now
+            idle = cpu is not None and now - since > 90
+            if idle or now - start > 900:
+                proc.kill()
+                proc.communicate()
+                pytest.fail(f"run_cases on 2 devices did not finish: "
+                            f"{'under 1 CPU second in 90 s (a deadlock)' if idle else 'over 900 s'}, "
+                            f"after {now - start:.0f} s")
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    stdout, stderr = proc.communicate()
+    assert proc.returncode == 0, stderr
+    assert json.loads(stdout.strip().splitlines()[-1])["devices"] == 2
+    out = np.load(path)
+    assert np.all(out["2_status"] == 0)  # every case converged: numbers worth comparing
+    for k in bladejax.Features.__dataclass_fields__:
+        two, one = out[f"2_{k}"], out[f"1_{k}"]
+        if np.issubdtype(two.dtype, np.floating):
+            # _batch.py: several devices agree with one to the solver's tolerance, not to the bit
+            np.testing.assert_allclose(two, one, rtol=1e-9, atol=1e-12 * np.abs(one).max(),
+                                       err_msg=k)
+        else:
+            np.testing.assert_array_equal(two, one, err_msg=k)
 
 
 @pytest.mark.parametrize("n_blades, shroud, breathing", [

@@ -3,9 +3,22 @@
 Block row i (a blade) reads L_i x_{i−1} + D_i x_i + U_i x_{i+1} = r_i with cyclic neighbours.
 Block Gaussian elimination along the chain 0 … N−2 with a "spike" column to the last block
 (the corner), then the corner's own row: O(N·b³) work for blocks of size b, against O((N·b)³) for
-a dense LU. Pivoting happens inside each diagonal block (LU with partial pivoting); the blocks of
-a disk are dominated by their diagonal (the blade's own stiffness and inertia), which is what
-makes the block elimination stable here.
+a dense LU. Pivoting happens inside each diagonal block (partial pivoting); the blocks of a disk
+are dominated by their diagonal (the blade's own stiffness and inertia), which is what makes the
+block elimination stable here.
+
+**No LAPACK.** The dense block solves are Gaussian elimination written in XLA's own operations
+(`solve`), not `jax.lax.linalg.lu` / `jnp.linalg.solve` / `triangular_solve`: on the CPU those
+are jaxlib's LAPACK custom calls, which split a batch (the vmapped cases of a chunk) over XLA's
+intra-op thread pool (`jax::ParallelBatchMap`) and block until it is done. In a chunk split over
+several CPU devices (`_batch.py`, one device per core) each device's program runs on a thread of
+that same pool, one thread per core: when every pool thread is a device waiting inside such a
+call, nobody is left to run the work they wait for, and the process hangs idle for ever
+(jaxlib 0.10.2; the harmonic balance `run_cases` of 8 cases on 2 devices, benchmarks/RESULTS.md
+2026-12-17 afternoon: both `tf_XLAEigen` threads in `ParallelBatchMap` under `lapack_dgetrf_ffi`
+in the Newton while loop, 0 CPU seconds in minutes; tests/test_harmonic.py has the regression
+test). XLA's own operations never wait on the pool, so the harmonic balance shares a program
+over devices like the time integration does.
 """
 
 import jax
@@ -13,32 +26,37 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 
-def _lower_inverse(l: Array, unit_diagonal: bool) -> Array:
-    """Inverse of a lower-triangular matrix by recursive 2 × 2 blocking (matrix products).
+def solve(a: Float[Array, "b b"], rhs: Float[Array, "b m"]) -> Float[Array, "b m"]:
+    """X with a @ X = rhs: Gaussian elimination with partial pivoting (LAPACK's getrf + getrs
+    algorithm), in XLA's own operations only (see the module docstring: no LAPACK custom call).
+    Two loops of b steps: elimination of the augmented [a | rhs], then back substitution."""
+    n = a.shape[-1]
+    rows = jnp.arange(n)
+    aug = jnp.concatenate([a, rhs], axis=1)
 
-    XLA's CPU triangular solve with many right-hand sides is ~30× slower than LAPACK here; the
-    blocked form spends its time in matrix products instead.
-    """
-    n = l.shape[-1]
-    if n <= 8:
-        eye = jnp.broadcast_to(jnp.eye(n, dtype=l.dtype), l.shape)
-        return jax.lax.linalg.triangular_solve(l, eye, left_side=True, lower=True,
-                                               unit_diagonal=unit_diagonal)
-    k = n // 2
-    a_inv = _lower_inverse(l[..., :k, :k], unit_diagonal)
-    b_inv = _lower_inverse(l[..., k:, k:], unit_diagonal)
-    top = jnp.concatenate([a_inv, jnp.zeros(l.shape[:-2] + (k, n - k), l.dtype)], axis=-1)
-    bottom = jnp.concatenate([-b_inv @ l[..., k:, :k] @ a_inv, b_inv], axis=-1)
-    return jnp.concatenate([top, bottom], axis=-2)
+    def eliminate(k, aug):
+        # The largest |entry| of column k on or below the diagonal becomes the pivot row.
+        p = jnp.argmax(jnp.where(rows >= k, jnp.abs(aug[:, k]), -1.0))
+        row_k, row_p = aug[k], aug[p]
+        aug = aug.at[p].set(row_k).at[k].set(row_p)
+        factors = jnp.where(rows > k, aug[:, k] / row_p[k], 0.0)
+        return aug - factors[:, None] * row_p[None, :]
+
+    aug = jax.lax.fori_loop(0, n, eliminate, aug)
+    upper, y = aug[:, :n], aug[:, n:]
+
+    def substitute(i, x):
+        k = n - 1 - i
+        # x's rows ≤ k are still 0, so the row's entries left of the diagonal (eliminated,
+        # rounding-level) and its diagonal never enter the sum.
+        return x.at[k].set((y[k] - upper[k] @ x) / upper[k, k])
+
+    return jax.lax.fori_loop(0, n, substitute, jnp.zeros_like(y))
 
 
 def inverse(a: Float[Array, "b b"]) -> Float[Array, "b b"]:
-    """Inverse of a square matrix: LU with partial pivoting (LAPACK), then triangular inverses."""
-    n = a.shape[-1]
-    lu, _, perm = jax.lax.linalg.lu(a)
-    l_inv = _lower_inverse(jnp.tril(lu, -1) + jnp.eye(n, dtype=a.dtype), True)
-    u_inv = jnp.swapaxes(_lower_inverse(jnp.swapaxes(jnp.triu(lu), -1, -2), False), -1, -2)
-    return (u_inv @ l_inv)[:, jnp.argsort(perm)]  # A = Pᵀ L U, so A⁻¹ = U⁻¹ L⁻¹ P
+    """Inverse of a square matrix (`solve` with the identity)."""
+    return solve(a, jnp.eye(a.shape[-1], dtype=a.dtype))
 
 
 def cyclic_block_solve(lower: Float[Array, "N b b"], diag: Float[Array, "N b b"],
@@ -51,7 +69,7 @@ def cyclic_block_solve(lower: Float[Array, "N b b"], diag: Float[Array, "N b b"]
     n, b = rhs.shape
     if n == 2:  # both neighbours of a block are the other block
         a = jnp.block([[diag[0], lower[0] + upper[0]], [lower[1] + upper[1], diag[1]]])
-        return jnp.linalg.solve(a, rhs.reshape(-1)).reshape(2, b)
+        return solve(a, rhs.reshape(-1, 1)).reshape(2, b)
     zero = jnp.zeros_like(diag[0])
     # Chain row i: l_i x_{i−1} + D_i x_i + u_i x_{i+1} + S_i x_corner = r_i (i = 0 … N−2).
     chain_lower = lower[: n - 1].at[0].set(zero)
@@ -67,7 +85,7 @@ def cyclic_block_solve(lower: Float[Array, "N b b"], diag: Float[Array, "N b b"]
         d_new = d_i - l_i @ y_prev[:, :b]
         s_new = s_i - l_i @ y_prev[:, b:2 * b]
         r_new = r_i - l_i @ y_prev[:, 2 * b]
-        y = inverse(d_new) @ jnp.concatenate([u_i, s_new, r_new[:, None]], axis=1)
+        y = solve(d_new, jnp.concatenate([u_i, s_new, r_new[:, None]], axis=1))
         # The corner row loses x_i: its coefficient q (accumulated) times row i.
         q_full = q + q_i
         z = z - q_full @ y[:, b:2 * b]
@@ -79,7 +97,7 @@ def cyclic_block_solve(lower: Float[Array, "N b b"], diag: Float[Array, "N b b"]
     init = (zero, init_y, jnp.zeros_like(zero), diag[n - 1], rhs[n - 1])
     rows = (chain_lower, diag[: n - 1], chain_upper, spike, rhs[: n - 1], corner_row)
     (_, _, _, z, rho), ys = jax.lax.scan(eliminate, init, rows)
-    x_corner = jnp.linalg.solve(z, rho)
+    x_corner = solve(z, rho[:, None])[:, 0]
 
     def back(x_next, y):
         x = y[:, 2 * b] - y[:, :b] @ x_next - y[:, b:2 * b] @ x_corner
