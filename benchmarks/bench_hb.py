@@ -77,7 +77,7 @@ def main():
         if imex is not None:
             print(f"|  ↳ time integration / harmonic balance per case: "
                   f"{imex['s_per_case'] / r['s_per_case']:.3g} | | | | | | | |", flush=True)
-    for n in map(int, args.blades.split(",")):
+    for n in (map(int, args.blades.split(",")) if args.blades else ()):  # "" = none
         if n == 12 and str(args.hb_blades_harmonics) in args.harmonics.split(","):
             continue
         r = timed(bj.Disk(n_blades=n),
