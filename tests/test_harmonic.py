@@ -167,6 +167,9 @@ def _cpu_seconds(pid):
         return None
 
 
+# Slow: a fresh interpreter and a compile of its own (29–39 s cold on 2 cores, the default run
+# is at its 10-minute budget); the default run keeps the cause's guard above.
+@pytest.mark.slow
 def test_run_cases_on_two_devices_finishes_with_the_one_device_numbers(tmp_path):
     """A chunk of 8 harmonic balance cases split over 2 CPU devices (one per core of a 2-core
     machine: the pool XLA's LAPACK kernels wait on had as many threads as devices) finishes,
