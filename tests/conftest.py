@@ -53,16 +53,9 @@ def solves(monkeypatch):
     """The number of chunks actually solved (not loaded from a checkpoint) since the test
     began: `solves["n"]`."""
     from bladejax import _batch
+    from helpers import count_calls
 
-    calls = {"n": 0}
-    real = _batch._chunk_features
-
-    def counting(*args):
-        calls["n"] += 1
-        return real(*args)
-
-    monkeypatch.setattr(_batch, "_chunk_features", counting)
-    return calls
+    return count_calls(monkeypatch, _batch, "_chunk_features")
 
 
 def pytest_terminal_summary(terminalreporter):

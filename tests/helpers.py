@@ -20,6 +20,19 @@ import bladejax
 _SOLVERS = {"tsit5": diffrax.Tsit5, "dopri8": diffrax.Dopri8, "dopri5": diffrax.Dopri5}
 
 
+def count_calls(monkeypatch, owner, name: str) -> dict:
+    """Replace `owner.name` by a wrapper that counts its calls (`counts["n"]`) and calls it."""
+    real = getattr(owner, name)
+    counts = {"n": 0}
+
+    def counting(*args, **kwargs):
+        counts["n"] += 1
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(owner, name, counting)
+    return counts
+
+
 def zero_state(system):
     """The disk at rest, shape (5, N)."""
     return jnp.zeros((5, system.n_blades), dtype=system.blade_stiffness.dtype)

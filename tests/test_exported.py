@@ -14,6 +14,7 @@ import pytest
 
 import bladejax as bj
 from bladejax import _batch, _exported
+from helpers import count_calls
 
 # The sweep sizes of test_sweep.py / test_devices.py: the suite compiles these programs once.
 SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
@@ -157,14 +158,7 @@ def test_the_kept_chunk_program_gives_the_traced_bits(kept, monkeypatch):
     loaded = _features()  # exported, then run from the bytes written
     assert len(list(kept.glob("chunk-*.bin"))) == 1
     _exported._programs.clear()
-    traces = {"n": 0}
-    real = _batch.solve_window
-
-    def counting(*args):
-        traces["n"] += 1
-        return real(*args)
-
-    monkeypatch.setattr(_batch, "solve_window", counting)
+    traces = count_calls(monkeypatch, _batch, "solve_window")
     again = _features()  # as in a new process: loaded, not traced
     assert traces["n"] == 0
     monkeypatch.setenv("BLADEJAX_NO_COMPILE_CACHE", "1")
