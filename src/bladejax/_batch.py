@@ -146,7 +146,8 @@ def _chunk_features(disk, depths, locations, seeds, blades, y0, index, seed, per
     closed over. On one device it is the vmapped solve and the reading of the chunk; on
     several, the solve split evenly over them by `jax.shard_map` (each device runs the same
     vmapped solve on its share), then the reading of the chunk on the first device alone
-    (XLA's multi-device CPU program of the tip-timing least squares hangs).
+    (the tip-timing least squares is a batched LAPACK SVD, which deadlocks in a multi-device
+    CPU program: jaxlib's LAPACK waits on the pool the devices run on; see `_cyclic.py`).
     """
     dynamic, static = eqx.partition(disk, eqx.is_array)
     disk_leaves, disk_tree = jax.tree.flatten(dynamic)
