@@ -17,10 +17,35 @@ SMALL = ["--transient-periods", "5", "--window-periods", "2", "--samples-per-per
          "--no-progress"]
 
 
-def _bladejax(*args, cwd=None):
+def _bladejax(*args, cwd=None, env=None):
     exe = shutil.which("bladejax")
     cmd = [exe] if exe else [sys.executable, "-m", "bladejax.cli"]
-    return subprocess.run(cmd + list(args), capture_output=True, text=True, cwd=cwd, timeout=600)
+    return subprocess.run(cmd + list(args), capture_output=True, text=True, cwd=cwd, timeout=600,
+                          env=env)
+
+
+#: Two CPU devices, what `import bladejax` gives a process on a 2-core machine (every core);
+#: set explicitly so that the test means the same on a machine with more cores.
+TWO_DEVICES = {**{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
+               "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+
+_SIMULATE_ON_TWO_DEVICES = """
+import sys
+import jax
+jax.config.update("jax_enable_x64", True)
+import numpy as np
+import bladejax as bj
+assert len(jax.devices()) == 2, jax.devices()
+small = dict(transient_periods=5, window_periods=2, samples_per_period=32)
+out = {}
+for name, crack in (("ref", None), ("40", bj.Crack(blade=0, depth=1.3e-3, location=0.040)),
+                    ("65", bj.Crack(blade=0, depth=1.3e-3, location=0.065))):
+    one = bj.simulate(bj.Disk(), crack, seed=0, **small)
+    for k in bj.Features.__dataclass_fields__:
+        out[f"{name}_{k}"] = np.asarray(getattr(one.features, k))
+    out[f"{name}_blade"] = np.asarray(one.blade_displacement)
+np.savez(sys.argv[1], **out)
+"""
 
 
 def _summary_rows(text):
@@ -59,9 +84,12 @@ def _check_summary_against_file(stdout, ds):
 
 
 def test_run_writes_readable_results_and_figures(tmp_path):
+    """`bladejax run` as a user runs it (every core: 2 devices here), and its numbers are
+    `simulate`'s of the same cases on as many devices, to the last bit, every feature, the
+    changes the exact differences of the two solves."""
     out = tmp_path / "out"
     proc = _bladejax("run", "--depths-mm", "1.3", "--locations-mm", "40,65", "--out", str(out),
-                     *SMALL)
+                     *SMALL, env=TWO_DEVICES)
     assert proc.returncode == 0, proc.stderr
     assert "3 cases solved" in proc.stdout and "0 failed" in proc.stdout
     ds = xr.load_dataset(out / "results.nc")
@@ -83,6 +111,22 @@ def test_run_writes_readable_results_and_figures(tmp_path):
     assert "spectra.png" in figures and "amplitudes.png" in figures
     assert all((out / "figures" / f).stat().st_size > 10_000 for f in figures)
     assert (out / "summary.txt").read_text().startswith("depth mm")
+    # simulate, one case at a time, in a process with the same 2 devices
+    alone = tmp_path / "alone.npz"
+    run = subprocess.run([sys.executable, "-c", _SIMULATE_ON_TWO_DEVICES, str(alone)],
+                         env=TWO_DEVICES, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    one = np.load(alone)
+    for k in bj.Features.__dataclass_fields__:  # every feature is in the file
+        for j, loc in enumerate(("40", "65")):
+            np.testing.assert_array_equal(ds[k].values[0, j, 0], one[f"{loc}_{k}"], err_msg=k)
+        np.testing.assert_array_equal(ds[f"reference_{k}"].values[0], one[f"ref_{k}"],
+                                      err_msg=k)
+    for j, loc in enumerate(("40", "65")):
+        np.testing.assert_array_equal(ds["delta_amplitude"].values[0, j, 0],
+                                      one[f"{loc}_amplitude"] - one["ref_amplitude"])
+        np.testing.assert_array_equal(ds["delta_harmonics"].values[0, j, 0],
+                                      one[f"{loc}_harmonics"] - one["ref_harmonics"])
 
 
 # ---- in process, on the shapes test_sweep.py compiles (one device, no new compile) --------

@@ -105,8 +105,8 @@ def test_started_backend_warns_once_with_the_way_out():
     assert proc.returncode == 0, proc.stderr
     count, message = proc.stdout.split("\n", 1)
     if CORES < 2:
-        assert count == "0"
-        return
+        assert count == "0"  # one core: nothing left unused, no warning
+        pytest.skip("1 core: the warning about unused cores needs 2 or more")
     assert count == "1"
     assert f"1 CPU device(s) of the {CORES} cores" in message
     assert f"--xla_force_host_platform_device_count={CORES}" in message

@@ -450,7 +450,7 @@ def test_features_converge_with_friction_regularisation():
     diffs = _convergence((1e-2, 3e-3, 1e-3))
     d_amp, d_1x = diffs[:, 0], diffs[:, 1]
     assert np.all(np.diff(d_1x) < 0) and np.all(np.diff(d_amp) < 0)
-    assert d_1x[-1] < 3e-3  # the default slip_velocity 1e-3 is within 0.3% of 3e-3
+    assert d_1x[-1] < 3e-3  # slip velocity 1e-3 (the default until 2026-12) within 0.3 % of 3e-3
     # The crack's 2x signature is resolved far above the change due to the regularisation.
     _, h, _, _ = _features(1e-3)
     assert h[0, 1] > 10 * diffs[-1, 2] * h[:, 0].max()

@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-pytest.importorskip("distributed")
+import distributed  # noqa: E402,F401  (a dev dependency: missing is a failure, not a skip)
 
 import bladejax as bj  # noqa: E402
 local_cluster = bj.local_cluster

@@ -234,17 +234,22 @@ def test_structured_jacobian_equals_jacfwd(n_blades, shroud, breathing):
     c = jnp.asarray(rng.normal(size=(2, n_blades, 2 * h + 1)) * scale)
     res, blocks = jax.jit(lambda c: _harmonic._residual_and_jacobian(system, c, hb))(c)
     np.testing.assert_allclose(res, _harmonic.residual(system, c, hb), rtol=1e-12, atol=1e-10)
-    full = jax.jit(jax.jacfwd(lambda c: _harmonic.residual(system, c, hb)))(c)
+    jacobian = jax.jit(jax.jacfwd(lambda c: _harmonic.residual(system, c, hb)))
     k = 2 * h + 1
-    full = np.transpose(np.asarray(full), (1, 0, 2, 4, 3, 5)).reshape(n_blades, 2 * k,
-                                                                       n_blades, 2 * k)
+
+    def dense(c):
+        return np.transpose(np.asarray(jacobian(c)), (1, 0, 2, 4, 3, 5)).reshape(
+            n_blades, 2 * k, n_blades, 2 * k)
+
+    full = dense(c)
     assembled = np.zeros_like(full)
     for i in range(n_blades):
         for o in range(3):
             assembled[i, :, (i + o - 1) % n_blades] += np.asarray(blocks[i, o])
     np.testing.assert_allclose(assembled, full, rtol=0, atol=1e-9 * np.abs(full).max())
-    # the memory part is not zero here (it is what a pointwise Jacobian would miss)
-    assert np.abs(full).max() > 0
+    # Not a comparison of the linear parts alone: at this state the contact laws change the
+    # Jacobian from the one at rest by far more than the tolerance above.
+    assert np.abs(full - dense(jnp.zeros_like(c))).max() > 1e3 * 1e-9 * np.abs(full).max()
 
 
 def _linear_reference(disk, seed):
@@ -356,8 +361,9 @@ def test_standard_case_1x_against_time_integration():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured (docs/harmonic_balance.md): at the default "
-                   "H = 30 the small 2x–4x miss max(0.1 %, 1e-5 of 1x) by up to ~6x; 1x, 5x pass")
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="measured (docs/harmonic_balance.md): at the default H = 10 the small "
+                   "2x–5x miss max(0.1 %, 1e-5 of 1x) (they fall only as H^-1.4); 1x passes")
 @pytest.mark.parametrize("crack", [None, bladejax.Crack(blade=0, depth=1.3e-3, location=0.065)])
 def test_standard_case_against_time_integration(crack):
     """The issue's criterion on every blade's 1x–5x against Dopri8 (tight), default solver, on

@@ -44,7 +44,7 @@ def no_solves():
             raise SolveReached("an invalid input reached the solve")
 
         mp.setattr(_batch, "_chunk_features", trap)
-        mp.setattr(_solve, "_simulate_jit", trap)
+        mp.setattr(_batch, "_chunk_outputs", trap)  # simulate's solve (_batch.solve_case)
         yield
 
 

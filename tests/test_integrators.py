@@ -122,7 +122,8 @@ def test_standard_case_features_match_tight_diffrax():
 
     @jax.jit
     def imex(system):
-        # The library's default solve: transient at rtol 1e-2, window at 1e-3 (bladejax.IMEX).
+        # IMEX with its default transient rtol (1e-3) and the window at rtol 1e-3 (the
+        # library's default window rtol is 3e-4).
         out = bladejax.IMEX().steady_window(system, _zero(), ts, rtol=1e-3, atol=1e-6,
                                             max_steps=200_000)
         return out.ys[:, 1], out.num_steps, out.status

@@ -49,9 +49,10 @@ def test_short_linear_run_writes_the_last_sample():
     want = bj.simulate(disk, None, seed=3, transient_periods=20, window_periods=4, **TIGHT)
     assert int(got.status) == 0
     assert np.all(np.abs(np.asarray(got.blade_displacement)[-1]) > 1e-5)  # was exactly 0.0
-    # 20 transient periods at the transient's rtol 1e-2 leave a tenon-mode residue of ≈ 2 %
-    # (it decays at 8.4 1/s); the last sample must be no worse than the others.
-    assert _sample_error(got, want) < 5e-2
+    # 20 transient periods (at the default transient rtol 1e-3) leave a tenon-mode residue of
+    # 1.4 % (measured 1.45e-2; it decays at 8.4 1/s); the last sample must be no worse than
+    # the others.
+    assert _sample_error(got, want) < 3e-2
     for field in ("blade_displacement", "tenon_displacement"):
         error = np.abs(np.asarray(getattr(got, field)) - np.asarray(getattr(want, field)))
         assert error[-1].max() <= 1.5 * error[:-1].max(), field
@@ -88,7 +89,9 @@ def test_linear_limit_through_simulate_matches_exact_solve(name, linear_tight):
 def test_linear_limit_every_sample_matches_tight_solve(tolerance, linear_tight):
     result = bj.simulate(DISKS["table1"], None, seed=3, **TOLERANCES[tolerance])
     assert int(result.status) == 0
-    # The loosest transient (rtol 1e-2) leaves a decaying tenon-mode residue of ≈ 2e-4.
+    # Measured 7.0e-4, 7.6e-4, 6.4e-4 (2026-12-19): the same at all three tolerances, so not
+    # the tolerance's error but the tenon mode's (917 Hz, decaying at 8.4 1/s) remainder
+    # between steps as long as the step cap (four save intervals) allows.
     assert _sample_error(result, linear_tight["table1"]) < 1e-3
 
 
@@ -113,8 +116,9 @@ def test_standard_case_every_sample_matches_tight_solve(tolerance, standard_tigh
     assert int(result.status) == 0 and int(standard_tight.status) == 0
     assert _within_feature_tolerance(result, standard_tight) < 1.0
     np.testing.assert_allclose(result.amplitude, standard_tight.amplitude, rtol=1e-3)
-    # Measured 2.2e-4, 1.9e-5, 4.7e-6 (tenon; the blade is 3-4x closer): margins of 4-5x.
-    bound = {"default": 1e-3, "rtol1e-4": 1e-4, "rtol1e-5": 2e-5}[tolerance]
+    # Measured 2.5e-5, 2.5e-5, 3.9e-6 (2026-12-19; the default and rtol 1e-4 share the
+    # transient rtol 1e-3, whose error dominates): margins of 4-5x.
+    bound = {"default": 1e-4, "rtol1e-4": 1e-4, "rtol1e-5": 2e-5}[tolerance]
     assert _sample_error(result, standard_tight) < bound
 
 

@@ -83,9 +83,9 @@ from ._solve import (
     STATUS_MESSAGES as STATUS_MESSAGES,
     Result as Result,
     SolveOptions as SolveOptions,
-    simulate as simulate,
 )
 from ._batch import AbstractMeasurement as AbstractMeasurement, run_cases as run_cases
+from ._simulate import simulate as simulate
 from ._sensors import (
     AbstractSensor as AbstractSensor,
     ExactSensor as ExactSensor,

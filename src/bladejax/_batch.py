@@ -10,10 +10,11 @@ loses nothing it had computed, and a different chunk size or a resume gives the 
 With several local devices (GPUs, or CPU cores exposed as host devices: `import bladejax` does
 it before jax starts, see `_devices.py`; or `XLA_FLAGS=--xla_force_host_platform_device_count=N`)
 each chunk is split evenly over them (`jax.shard_map`): each device runs the same vmapped solve
-on its share. XLA compiles that program differently from the one-device program, so the numbers then agree
-with a one-device run (and with `simulate`) to the solver's tolerance, not to the last bit; for
-a given number of devices they still do not depend on the chunk size. The number of devices is
-part of a checkpoint's fingerprint.
+on its share. XLA compiles that program differently from the one-device program, so the numbers
+then agree with a one-device run to the solver's tolerance, not to the last bit; for a given
+number of devices they do not depend on the chunk size, and `simulate` (`solve_case`: the same
+program on the same devices) gives each case's numbers to the last bit. The number of devices
+is part of a checkpoint's fingerprint.
 
 How a chunk's windows become Features is an object (`ExactMeasurement` for `measurement=None`,
 or an `AbstractMeasurement` such as the sensor panel), so there is one chunk program for both;
@@ -68,6 +69,11 @@ class _AbstractReading(eqx.Module):
     def fingerprint_text(self, measurement_seed: int) -> str:
         """What this reading adds to a checkpoint's fingerprint."""
 
+    def passed_on(self, kept: tuple) -> tuple:
+        """What the chunk program returns beside the Features, from what its cases kept
+        (leading case axis): nothing, but for `simulate`'s window (`WindowReading`)."""
+        return ()
+
 
 class ExactMeasurement(_AbstractReading):
     """The features of the exact windows (what `measurement=None` means), taken inside the
@@ -82,6 +88,21 @@ class ExactMeasurement(_AbstractReading):
 
     def fingerprint_text(self, measurement_seed):
         return ""  # the same hash as before measurements existed: old checkpoints resume
+
+
+class WindowReading(ExactMeasurement):
+    """The exact windows' features and the windows themselves, (time, 2, N) (m) per case:
+    `simulate`'s reading. Its program is a sweep's with one more output, so one case alone
+    gives, to the last bit, what it gives inside a sweep on the same number of devices."""
+
+    def kept(self, ys, status, steps, *, options):
+        return super().kept(ys, status, steps, options=options) + (ys,)
+
+    def chunk_features(self, kept, index, seed, *, period, options):
+        return Features(*kept[:len(FIELDS)])
+
+    def passed_on(self, kept):
+        return tuple(kept[len(FIELDS):])
 
 
 class AbstractMeasurement(_AbstractReading):
@@ -137,7 +158,15 @@ def _y0_axis(y0):
 
 def _chunk_features(disk, depths, locations, seeds, blades, y0, index, seed, period, options,
                     reading, devices) -> Features:
-    """The Features of a chunk of cases; the solves split over `devices` (a tuple) if more
+    """The Features of a chunk of cases (`_chunk_outputs` without what a reading passes on)."""
+    out = _chunk_outputs(disk, depths, locations, seeds, blades, y0, index, seed, period,
+                         options, reading, devices)
+    return Features(*out[:len(FIELDS)])
+
+
+def _chunk_outputs(disk, depths, locations, seeds, blades, y0, index, seed, period, options,
+                   reading, devices) -> tuple:
+    """The Features' fields of a chunk of cases, then what `reading.passed_on` adds; the solves split over `devices` (a tuple) if more
     than one.
 
     One program per chunk shape, called through `_exported.call` (kept once per machine, so a
@@ -168,14 +197,13 @@ def _chunk_features(disk, depths, locations, seeds, blades, y0, index, seed, per
 
     def read(index, seed, *kept):
         out = reading.chunk_features(kept, index, seed, period=period, options=options)
-        return tuple(getattr(out, k) for k in FIELDS)
+        return tuple(getattr(out, k) for k in FIELDS) + reading.passed_on(kept)
 
     if len(devices) == 1:
         def program(*leaves):
             return read(*leaves[-2:], *solved(*leaves[:-2]))
 
-        return Features(*call("chunk", program, text, (*disk_leaves, *cases, index, seed),
-                              devices))
+        return call("chunk", program, text, (*disk_leaves, *cases, index, seed), devices)
 
     from jax.sharding import Mesh, PartitionSpec
 
@@ -189,7 +217,7 @@ def _chunk_features(disk, depths, locations, seeds, blades, y0, index, seed, per
 
     kept = call("chunk-split", split, text, (*disk_leaves, *cases), devices)
     args = jax.device_put((index, seed, *kept), devices[0])
-    return Features(*call("chunk-read", read, text, args, devices[:1]))
+    return call("chunk-read", read, text, args, devices[:1])
 
 
 def _fingerprint(disk: Disk, cases: dict, options: SolveOptions, measurement=None,
@@ -228,19 +256,40 @@ def _chunk_cases(cases: dict, start: int, stop: int, width: int) -> dict:
 def solve_chunk(disk: Disk, chunk: dict, options: SolveOptions, measurement, measurement_seed,
                 devices: tuple) -> Features:
     """The Features (numpy, trimmed to the chunk) of one chunk from `_chunk_cases`."""
+    return _solve_chunk(disk, chunk, options, _reading(measurement), measurement_seed, devices,
+                        _chunk_features)
+
+
+def _solve_chunk(disk, chunk, options, reading, measurement_seed, devices, program):
     dtype = jnp.result_type(float)
     with jax.default_device(devices[0]):
         # Per-case initial states (a warm start) or every case from rest.
         y0 = chunk["y0"] if "y0" in chunk else zero_state(disk)
-        out = _chunk_features(
+        out = program(
             traced_disk(disk), jnp.asarray(chunk["depth"], dtype),
             jnp.asarray(chunk["location"], dtype), jnp.asarray(chunk["seed"]),
             jnp.asarray(chunk["blade"]), jnp.asarray(y0, dtype),
             jnp.asarray(chunk["index"], dtype=jnp.uint32),
             # PRNGKey's own conversion of a Python int seed (int64, then jax's default int).
             jnp.asarray(np.int64(int(measurement_seed))), float(disk.period), options,
-            _reading(measurement), tuple(devices))
+            reading, tuple(devices))
     return jax.tree.map(lambda a: np.asarray(a)[: chunk["n"]], out)
+
+
+def solve_case(disk: Disk, depth: float, location: float, seed: int, blade: int, y0,
+               options: SolveOptions, devices) -> tuple[Features, np.ndarray]:
+    """One case as `run_cases` solves it inside a chunk on `devices` (None: every local device):
+    (its Features, its window (time, 2, N) (m)). The chunk is the narrowest one `run_cases`
+    would use on these devices (`MIN_WIDTH` copies of the case on each), so the numbers are
+    the case's numbers in any sweep on as many devices, to the last bit."""
+    devices = resolve_devices(devices)
+    cases = {"depth": np.array([depth], float), "location": np.array([location], float),
+             "seed": np.array([seed], np.int64), "blade": np.array([blade], np.int64)}
+    if y0 is not None:
+        cases["y0"] = np.asarray(y0, dtype=float)[None]
+    chunk = _chunk_cases(cases, 0, 1, MIN_WIDTH * len(devices))
+    out = _solve_chunk(disk, chunk, options, WindowReading(), 0, devices, _chunk_outputs)
+    return Features(*(a[0] for a in out[:len(FIELDS)])), out[len(FIELDS)][0]
 
 
 def _save_chunk(path: Path, piece: Features) -> None:

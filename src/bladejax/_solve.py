@@ -10,13 +10,12 @@ import dataclasses
 
 import diffrax as dfx
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
 from ._disk import Crack, Disk
-from ._dynamics import BladedDiskSystem, _assemble
+from ._dynamics import BladedDiskSystem
 from ._features import Features, window_features
 from ._harmonic import NOT_CONVERGED, TRUNCATED, HarmonicBalance
 from ._integrators import IMEX
@@ -210,19 +209,6 @@ class Result(eqx.Module):
         return STATUS_MESSAGES[int(self.status)]
 
 
-@eqx.filter_jit
-def _simulate_jit(disk, crack, seed, y0, period, options):
-    def one(crack, seed, y0):
-        system = _assemble(disk, crack, seed)
-        ys, status, steps = solve_window(system, y0, period, options)
-        return ys, window_features(ys[:, 1], ys[:, 0], options.window_periods, status, steps)
-
-    # Solved as a batch of two copies, the narrowest batch that XLA compiles like any wider one,
-    # so that a case alone gives exactly what it gives inside a sweep (see _batch.MIN_WIDTH).
-    pair = jax.tree.map(lambda a: jnp.stack([a, a]), (crack, seed, y0))
-    return jax.tree.map(lambda a: a[0], jax.vmap(one)(*pair))
-
-
 def traced_disk(disk: Disk) -> Disk:
     """The disk with its scalar float fields as arrays, so that jitted solves take them as
     inputs: disks that differ only in such values (friction, gaps, stiffnesses, ...) share one
@@ -240,42 +226,3 @@ def traced_disk(disk: Disk) -> Disk:
 def zero_state(disk: Disk) -> np.ndarray:
     """The state at rest, shape (5, N) (rows x_t, x_b, v_t, v_b, w)."""
     return np.zeros((5, disk.n_blades))
-
-
-def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
-             y0: Float[Array, "5 blades"] | None = None, options: SolveOptions | None = None,
-             **solve) -> Result:
-    """Simulate one disk to steady state and extract its features (MODEL.md §6–7).
-
-    **Arguments:**
-
-    - `disk`: the Disk; `crack`: a Crack or None for an intact disk.
-    - `seed`: integer seed (≥ 0) of the stiffness mistuning (MODEL.md §2).
-    - `y0`: initial state, a real array (5, N) — rows x_t, x_b (m), v_t, v_b (m/s), w (m);
-      rest if None.
-    - `options`: a `SolveOptions` (None: the defaults), or its fields as keyword shortcuts
-      (`transient_periods=…`, `solver=…`, `rtol=…`, …), not both.
-
-    **Returns:** a `Result`. A failed solve is reported in `Result.status`, not raised.
-    """
-    instance("disk", disk, Disk, "a bladejax.Disk")
-    if crack is not None:
-        instance("crack", crack, Crack, "a bladejax.Crack or None")
-        crack.validate(disk)
-    integer("seed", seed, low=0)
-    options = solve_options(options, solve)
-    if y0 is not None:
-        real("y0", y0, "m, m/s", arrays=True)
-    y0 = zero_state(disk) if y0 is None else np.asarray(y0, dtype=float)
-    if y0.shape != (5, disk.n_blades):
-        raise ValueError(f"y0 has shape {y0.shape}; allowed (5, {disk.n_blades}).")
-    dtype = jnp.result_type(float)
-    # Crack values travel as arrays so that a new depth or location does not recompile.
-    traced_crack = None if crack is None else Crack(
-        blade=jnp.asarray(crack.blade), depth=jnp.asarray(crack.depth, dtype),
-        location=jnp.asarray(crack.location, dtype))
-    ys, features = _simulate_jit(traced_disk(disk), traced_crack, jnp.asarray(seed), jnp.asarray(y0, dtype),
-                                 float(disk.period), options)
-    return Result(time=jnp.asarray(options.window_times(float(disk.period)), dtype),
-                  blade_displacement=ys[:, 1], tenon_displacement=ys[:, 0], features=features,
-                  disk=disk, crack=crack, seed=int(seed), options=options)
