@@ -73,26 +73,29 @@ def test_the_slow_mark_reader_reads_both_kinds_of_mark():
 def test_every_test_has_one_entry_under_its_file():
     tests, entries = _tests(), _entries()
     assert len(tests) > 200  # the reader found the suite
-    missing = sorted(f"{f}::{n}" for f, n in tests if (f, n) not in entries)
-    assert not missing, f"not in docs/verification.md (or not under their file): {missing}"
-    twice = sorted(f"{f}::{n}" for (f, n), lines in entries.items() if len(lines) > 1)
-    assert not twice, f"more than one entry: {twice}"
-    stale = sorted(f"{f}::{n}" for f, n in entries if (f, n) not in tests)
-    assert not stale, f"entries for tests that do not exist (or under another file): {stale}"
+    problems = {
+        "not in docs/verification.md (or not under their file)":
+            sorted(f"{f}::{n}" for f, n in tests if (f, n) not in entries),
+        "more than one entry": sorted(f"{f}::{n}" for (f, n), lines in entries.items()
+                                      if len(lines) > 1),
+        "entries for tests that do not exist (or under another file)":
+            sorted(f"{f}::{n}" for f, n in entries if (f, n) not in tests)}
+    assert not any(problems.values()), {k: v for k, v in problems.items() if v}
 
 
 def test_every_entry_names_its_laws_and_its_slow_mark():
     tests, entries = _tests(), _entries()
-    for key, (line,) in entries.items():
-        line = re.sub(r"`[^`]*`", "``", line)  # the tags, not code spans that quote them
-        assert LAWS.search(line), f"no laws tag ([default], [SOFT], ...): {line}"
+    for key, lines in entries.items():
+        line = lines[0]
+        tags = re.sub(r"`[^`]*`", "``", line)  # the tags, not code spans that quote them
+        assert LAWS.search(tags), f"no laws tag ([default], [SOFT], ...): {line}"
         slow = tests.get(key, "none")
         if slow == "all":
-            assert "[slow]" in line, f"marked slow, not [slow] in the doc: {line}"
+            assert "[slow]" in tags, f"marked slow, not [slow] in the doc: {line}"
         elif slow == "some":
-            assert "[slow:" in line, f"a parametrisation is slow, no [slow: …]: {line}"
+            assert "[slow:" in tags, f"a parametrisation is slow, no [slow: …]: {line}"
         else:
-            assert "[slow" not in line, f"[slow] in the doc, not marked slow: {line}"
+            assert "[slow" not in tags, f"[slow] in the doc, not marked slow: {line}"
 
 
 def test_every_test_file_has_a_heading():
