@@ -5,6 +5,7 @@ Pure text and `ast`: nothing is imported from the tests or the package, nothing 
 """
 
 import ast
+import functools
 import re
 from pathlib import Path
 
@@ -40,11 +41,13 @@ def _slow_marks(tree: ast.Module) -> dict[str, str]:
     return out
 
 
+@functools.lru_cache(maxsize=None)
 def _tests() -> dict[tuple[str, str], str]:
     return {(path.name, name): slow for path in TEST_FILES
             for name, slow in _slow_marks(ast.parse(path.read_text())).items()}
 
 
+@functools.lru_cache(maxsize=None)
 def _entries() -> dict[tuple[str, str], list[str]]:
     """(file heading above it, test name) → the entry lines of the doc."""
     out, heading = {}, None
