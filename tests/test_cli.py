@@ -25,15 +25,21 @@ def _bladejax(*args, cwd=None):
 
 def _summary_rows(text):
     """The per-case rows of a sweep summary: (depth mm, loc mm, seed, detected, by amp, by 1x,
-    status) as printed."""
+    status) as printed, the located blades as array indices: the summary numbers blades 1 … N
+    (as the figures do), the results file indexes them 0 … N−1."""
     rows = []
     for line in text.splitlines():
         parts = line.split()
         if len(parts) >= 9 and parts[5] in ("yes", "no"):
             rows.append((float(parts[0]), float(parts[1]), int(parts[2]), parts[5] == "yes",
-                         int(parts[6].rstrip("*")), int(parts[7].rstrip("*")),
+                         _blade_index(parts[6]), _blade_index(parts[7]),
                          " ".join(parts[8:])))
     return rows
+
+
+def _blade_index(printed):
+    """A printed blade number ("5", "1*"; "-" where a failed case located none) as an index."""
+    return -1 if printed == "-" else int(printed.rstrip("*")) - 1
 
 
 def _check_summary_against_file(stdout, ds):

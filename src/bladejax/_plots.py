@@ -1,7 +1,8 @@
 """Figures (matplotlib, saved as PNG): the paper's kinds from a SweepResult, and the POD, rate
 and ROC curves of a MonteCarloResult.
 
-Blades are labelled 1 … N on the figures, as in the paper; in code they are 0 … N−1.
+Blades are labelled 1 … N on the figures, as in the paper; in code they are 0 … N−1. Every
+blade has a colour of its own (`blade_colors`), the same on every figure.
 """
 
 import os
@@ -21,6 +22,19 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def blade_colors(n: int) -> list:
+    """One RGBA colour per blade, no two alike: matplotlib's default cycle repeats after 10, so
+    with 12 blades blades 1 and 11 (and 2 and 12) were drawn alike. Up to 20 blades: the 10 tab10
+    hues, then their light tab20 partners (neighbouring blades differ in hue); more: a cyclic
+    colormap sampled `n` times."""
+    from matplotlib import colormaps
+
+    if n <= 20:
+        tab20 = colormaps["tab20"].colors
+        return [(*tab20[i], 1.0) for i in [*range(0, 20, 2), *range(1, 20, 2)][:n]]
+    return [colormaps["hsv"](k / n) for k in range(n)]
 
 
 def _save(fig, path) -> Path:
@@ -86,9 +100,13 @@ def plot_amplitudes(result, path: str | os.PathLike, *, depth_index: int = -1,
         ax1.set_ylim(0.9 * shown.min(), 1.05 * shown.max())
     ax1.set_ylabel("amplitude (mm)")
     ax1.legend(fontsize=8)
-    colors = ["C3" if b == result.crack_blade else "C0" for b in range(n)]
-    ax2.bar(blades - 0.2, delta, 0.4, color=colors, label="Δ amplitude")
-    ax2.bar(blades + 0.2, d1x, 0.4, color=colors, alpha=0.5, label="Δ 1x peak")
+    colors = blade_colors(n)
+    # each blade in its own colour; the cracked blade's bars outlined in black
+    edges = [1.5 if b == result.crack_blade else 0.0 for b in range(n)]
+    ax2.bar(blades - 0.2, delta, 0.4, color=colors, edgecolor="k", linewidth=edges,
+            label="Δ amplitude")
+    ax2.bar(blades + 0.2, d1x, 0.4, color=[(*c[:3], 0.5) for c in colors], edgecolor="k",
+            linewidth=edges, label="Δ 1x peak (light)")
     ax2.axhline(0, color="k", lw=0.6)
     ax2.set_ylabel("change (mm)")
     ax2.legend(fontsize=8)
@@ -99,7 +117,7 @@ def plot_amplitudes(result, path: str | os.PathLike, *, depth_index: int = -1,
     d = result.depths[idx[0]] * 1e3
     loc = result.locations[idx[1]] * 1e3
     fig.suptitle(f"Crack in blade {result.crack_blade + 1}: a = {d:.2f} mm, l_c = {loc:.0f} mm, "
-                 f"seed {int(result.seeds[seed_index])} (red: cracked blade)")
+                 f"seed {int(result.seeds[seed_index])} (black outline: cracked blade)")
     return _save(fig, path)
 
 
@@ -123,10 +141,11 @@ def plot_feature_curves(result, path: str | os.PathLike, *, along: str = "depth"
         x, y = result.locations * 1e3, values[index]
         xlabel = f"crack distance from tip l_c (mm), a = {result.depths[index] * 1e3:.2f} mm"
     fig, ax = plt.subplots(figsize=(6.5, 4))
+    colors = blade_colors(result.disk.n_blades)
     for b in range(result.disk.n_blades):
         cracked = b == result.crack_blade
         ax.plot(x, y[:, b] * 1e3, "o-" if cracked else ".-", lw=2.2 if cracked else 0.8,
-                color="C3" if cracked else None, label=f"blade {b + 1}" + (" (cracked)" if cracked else ""))
+                color=colors[b], label=f"blade {b + 1}" + (" (cracked)" if cracked else ""))
     ax.set_xlabel(xlabel)
     ax.set_ylabel(label + " (mm)")
     ax.grid(alpha=0.3)

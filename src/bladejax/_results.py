@@ -127,6 +127,10 @@ class SweepResult(eqx.Module):
         """A plain-text table: per case, crack detected? blade located (amplitude, 1x)?"""
         return sweep_summary(self)
 
+    def _repr_html_(self) -> str:
+        # Jupyter shows this instead of the Module's field-by-field repr (thousands of numbers)
+        return _html_view("SweepResult", self.summary(), self.to_xarray())
+
 
 
 
@@ -281,6 +285,19 @@ class MonteCarloResult(eqx.Module):
     def plot(self, folder: str | os.PathLike) -> list[Path]:
         """POD curves, rates vs depth (and location), ROC curves as PNG files in `folder`."""
         return plot_montecarlo(self, folder)
+
+    def _repr_html_(self) -> str:
+        return _html_view("MonteCarloResult", self.summary(), self.to_xarray())
+
+
+def _html_view(kind: str, summary: str, dataset) -> str:
+    """A result in a notebook: its plain-text summary, then the xarray Dataset's own HTML view
+    (folded), so the arrays can be browsed with their dims and units."""
+    import html
+
+    return (f"<div><strong>bladejax.{kind}</strong><pre>{html.escape(summary)}</pre>"
+            f"<details><summary>as xarray Dataset (<code>.to_xarray()</code>)</summary>"
+            f"{dataset._repr_html_()}</details></div>")
 
 
 def sweep_to_xarray(result):

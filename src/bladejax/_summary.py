@@ -1,5 +1,8 @@
 """Plain-text summaries of every kind of result (`SweepResult.summary`,
-`MonteCarloResult.summary`): read the results' stored arrays, compute nothing new."""
+`MonteCarloResult.summary`): read the results' stored arrays, compute nothing new.
+
+Blades are numbered 1 … N here, as in the paper and on the figures (`_plots.py`); the Python API
+and the array axes index them 0 … N−1, so blade k here is index k − 1 there."""
 
 import numpy as np
 
@@ -20,13 +23,15 @@ def sweep_summary(result) -> str:
         for j, loc in enumerate(result.locations):
             for k, s in enumerate(result.seeds):
                 st = int(status[i, j, k]) or int(ref_status[k])
-                mark = lambda b: f"{b:d}{'*' if b == blade else ' '}"  # noqa: E731
+                # blade number 1 … N as on the figures; "-" where a failed case located none
+                mark = lambda b: "- " if b < 0 else f"{b + 1:d}{'*' if b == blade else ' '}"  # noqa: E731
                 lines.append(
                     f"{d * 1e3:8.2f} {loc * 1e3:7.1f} {int(s):5d} {ind[i, j, k]:9.2e} "
                     f"{ref[k]:10.2e} {('yes' if det[i, j, k] else 'no'):>8} "
                     f"{mark(int(la[i, j, k])):>6} {mark(int(l1[i, j, k])):>5} "
                     f"{'ok' if st == 0 else STATUS_MESSAGES[st]:<6}")
-    lines.append(f"(* = the cracked blade, index {blade}; detection: 2x/1x above "
+    lines.append(f"(blades numbered 1-{result.disk.n_blades} as on the figures; * = the cracked "
+                 f"blade {blade + 1}, index {blade} in Python; detection: 2x/1x above "
                  f"{result.detection_factor:g} x the uncracked disk's)")
     if result.warm_start is not None:
         lines.append(f"(cracked cases warm-started: {result.warm_start} transient periods from "
@@ -47,7 +52,8 @@ def montecarlo_summary(res) -> str:
     n_h = np.asarray(res.healthy_seeds).size
     seeds = np.asarray(res.seeds)
     blades = (f"random blade per realisation (blade_seed {res.blade_seed})" if res.random_blade
-              else f"crack in blade {int(np.asarray(res.blades)[0])}")
+              else f"crack in blade {int(np.asarray(res.blades)[0]) + 1} (index "
+                   f"{int(np.asarray(res.blades)[0])} in Python)")
     lines = [f"Monte Carlo study: {n_r} mistuning realisations (seeds {seeds.min()}-{seeds.max()}"
              f", sigma = {res.disk.mistuning_std:g}), {blades}, {res.disk.n_blades} blades; "
              f"{n_h} hold-out healthy disks; noise_seed {res.noise_seed}; "
