@@ -97,3 +97,57 @@ def test_import_is_quiet():
     proc = subprocess.run([sys.executable, "-W", "error", "-c", "import bladejax"],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+
+
+_NOTEBOOK_CELLS = [
+    # 1: import under the inline backend, every warning shown
+    "import warnings; warnings.simplefilter('always')\n"
+    "%matplotlib inline\n"
+    "import matplotlib\nimport bladejax as bj",
+    # 2: a result displays as HTML (made by hand, as above: no solve)
+    "import sys; sys.path.insert(0, {tests!r})\n"
+    "from test_presentation import _sweep_result\nresult = _sweep_result()\nresult",
+    # 3: the progress bar of a study is the notebook widget
+    "from bladejax._batch import _progress\nbar = _progress(3, True)\n"
+    "print(type(bar).__module__); bar.close()",
+    # 4: a figure leaves the notebook's backend alone
+    "from bladejax import _plots\nbefore = matplotlib.get_backend()\n"
+    "_plots.plot_amplitudes(result, {png!r})\nprint(before, '->', matplotlib.get_backend())",
+]
+
+
+@pytest.fixture(scope="module")
+def notebook_cells(tmp_path_factory):
+    """The cells above, run once in a fresh Jupyter kernel, with their outputs."""
+    tmp_path = tmp_path_factory.mktemp("notebook")
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    pytest.importorskip("ipykernel")
+    tests = str(__import__("pathlib").Path(__file__).parent)
+    nb = nbformat.v4.new_notebook(cells=[
+        nbformat.v4.new_code_cell(c.format(tests=tests, png=str(tmp_path / "a.png")))
+        for c in _NOTEBOOK_CELLS])
+    nbclient.NotebookClient(nb, timeout=300, kernel_name="python3").execute()
+    return nb.cells
+
+
+@pytest.mark.slow
+def test_in_a_notebook(notebook_cells):
+    """In a Jupyter kernel: a quiet import, results shown as HTML, a widget progress bar (slow:
+    it starts a kernel). The figures' backend is checked by the test below."""
+    cells = notebook_cells
+    assert cells[0].outputs == [], cells[0].outputs  # no warning, no output at all on import
+    shown = [o for o in cells[1].outputs if o.output_type == "execute_result"]
+    assert shown and "* = the cracked blade 5" in shown[0]["data"]["text/html"]
+    printed = [o["text"].strip() for o in cells[2].outputs if o.output_type == "stream"]
+    assert printed == ["tqdm.notebook"], cells[2].outputs  # the widget: needs ipywidgets
+    assert not [o for c in cells for o in c.outputs if o.get("name") == "stderr"]
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason="_plots._pyplot switches any interactive backend to Agg (seen "
+                   "2026-12-19: module://matplotlib_inline.backend_inline -> Agg); its backend "
+                   "handling is another engineer's change", strict=False)
+def test_figures_leave_the_notebook_backend_alone(notebook_cells):
+    before, after = notebook_cells[3].outputs[0]["text"].strip().split(" -> ")
+    assert before == after == "module://matplotlib_inline.backend_inline"

@@ -15,9 +15,10 @@
 # draws, and what do measurement noise and blade tip timing cost? One solve of every disk is
 # read by three sensors (exact, white noise, tip timing), so the comparison is paired.
 #
-# **Size.** 8 mistuning realisations, 3 depths, 4 hold-out healthy disks: 8 + 24 + 4 = 36 solves
+# **Size.** 6 mistuning realisations, 3 depths, 2 hold-out healthy disks: 6 + 18 + 2 = 26 solves
 # of 30 transient + 8 window periods at 128 samples per period, a few minutes on 2 cores. With
-# 8 realisations the POD fits are rough (or fail: the summary says why). The full study is
+# 6 realisations the rates move in steps of 1/6 and the POD fits are rough (or fail: the
+# summary says why). The full study is
 # `bladejax montecarlo sweeps/montecarlo.toml`: 200 realisations, 40 hold-out disks, 5 depths,
 # four sensors, 1240 solves ([Studies](../studies.md)).
 
@@ -34,7 +35,7 @@ SIZE = dict(transient_periods=30, window_periods=8, samples_per_period=128)
 
 sensors = [bj.ExactSensor(), bj.WhiteNoise(5e-6), bj.TipTiming.equally_spaced(12, std=5e-6)]
 study = bj.montecarlo(bj.Disk(), depths=[0.15e-3, 0.35e-3, 0.7e-3], locations=[0.065],
-                      n_seeds=8, n_healthy=4, sensors=sensors, **SIZE)
+                      n_seeds=6, n_healthy=2, sensors=sensors, **SIZE)
 print(study.summary())
 
 # %% [markdown]
@@ -53,7 +54,7 @@ for s, label in enumerate(study.sensor_labels):
     ax.plot(depths_mm, study.detection_rate[s, :, 0], "o-", label=f"{label}, population")
     ax.plot(depths_mm, study.detection_rate_per_disk[s, :, 0], "s--", label=f"{label}, per disk")
 ax.set_xlabel("crack depth a (mm)")
-ax.set_ylabel("detection rate over 8 realisations")
+ax.set_ylabel("detection rate over 6 realisations")
 ax.set_ylim(-0.03, 1.03)
 ax.legend(fontsize=7)
 plt.show()

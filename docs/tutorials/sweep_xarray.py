@@ -17,8 +17,8 @@
 #
 # **Size.** 3 × 3 cracks + 1 reference = 10 cases of 20 transient + 4 window periods at 64
 # samples per period, a few minutes on 2 cores. The full size is `bladejax run`'s: the same
-# grid at 50 + 16 periods and 256 samples per period (the library's defaults). At this reduced
-# size the transient is not over, so the numbers show the method, not the documented values.
+# grid at 50 + 16 periods and 256 samples per period (the library's defaults), whose figures
+# are in [Getting started](../getting-started.md); the numbers here are not those.
 
 # %%
 import jax
@@ -52,16 +52,21 @@ d1x = ds["delta_harmonics"].sel(harmonic=1, seed=0) * 1e3  # mm, dims (depth, lo
 d1x.sel(blade=0).to_pandas()  # the cracked blade's change in 1x, depth × location
 
 # %%
-fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-d1x.sel(blade=0).plot(ax=axes[0], x="location", y="depth", cmap="viridis",
-                      cbar_kwargs={"label": "Δ 1x of blade 1 (mm)"})
-axes[0].set_title("cracked blade")
-# every blade against location at the deepest crack: the cracked blade stands out
+fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), layout="constrained")
+in_mm = d1x.assign_coords(depth=d1x["depth"] * 1e3, location=d1x["location"] * 1e3)
+in_mm.sel(blade=0).plot(ax=axes[0], x="location", y="depth", cmap="viridis",
+                        cbar_kwargs={"label": "Δ 1x of blade 1 (mm)"})
+axes[0].set_xlabel("crack distance from tip l_c (mm)")
+axes[0].set_ylabel("crack depth a (mm)")
+axes[0].set_title("the cracked blade")
+# every blade against location at the deepest crack, a colour of its own (the library's
+# palette: tab20's 10 hues, then their light partners)
+colours = [plt.cm.tab20(i) for i in [*range(0, 20, 2), *range(1, 20, 2)]]
 for b in ds["blade"].values:
-    axes[1].plot(ds["location"] * 1e3, d1x.sel(depth=1.5e-3, blade=b),
-                 lw=2.5 if b == 0 else 0.8, color=plt.cm.tab20(b), label=f"blade {b + 1}")
+    axes[1].plot(in_mm["location"], in_mm.sel(depth=1.5, blade=b), color=colours[b],
+                 lw=2.5 if b == 0 else 0.8, label=f"blade {b + 1}")
 axes[1].set_xlabel("crack distance from tip l_c (mm)")
-axes[1].set_ylabel("Δ 1x peak (mm)")
+axes[1].set_ylabel("Δ 1x peak (mm), a = 1.5 mm")
 axes[1].legend(fontsize=6, ncol=3)
 plt.show()
 
