@@ -109,7 +109,7 @@ _NOTEBOOK_CELLS = [
     "from test_presentation import _sweep_result\nresult = _sweep_result()\nresult",
     # 3: the progress bar of a study is the notebook widget
     "from bladejax._batch import _progress\nbar = _progress(3, True)\n"
-    "print(type(bar).__module__); bar.close()",
+    "bar.close()",
     # 4: a figure leaves the notebook's backend alone
     "from bladejax import _plots\nbefore = matplotlib.get_backend()\n"
     "_plots.plot_amplitudes(result, {png!r})\nprint(before, '->', matplotlib.get_backend())",
@@ -139,8 +139,10 @@ def test_in_a_notebook(notebook_cells):
     assert cells[0].outputs == [], cells[0].outputs  # no warning, no output at all on import
     shown = [o for o in cells[1].outputs if o.output_type == "execute_result"]
     assert shown and "* = the cracked blade 5" in shown[0]["data"]["text/html"]
-    printed = [o["text"].strip() for o in cells[2].outputs if o.output_type == "stream"]
-    assert printed == ["tqdm.notebook"], cells[2].outputs  # the widget: needs ipywidgets
+    widgets = [o for o in cells[2].outputs if o.output_type == "display_data"
+               and "application/vnd.jupyter.widget-view+json" in o["data"]]
+    assert len(widgets) == 1, cells[2].outputs  # the bar is a widget (needs ipywidgets) …
+    assert "bladejax" in widgets[0]["data"]["text/plain"]  # … not text on stderr
     assert not [o for c in cells for o in c.outputs if o.get("name") == "stderr"]
 
 
