@@ -39,20 +39,25 @@ study = bj.montecarlo(bj.Disk(), depths=[0.15e-3, 0.35e-3, 0.7e-3], locations=[0
 print(study.summary())
 
 # %% [markdown]
-# The population threshold is the 95 % quantile of the uncracked references' 2x indicators
-# (5 % false alarms by construction, checked on the hold-out disks); the per-disk criterion
-# compares each disk with its own uncracked state.
+# The population threshold is the 95 % quantile of the uncracked references' 2x indicators;
+# with only 6 references it flags 1 of them (16.7 %, not the 5 % target: the quantile of so few
+# is coarse), and the hold-out disks measure it out of sample. The per-disk criterion compares
+# each disk with its own uncracked state (2x its indicator). Everything the summary prints is
+# also in the study's Dataset:
 
 # %%
-rates = study.to_xarray()
-rates
+ds = study.to_xarray()
+ds
 
 # %%
 depths_mm = np.asarray(study.depths) * 1e3
 fig, ax = plt.subplots(figsize=(6, 3.6))
 for s, label in enumerate(study.sensor_labels):
-    ax.plot(depths_mm, study.detection_rate[s, :, 0], "o-", label=f"{label}, population")
-    ax.plot(depths_mm, study.detection_rate_per_disk[s, :, 0], "s--", label=f"{label}, per disk")
+    # one colour per sensor; solid: population threshold, dashed: per-disk criterion
+    ax.plot(depths_mm, study.detection_rate[s, :, 0], "o-", color=f"C{s}",
+            label=f"{label}, population")
+    ax.plot(depths_mm, study.detection_rate_per_disk[s, :, 0], "s--", color=f"C{s}", alpha=0.6,
+            label=f"{label}, per disk")
 ax.set_xlabel("crack depth a (mm)")
 ax.set_ylabel("detection rate over 6 realisations")
 ax.set_ylim(-0.03, 1.03)
