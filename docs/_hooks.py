@@ -4,8 +4,9 @@ The reproduction, the studies and the benchmark log live outside docs/ (REPRODUC
 STUDIES.md, benchmarks/RESULTS.md at their places in the repository, where the scripts that
 write them expect them), so they are added as pages here rather than copied. Their links are
 written relative to their place in the repository; each is rewritten relative to its page on
-the site, and a link to a file that is not on the site (a script, a test) becomes the file's
-name in code, so `mkdocs build --strict` has no broken link to report and none is shipped.
+the site, and a link to a repository file that is not on the site (a script, a test) becomes
+the file's name in code. A link to nothing is left as it is, for `mkdocs build --strict` to
+report.
 """
 
 import posixpath
@@ -56,6 +57,8 @@ def rewrite_links(markdown: str, page_src_uri: str, site_files: set) -> str:
         path, _, anchor = target.partition("#")
         repo_path = posixpath.normpath(posixpath.join(repo_dir, path))
         on_site = _site_path(repo_path, site_files)
+        if on_site is None and not (ROOT / repo_path).exists():
+            return match.group(0)  # a broken link: left for `mkdocs build --strict` to report
         if on_site is None:
             # not on the site: name the repository file instead of linking to nothing
             if text.strip("`") in (path, repo_path):

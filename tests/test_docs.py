@@ -131,12 +131,15 @@ def test_links_of_pages_outside_docs_are_rewritten_for_the_site():
     rewrite = _hooks().rewrite_links
     files = {"figures/a.png", "regularisation.md", "reproduction.md", "model.md"}
     text = ("![f](docs/figures/a.png) see [the laws](docs/regularisation.md#the-defaults), "
-            "[`sweeps/fig10.py`](sweeps/fig10.py), [the model](MODEL.md) and "
+            "[`sweeps/robustness.py`](sweeps/robustness.py), [the model](MODEL.md), "
+            "[gone](docs/no-such-page.md) and "
             "[web](https://example.org)\n```\n[code](docs/x.md)\n```\n")
     out = rewrite(text, "reproduction.md", files)
     assert "![f](figures/a.png)" in out
     assert "[the laws](regularisation.md#the-defaults)" in out
-    assert "`sweeps/fig10.py`" in out and "](sweeps/fig10.py)" not in out  # not on the site
+    # a repository file not on the site: named, not linked
+    assert "`sweeps/robustness.py`" in out and "](sweeps/robustness.py)" not in out
+    assert "[gone](docs/no-such-page.md)" in out  # a link to nothing: left for --strict
     assert "[the model](model.md)" in out and "[web](https://example.org)" in out
     assert "[code](docs/x.md)" in out  # code blocks are left alone
     # from a page in a subfolder of docs/
