@@ -23,7 +23,8 @@ def _features(lead, amplitude, status):
     harmonics = np.zeros(lead + (N, 5))
     harmonics[..., 0], harmonics[..., 1] = amplitude, 1e-6 * amplitude
     return bj.Features(amplitude=amplitude, harmonics=harmonics,
-                       tenon_amplitude=np.zeros(lead + (N,)), tenon_harmonics=np.zeros(lead + (N, 5)),
+                       tenon_amplitude=np.zeros(lead + (N,)),
+                       tenon_harmonics=np.zeros(lead + (N, 5)),
                        spectrum=np.zeros(lead + (N, 7)), steadiness=np.zeros(lead),
                        status=status, num_steps=np.zeros(lead, dtype=int))
 

@@ -32,7 +32,7 @@ import numpy as np
 
 import bladejax as bj
 
-SIZE = dict(transient_periods=30, window_periods=8, samples_per_period=256)  # full: 50, 16, 256
+SIZE = dict(transient_periods=30, window_periods=8, samples_per_period=256)  # full: 50 + 16
 
 # %% [markdown]
 # ## Mechanics (MODEL.md §2–3)

@@ -24,7 +24,8 @@ def sweep_summary(result) -> str:
             for k, s in enumerate(result.seeds):
                 st = int(status[i, j, k]) or int(ref_status[k])
                 # blade number 1 … N as on the figures; "-" where a failed case located none
-                mark = lambda b: "- " if b < 0 else f"{b + 1:d}{'*' if b == blade else ' '}"  # noqa: E731
+                mark = lambda b: (  # noqa: E731
+                    "- " if b < 0 else f"{b + 1:d}{'*' if b == blade else ' '}")
                 lines.append(
                     f"{d * 1e3:8.2f} {loc * 1e3:7.1f} {int(s):5d} {ind[i, j, k]:9.2e} "
                     f"{ref[k]:10.2e} {('yes' if det[i, j, k] else 'no'):>8} "
