@@ -18,6 +18,7 @@ theme:
 
 exclude_docs: |
   /_hooks.py
+  /tutorials/*.ipynb
 
 hooks:
   - docs/_hooks.py       # adds REPRODUCTION.md, STUDIES.md and benchmarks/RESULTS.md as pages

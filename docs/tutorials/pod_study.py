@@ -21,6 +21,9 @@
 # summary says why). The full study is
 # `bladejax montecarlo sweeps/montecarlo.toml`: 200 realisations, 40 hold-out disks, 5 depths,
 # four sensors, 1240 solves ([Studies](../studies.md)).
+#
+# Run it with `jupytext --to ipynb --execute docs/tutorials/pod_study.py`, or build the site with
+# `BLADEJAX_DOCS_EXECUTE=true mkdocs build` (every tutorial).
 
 # %%
 import jax

@@ -19,6 +19,9 @@
 # samples per period, a few minutes on 2 cores. The full size is `bladejax run`'s: the same
 # grid at 50 + 16 periods and 256 samples per period (the library's defaults), whose figures
 # are in [Getting started](../getting-started.md); the numbers here are not those.
+#
+# Run it with `jupytext --to ipynb --execute docs/tutorials/sweep_xarray.py`, or build the site with
+# `BLADEJAX_DOCS_EXECUTE=true mkdocs build` (every tutorial).
 
 # %%
 import jax
