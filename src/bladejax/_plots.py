@@ -26,7 +26,7 @@ def _pyplot():
 
 def blade_colors(n: int) -> list:
     """One RGBA colour per blade, no two alike: matplotlib's default cycle repeats after 10, so
-    with 12 blades blades 1 and 11 (and 2 and 12) were drawn alike. Up to 20 blades: the 10 tab10
+    with 12 blades blades 2 and 12 were drawn in the same blue. Up to 20 blades: the 10 tab10
     hues, then their light tab20 partners (neighbouring blades differ in hue); more: a cyclic
     colormap sampled `n` times."""
     from matplotlib import colormaps
