@@ -1,5 +1,7 @@
-"""Every saved sample of the path users take (`simulate`, default solver) against independent
-references: the exact frequency-domain response of the linear limit and tight diffrax solves.
+"""Every saved sample of `simulate` with the default solver and tolerances against independent
+references: the exact frequency-domain response of the linear limit (contact laws inactive) and
+tight diffrax solves at the softer laws `helpers.SOFT` (an explicit reference cannot integrate
+the default laws affordably; tests/test_default_path.py checks those).
 
 A missing or unwritten sample shifts a harmonic by up to 2/M of the amplitude (M samples), inside
 a 0.1 % feature tolerance; these tests compare the samples themselves, so it cannot hide.
