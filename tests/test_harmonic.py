@@ -35,7 +35,7 @@ def test_validation_names_field_value_and_range():
         bladejax.HarmonicBalance(harmonics=2.5)
     with pytest.raises(ValueError, match=r"samples_per_period = 40 .*> 4·harmonics = 40"):
         bladejax.HarmonicBalance(harmonics=10, samples_per_period=40)
-    with pytest.raises(ValueError, match=r"tolerance = 0.0 .*\(0, 1\)"):
+    with pytest.raises(ValueError, match=r"tolerance = 0.0 .*\(0, 0.001\]"):
         bladejax.HarmonicBalance(tolerance=0.0)
     with pytest.raises(ValueError, match=r"slider_periods = 1 "):
         bladejax.HarmonicBalance(slider_periods=1)

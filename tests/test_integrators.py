@@ -232,7 +232,7 @@ def test_no_transient_starts_the_window_at_y0():
 
 
 @pytest.mark.parametrize("kwargs,message", [
-    (dict(transient_rtol=0.0), r"transient_rtol = 0.0 is out of range: allowed \(0, 1\)"),
+    (dict(transient_rtol=0.0), r"transient_rtol = 0.0 is out of range: allowed \(0, 0.1\]"),
     (dict(transient_rtol=float("nan")), "transient_rtol = nan"),
     (dict(newton_iterations=0), "newton_iterations = 0 is out of range"),
 ])

@@ -107,7 +107,7 @@ def test_poisson_ratio_below_one_half(nu):
 def test_too_few_blades(n):
     with pytest.raises(ValueError) as excinfo:
         bladejax.Disk(n_blades=n)
-    _assert_message(excinfo, "n_blades", float(n), 2.0, math.inf)
+    _assert_message(excinfo, "n_blades", float(n), 2.0, 10_000)
     assert bladejax.Disk(n_blades=2).n_blades == 2
 
 

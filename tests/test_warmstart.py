@@ -11,10 +11,16 @@ DISK = bj.Disk()
 
 
 def test_warm_start_is_checked():
-    for bad in (-1, 1.5, True):
-        with pytest.raises(ValueError, match=f"warm_start = {bad!r} is out of range"):
+    for bad, error, says in ((-1, ValueError, "is out of range"),
+                             (1.5, TypeError, r"\(float\) has the wrong type"),
+                             (True, TypeError, r"\(bool\) has the wrong type")):
+        with pytest.raises(error, match=f"warm_start = {bad!r} {says}"):
             bj.sweep(DISK, depths=[1e-3], locations=[0.05], progress=False, warm_start=bad,
                      **SMALL)
+    # The harmonic balance has no transient to warm-start: refused before any solve.
+    with pytest.raises(ValueError, match="warm_start = 2 needs a time integration"):
+        bj.sweep(DISK, depths=[1e-3], locations=[0.05], progress=False, warm_start=2,
+                 solver=bj.HarmonicBalance(), **SMALL)
 
 
 @pytest.mark.slow  # three programs of its own to compile (~40 s on 2 cores)

@@ -37,8 +37,9 @@ from ._dynamics import _assemble
 from ._devices import resolve_devices
 from ._exported import call, static_text
 from ._features import Features, window_features
-from ._solve import SolveOptions, solve_window, traced_disk, zero_state
-from ._validate import boolean, folder, instance, integer, real_array
+from ._solve import SolveOptions, check_memory, solve_window, traced_disk, zero_state
+from ._validate import (SEED_HIGH, SEED_WHY, boolean, float64_solve, folder, instance, integer,
+                        real_array, seed as check_seed)
 
 
 MIN_WIDTH = 2
@@ -271,7 +272,8 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
 
     **Arguments:**
 
-    - `depths` (m, each in [0, H)), `locations` (m, each in [0, L]), `seeds` (integers ≥ 0),
+    - `depths` (m, each in [0, H)), `locations` (m, each in [0, L]), `seeds` (integers in
+      [0, 2**63)),
       `blades` (integers in [0, N)): 1-D arrays (or lists) of one length, one entry a case.
     - `options`: SolveOptions. `chunk_size`: cases per vmapped solve (bounds memory); with
       several devices, best a multiple of their number (a chunk is padded to one).
@@ -300,9 +302,12 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     - `recompute_stale`: a `checkpoint_dir` written by other code (another bladejax version or
       source) is refused unless this is True; then its chunks are discarded and solved again.
 
-    **Raises** TypeError/ValueError for bad input, OSError for a folder that cannot be written,
+    **Raises** TypeError/ValueError for bad input (and for a chunk or a study that cannot fit
+    in this machine's memory, `_solve.check_memory`), RuntimeError if jax is in float32
+    (`jax_enable_x64` off), OSError for a folder that cannot be written,
     `bladejax._checkpoint.Interrupted` after a SIGTERM (the finished chunks are kept).
     """
+    float64_solve("run_cases")
     instance("disk", disk, Disk, "a bladejax.Disk")
     instance("options", options, SolveOptions, "a bladejax.SolveOptions")
     cases = {
@@ -310,7 +315,8 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
                             high_open=True, entry="Crack.depth"),
         "location": real_array("locations", locations, "m", low=0.0,
                                high=_host_bound(disk.length), entry="Crack.location"),
-        "seed": real_array("seeds", seeds, low=0, integers=True),
+        "seed": real_array("seeds", seeds, low=0, high=SEED_HIGH, high_open=True,
+                           integers=True, why=SEED_WHY),
         "blade": real_array("blades", blades, low=0, high=disk.n_blades, high_open=True,
                             integers=True, entry="Crack.blade")}
     n = len(cases["depth"])
@@ -323,10 +329,14 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     if measurement is not None:
         instance("measurement", measurement, AbstractMeasurement,
                  "None or an AbstractMeasurement (e.g. the sensor panel of montecarlo)")
-    integer("measurement_seed", measurement_seed, low=0)
+    check_seed("measurement_seed", measurement_seed)
     boolean("recompute_stale", recompute_stale)
     dtype = jnp.result_type(float)
     chunk_size = int(min(chunk_size, max(n, 1)))
+    # Before any chunk is made: a chunk of at least MIN_WIDTH cases solved at once (its
+    # windows kept for a measurement), and every case's Features on the host.
+    check_memory("run_cases", disk.n_blades, options, width=max(chunk_size, MIN_WIDTH), n_cases=n,
+                 windows=0 if measurement is None else max(chunk_size, MIN_WIDTH))
     if y0 is not None:  # part of the cases (and so of the fingerprint) only when given
         cases["y0"] = np.asarray(y0, dtype=float)
         if cases["y0"].shape != (n, 5, disk.n_blades):

@@ -39,6 +39,13 @@ _DISK_FIELDS = (
 )
 
 
+#: The most blades a Disk may have. Bladed disks in service have tens to a few hundred blades
+#: (a compressor or turbine stage: 20–150); 10,000 leaves a wide margin, and refuses a typo such
+#: as 10**12 at once, before any function allocates N-long arrays (the mistuning draw would try
+#: 8 TB). What fits the machine is checked again by every solve (`_solve.check_memory`).
+MAX_BLADES = 10_000
+
+
 class Disk(eqx.Module):
     """A bladed disk: N blades, each a tenon and a blade trunk (MODEL.md §1, Table 1 defaults).
 
@@ -52,7 +59,7 @@ class Disk(eqx.Module):
     `disk_radius` R (m); `youngs_modulus` E (Pa) [choice: 7.1e10, aluminium alloy];
     `poisson_ratio` ν (-); `density` ρ (kg/m³); `damping_ratio` ζ of the trunk (-).
 
-    **Operation:** `n_blades` N; `engine_order` E0 of the airflow force; `rpm` speed D (rev/min);
+    **Operation:** `n_blades` N (2 … 10,000); `engine_order` E0 of the airflow force; `rpm` speed D (rev/min);
     `force_amplitude` f0 (N).
 
     **Tenon:** `tenon_mass` m_t (kg), `tenon_damping` c_t (N·s/m), `tenon_stiffness` k_t (N/m),
@@ -108,7 +115,8 @@ class Disk(eqx.Module):
                  arrays=True)
         real("Disk.poisson_ratio", self.poisson_ratio, "-", low=0.0, high=0.5, high_open=True,
              arrays=True)
-        integer("Disk.n_blades", self.n_blades, low=2, unit="blades")
+        integer("Disk.n_blades", self.n_blades, low=2, high=MAX_BLADES, unit="blades",
+                why="disks in service have up to a few hundred")
         integer("Disk.engine_order", self.engine_order, low=1)
         boolean("Disk.spin_softening", self.spin_softening)
         choice("Disk.crack_base", self.crack_base, ("rotating", "static"))

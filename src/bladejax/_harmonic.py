@@ -39,7 +39,7 @@ from jaxtyping import Array, Float, Int
 from ._cyclic import cyclic_block_solve
 from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
-from ._validate import instance, integer
+from ._validate import fits_in_memory, float64_solve, instance, seed as check_seed
 from ._fourier import (amplitudes, derivative, derivative_matrix, n_coefficients, product_block,
                        project, resize, synthesize)
 
@@ -47,6 +47,9 @@ NOT_CONVERGED = 5  # status code of a case whose Newton iteration did not conver
 TRUNCATED = 6  # status code of a converged case whose truncation check exceeds the criterion
 CHECKED_HARMONICS = 5  # the features the truncation check covers: 1x … 5x of every trunk
 CONTINUATION_TOLERANCE = 1e-6  # max|R|/f0 of the smoothed solves that start the next one
+MAX_TOLERANCE = 1e-3  # Newton's stopping residual max|R|/f0: above, it exceeds the criterion
+MAX_SLIDER_PERIODS = 100  # the slider march's periods (default 2): a Python loop, traced
+MAX_CONTINUATION = 20  # continuation factors (default 6): one traced Newton solve each
 
 
 class HarmonicBalance(eqx.Module):
@@ -63,15 +66,15 @@ class HarmonicBalance(eqx.Module):
     - `samples_per_period`: M, AFT time samples per period, > 4H (products of two truncated
       series must not alias in the Jacobian) and even.
     - `tolerance`: Newton stops when max|R| ≤ tolerance · f0 (R the projected force residual in
-      N, f0 the airflow force amplitude), in (0, 1).
+      N, f0 the airflow force amplitude), in (0, 1e-3].
     - `max_iterations`: residual evaluations per Newton solve (each continuation level and the
-      final one) before a case is declared not converged, ≥ 1.
+      final one) before a case is declared not converged, in [1, 2**31 − 1].
     - `continuation`: factors (> 1, decreasing) by which every contact law is first made
       smoother (`_relaxed`: slip velocities × factor, the Jenkins exponent and the memoryless
       law's sharpness ÷ factor, not below 1), one Newton solve each, to reach the disk's own
-      laws (empty: none).
+      laws (empty: none; at most 20).
     - `slider_substeps`: RK4 steps of the shroud slider march per AFT interval, ≥ 1.
-    - `slider_periods`: periods the slider is marched (the last one is used), ≥ 2.
+    - `slider_periods`: periods the slider is marched (the last one is used), in [2, 100].
     - `truncation_check`: solve the case a second time with H_c = ⌊`check_fraction`·H⌋
       harmonics (same continuation) and give it status 6 (TRUNCATED) where the two solutions'
       trunk 1x…5x differ by more than the accuracy criterion max(0.1 % of itself, 1e-5 of the
@@ -97,15 +100,22 @@ class HarmonicBalance(eqx.Module):
     check_fraction: float = eqx.field(default=0.5, static=True)
 
     def __check_init__(self):
-        for name, low in (("harmonics", 1), ("max_iterations", 1), ("slider_substeps", 1),
-                          ("slider_periods", 2), ("samples_per_period", 1)):
+        # Upper bounds (issue 22): Newton counts its iterations in int32; the slider periods
+        # and the continuation levels are Python loops, each one more copy of a march or of a
+        # Newton solve in the traced program (the program grows with the count). The sizes
+        # (harmonics, samples) are bounded by the memory check of every solve instead.
+        for name, low, high in (("harmonics", 1, "inf"), ("max_iterations", 1, 2**31 - 1),
+                                ("slider_substeps", 1, "inf"),
+                                ("slider_periods", 2, MAX_SLIDER_PERIODS),
+                                ("samples_per_period", 1, "inf")):
             value = getattr(self, name)
+            allowed = f"[{low}, {high}{')' if high == 'inf' else ']'}"
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
                 raise TypeError(f"HarmonicBalance.{name} = {value!r} must be an integer "
-                                f"(allowed [{low}, inf)).")
-            if value < low:
+                                f"(allowed {allowed}).")
+            if value < low or high != "inf" and value > high:
                 raise ValueError(f"HarmonicBalance.{name} = {value!r} is out of range: allowed "
-                                 f"[{low}, inf).")
+                                 f"{allowed}.")
         if not isinstance(self.truncation_check, (bool, np.bool_)):
             raise TypeError(f"HarmonicBalance.truncation_check = {self.truncation_check!r} must "
                             "be a bool (allowed True, False).")
@@ -131,13 +141,28 @@ class HarmonicBalance(eqx.Module):
                 steps, reverse=True) or len(set(steps)) != len(steps):
             raise ValueError(f"HarmonicBalance.continuation = {steps!r} is out of range: "
                              "allowed factors > 1, strictly decreasing.")
+        if len(steps) > MAX_CONTINUATION:
+            raise ValueError(f"HarmonicBalance.continuation = {steps!r} has {len(steps)} "
+                             f"factors: allowed at most {MAX_CONTINUATION} (each is a Newton "
+                             "solve of its own in the traced program).")
         tol = self.tolerance
         if isinstance(tol, bool) or not isinstance(tol, (float, int, np.floating, np.integer)):
             raise TypeError(f"HarmonicBalance.tolerance = {tol!r} must be a number "
-                            "(allowed (0, 1)).")
-        if not (np.isfinite(tol) and 0 < tol < 1):
+                            f"(allowed (0, {MAX_TOLERANCE:g}]).")
+        if not (np.isfinite(tol) and 0 < tol <= MAX_TOLERANCE):
             raise ValueError(f"HarmonicBalance.tolerance = {tol!r} is out of range: "
-                             "allowed (0, 1).")
+                             f"allowed (0, {MAX_TOLERANCE:g}] (a residual above 0.1 % of the "
+                             "force is above the accuracy criterion of the features).")
+
+
+    def working_bytes(self, n_blades: int) -> int:
+        """A lower bound of the bytes one Newton step of one case holds (float64; the memory
+        check of every solve, before anything is allocated): at the M AFT samples the pointwise
+        derivatives (M, 5 rows × at least 2 colours, 2, N), the slider march's derivatives
+        (K, M, N) and its inputs (d, v at 2·M·S points and six stage arrays of M·S, S the
+        substeps), and the Jacobian's cyclic blocks (N, 3, 2K, 2K) (`_residual_and_jacobian`)."""
+        m, k = self.samples_per_period, n_coefficients(self.harmonics)
+        return 8 * n_blades * ((20 + k + 10 * self.slider_substeps) * m + 12 * k * k)
 
 
 class PeriodicSolution(eqx.Module):
@@ -466,6 +491,7 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
     carry no derivative. Derivatives of a case that is not converged are meaningless, as its
     numbers are.
     """
+    float64_solve("solve_periodic")  # a Python check: also when traced inside a batch
     n, k = system.n_blades, n_coefficients(hb.harmonics)
     fixed = jax.lax.stop_gradient(system)  # Newton's iterates carry no tangent
     warm = initial is not None
@@ -544,16 +570,21 @@ def periodic_sensitivities(disk: Disk, crack: Crack, seed: int = 0,
     `result.solution.status` (0 ok) before using any number.
 
     **Arguments:** `disk` a Disk; `crack` a Crack (depth in [0, H) m, location in [0, L] m);
-    `seed` the mistuning seed (integer ≥ 0); `solver` a HarmonicBalance or None.
+    `seed` the mistuning seed (integer in [0, 2**63)); `solver` a HarmonicBalance or None.
 
     **Returns:** a `PeriodicSensitivities`.
     """
+    float64_solve("periodic_sensitivities")
     instance("disk", disk, Disk, "a bladejax.Disk")
     instance("crack", crack, Crack, "a bladejax.Crack")
     crack.validate(disk)
-    integer("seed", seed, low=0)
+    check_seed("seed", seed)
     hb = HarmonicBalance() if solver is None else solver
     instance("solver", hb, HarmonicBalance, "None or a bladejax.HarmonicBalance")
+    # A lower bound: jacfwd's N + 2 tangents hold more.
+    fits_in_memory("periodic_sensitivities", hb.working_bytes(disk.n_blades),
+                   f"a harmonic balance of {disk.n_blades} blades, {hb.harmonics} harmonics, "
+                   f"{hb.samples_per_period} samples per period")
     dtype = jnp.result_type(float)
     return _sensitivities(disk, int(crack.blade), jnp.asarray(crack.depth, dtype),
                           jnp.asarray(crack.location, dtype), jnp.asarray(seed), hb)

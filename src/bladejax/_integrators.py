@@ -441,8 +441,9 @@ class IMEX(eqx.Module):
 
     **Arguments** (all static):
 
-    - `transient_rtol`: relative tolerance of the transient, in (0, 1). Default 1e-3.
-    - `newton_iterations`: Newton iterations per implicit stage (≥ 1); a step whose last
+    - `transient_rtol`: relative tolerance of the transient, in (0, 0.1]. Default 1e-3.
+    - `newton_iterations`: Newton iterations per implicit stage, in [1, 100] (unrolled in the
+      traced program); a step whose last
       correction exceeds the tolerance is rejected, so too few cost steps, not accuracy.
     - `implicit_slider`: treat the shroud slider rate implicitly too (the tenon friction
       always is).
@@ -455,9 +456,14 @@ class IMEX(eqx.Module):
     implicit_slider: bool = eqx.field(default=False, static=True, converter=host_bool)
 
     def __check_init__(self):
-        real("IMEX.transient_rtol", self.transient_rtol, low=0.0, high=1.0, low_open=True,
-             high_open=True)
-        integer("IMEX.newton_iterations", self.newton_iterations, low=1)
+        # The bound of every relative tolerance (_solve.MAX_RTOL, issue 22): the transient's
+        # error does not all decay (at 1e-2 the window's small harmonics miss the criterion).
+        real("IMEX.transient_rtol", self.transient_rtol, low=0.0, high=0.1, low_open=True,
+             why="a relative tolerance above 10 % controls no accuracy; the default is 1e-3")
+        # Unrolled at trace time (a Python loop per stage): the program grows with the count; the
+        # default 3 converges (a step whose last correction is too large is rejected).
+        integer("IMEX.newton_iterations", self.newton_iterations, low=1, high=100,
+                why="each iteration is one more copy of the Newton update in the program")
         boolean("IMEX.implicit_slider", self.implicit_slider)
 
     def steady_window(self, system: BladedDiskSystem, y0, save_ts, *, rtol, atol, max_steps,

@@ -26,10 +26,11 @@ from ._features import Features
 from ._pod import AbstractPODLink
 from ._results import MonteCarloResult
 from ._sensors import SensorPanel, as_sensors
-from ._solve import SolveOptions, solve_options
+from ._solve import SolveOptions, check_memory, solve_options
 from ._statistics import link_from_name
 from ._study import FEATURE_FIELDS, CaseLayout
-from ._validate import boolean, instance, integer, real, real_array
+from ._validate import (SEED_HIGH, SEED_WHY, boolean, float64_solve, instance, integer, real,
+                        real_array, seed as check_seed)
 
 
 def _sensor_first(features: Features, n_lead: int, draw: int) -> Features:
@@ -57,7 +58,8 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, bas
     - `disk`: the Disk (its `mistuning_std` sets the spread of the realisations).
     - `depths`: crack depths a (m), each in (0, H). `locations`: distances l_c of the crack from
       the blade tip (m), in [0, L].
-    - `n_seeds`: mistuning realisations (≥ 2); realisation r uses the seed `base_seed + r`.
+    - `n_seeds`: mistuning realisations (≥ 2); realisation r uses the seed `base_seed + r`
+      (every seed, `base_seed + n_seeds + n_healthy - 1` the last, in [0, 2**63)).
     - `sensors`: the sensor(s) reading the windows before the features: None (exact), a std
       (m) of white noise, an `ExactSensor`/`WhiteNoise`/`TipTiming`, or a sequence of them (all
       read the same solved disks). References and hold-out disks are read the same way.
@@ -84,6 +86,7 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, bas
     **Returns:** a `MonteCarloResult`. Failed solves are reported (status), never raised.
     """
 
+    float64_solve("montecarlo")
     instance("disk", disk, Disk, "a bladejax.Disk")
     depths = real_array("depths", depths, "m", low=0.0, low_open=True,
                         high=_host_bound(disk.thickness), high_open=True, entry="Crack.depth")
@@ -91,9 +94,14 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, bas
                            entry="Crack.location")
     n_seeds = int(integer("n_seeds", n_seeds, low=2))
     n_healthy = int(integer("n_healthy", n_healthy, low=0))
-    base_seed = int(integer("base_seed", base_seed, low=0))
-    noise_seed = int(integer("noise_seed", noise_seed, low=0))
-    blade_seed = int(integer("blade_seed", blade_seed, low=0))
+    base_seed = int(check_seed("base_seed", base_seed))
+    noise_seed = int(check_seed("noise_seed", noise_seed))
+    blade_seed = int(check_seed("blade_seed", blade_seed))
+    last = base_seed + n_seeds + n_healthy - 1  # the last mistuning seed of the study
+    if last >= SEED_HIGH:
+        raise ValueError(f"base_seed + n_seeds + n_healthy - 1 = {base_seed} + {n_seeds} + "
+                         f"{n_healthy} - 1 = {last} is out of range: allowed seeds in [0, "
+                         f"{SEED_HIGH}) ({SEED_WHY}).")
     boolean("random_blade", random_blade)
     if not random_blade:
         integer("crack_blade", crack_blade, low=0)
@@ -120,6 +128,12 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, bas
     options = solve_options(options, solve)
     for sensor in sensors:
         sensor.check(disk, options)
+    # Before the case list is built: a chunk solved at once with its windows kept for the
+    # sensors, and every case's Features per sensor and draw (two draws each).
+    n = n_seeds * (1 + depths.size * locations.size) + n_healthy
+    width = max(min(chunk_size, n) if type(chunk_size) is int else 2, 2)
+    check_memory("montecarlo", disk.n_blades, options, width=width, n_cases=n,
+                 readings=2 * len(sensors), windows=width)
 
     seeds = base_seed + np.arange(n_seeds, dtype=np.int64)
     healthy_seeds = base_seed + n_seeds + np.arange(n_healthy, dtype=np.int64)

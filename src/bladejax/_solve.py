@@ -21,7 +21,8 @@ from ._features import Features, window_features
 from ._harmonic import NOT_CONVERGED, TRUNCATED, HarmonicBalance
 from ._integrators import IMEX
 from ._solvers import method_of
-from ._validate import host_float, host_int, instance, integer, real
+from ._validate import (fits_in_memory, float64_solve, host_float, host_int, instance, integer,
+                        real, seed as check_seed)
 
 STATUS_MESSAGES = {
     0: "ok",
@@ -32,6 +33,20 @@ STATUS_MESSAGES = {
     NOT_CONVERGED: "harmonic balance: Newton did not converge",
     TRUNCATED: "harmonic balance: truncation above the accuracy criterion",
 }
+
+
+#: Upper bounds of the step controller's tolerances. The accuracy criterion of the features is
+#: 0.1 % (or 1e-5 of the blade's 1x), and the loosest window tolerance measured to meet it is
+#: rtol 3e-4 (docs/regularisation.md); at rtol 1e-2 the transient already misses it 3.6x. A
+#: relative tolerance above 10 % lets each step err by a tenth of the response itself: it no
+#: longer controls accuracy, so it is refused as a typo (2.0 for 2e-4), not run. atol (m, m/s):
+#: 1e-3 m is the standard case's whole response (its 1x is 1.4e-3 m), so above it the absolute
+#: part allows an error the size of the response.
+MAX_RTOL = 0.1
+MAX_ATOL = 1e-3
+RTOL_WHY = ("a relative tolerance above 10 % controls no accuracy; the features need about "
+            "3e-4")
+ATOL_WHY = "in m and m/s; 1e-3 m is the size of the standard case's whole response"
 
 
 class SolveOptions(eqx.Module):
@@ -51,12 +66,14 @@ class SolveOptions(eqx.Module):
       synthesised from the Fourier coefficients; status 5 if Newton did not converge, 6 if
       its truncation check exceeds the accuracy criterion).
     - `rtol`, `atol`: tolerances of the adaptive step controller over the window (atol in the
-      state's units, m and m/s). None: the solver's default, 3e-4 and 3e-7 for `IMEX` (with
+      state's units, m and m/s), rtol in (0, 0.1] and atol in (0, 1e-3] (looser controls no
+      accuracy: see `MAX_RTOL`). None: the solver's default, 3e-4 and 3e-7 for `IMEX` (with
       its transient at 1e-3: the loosest measured that keep every 1x–5x amplitude of the
       standard case within 0.1 % or 1e-5 of 1x of a tight solve; docs/regularisation.md),
       1e-6 and 1e-9 for a diffrax solver (whose step is limited by
       stability, not by the tolerance).
-    - `max_steps`: step budget per case (accepted and rejected) before status 1.
+    - `max_steps`: step budget per case (accepted and rejected) before status 1, in
+      [1, 2**63) (the step counters are int64).
     """
 
     transient_periods: int = eqx.field(static=True)
@@ -89,10 +106,12 @@ class SolveOptions(eqx.Module):
 
     def __check_init__(self):
         for name, low in (("transient_periods", 0), ("window_periods", 1),
-                          ("samples_per_period", 16), ("max_steps", 1)):
+                          ("samples_per_period", 16)):
             integer(name, getattr(self, name), low=low)
-        for name in ("rtol", "atol"):
-            real(name, getattr(self, name), low=0.0, low_open=True)
+        integer("max_steps", self.max_steps, low=1, high=2**63, high_open=True,
+                why="the step counters are int64")
+        real("rtol", self.rtol, low=0.0, low_open=True, high=MAX_RTOL, why=RTOL_WHY)
+        real("atol", self.atol, "m, m/s", low=0.0, low_open=True, high=MAX_ATOL, why=ATOL_WHY)
         method_of(self.solver).check()
 
     def attributes(self) -> dict:
@@ -126,6 +145,40 @@ class SolveOptions(eqx.Module):
 
 
 SOLVE_FIELDS = tuple(f.name for f in dataclasses.fields(SolveOptions))
+
+
+def case_bytes(n_blades: int, options: SolveOptions) -> int:
+    """A lower bound of the bytes one case of a batch holds while it is solved (float64): its
+    saved window (M, 2, N) and the window's times (M), M = window_periods × samples_per_period;
+    one real FFT of the window for the features ((M/2 + 1) × N complex); the solver's own
+    arrays (`AbstractMethod.working_bytes`: the state and its stages, or the harmonic
+    balance's AFT arrays)."""
+    m = options.window_periods * options.samples_per_period
+    return (8 * (2 * m * n_blades + m) + 16 * (m // 2 + 1) * n_blades
+            + method_of(options.solver).working_bytes(n_blades, options))
+
+
+def features_bytes(n_blades: int, options: SolveOptions) -> int:
+    """Bytes of one case's Features on the host (float64 and int64): amplitudes and 1x…5x of
+    blades and tenons, the spectrum up to 6x (6·window_periods + 1 bins), three scalars."""
+    return 8 * (n_blades * (12 + 6 * options.window_periods + 1) + 3)
+
+
+def check_memory(label: str, n_blades: int, options: SolveOptions, *, width: int,
+                 n_cases: int = 0, readings: int = 1, windows: int = 0) -> int:
+    """Refuse (ValueError, with the numbers) a job that cannot fit in this machine's memory,
+    before anything of its size is allocated: `width` cases solved at once (a chunk, or the
+    pair of `simulate`), the Features of `n_cases` cases × `readings` (sensors × draws) on the
+    host, and `windows` more windows (M, 2, N) kept (a Result's, or a chunk's for the
+    sensors). Returns the bytes (a lower bound)."""
+    m = options.window_periods * options.samples_per_period
+    need = (width * case_bytes(n_blades, options) + 16 * m * n_blades * windows
+            + n_cases * (readings * features_bytes(n_blades, options) + 32))
+    what = (f"{width} case(s) solved at once, each of {n_blades} blades with a window of "
+            f"{options.window_periods} x {options.samples_per_period} samples"
+            + (f", and the features of {n_cases} case(s)" if n_cases else "")
+            + (f" x {readings} readings" if n_cases and readings > 1 else ""))
+    return fits_in_memory(label, need, what)
 
 
 def solve_options(options: SolveOptions | None, shortcuts: dict) -> SolveOptions:
@@ -250,20 +303,27 @@ def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     **Arguments:**
 
     - `disk`: the Disk; `crack`: a Crack or None for an intact disk.
-    - `seed`: integer seed (≥ 0) of the stiffness mistuning (MODEL.md §2).
+    - `seed`: integer seed in [0, 2**63) of the stiffness mistuning (MODEL.md §2).
     - `y0`: initial state, a real array (5, N) — rows x_t, x_b (m), v_t, v_b (m/s), w (m);
       rest if None.
     - `options`: a `SolveOptions` (None: the defaults), or its fields as keyword shortcuts
       (`transient_periods=…`, `solver=…`, `rtol=…`, …), not both.
 
     **Returns:** a `Result`. A failed solve is reported in `Result.status`, not raised.
+
+    **Raises** TypeError/ValueError for bad input (and for sizes that cannot fit in this
+    machine's memory), RuntimeError if jax is in float32 (`jax_enable_x64` off).
     """
+    float64_solve("simulate")
     instance("disk", disk, Disk, "a bladejax.Disk")
     if crack is not None:
         instance("crack", crack, Crack, "a bladejax.Crack or None")
         crack.validate(disk)
-    integer("seed", seed, low=0)
+    check_seed("seed", seed)
     options = solve_options(options, solve)
+    # Before the state at rest or any window is made: the pair solved (see _simulate_jit) and
+    # the Result's window.
+    check_memory("simulate", disk.n_blades, options, width=2, windows=1)
     if y0 is not None:
         real("y0", y0, "m, m/s", arrays=True)
     y0 = zero_state(disk) if y0 is None else np.asarray(y0, dtype=float)

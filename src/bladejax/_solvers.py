@@ -39,6 +39,11 @@ class AbstractMethod(eqx.Module):
         """The solver's own fields as flat `solver.<name>` attributes for a results file."""
 
     @abc.abstractmethod
+    def working_bytes(self, n_blades: int, options) -> int:
+        """A lower bound of the bytes one case's solve holds besides its saved window (float64;
+        the memory check of `_solve.case_bytes`, before anything is allocated)."""
+
+    @abc.abstractmethod
     def window(self, system, y0, ts, period: float, options):
         """(window of [x_t, x_b] (m) at the times `ts`, status, steps) of one case."""
 
@@ -53,6 +58,12 @@ def _flat_fields(solver) -> dict:
     return {f"solver.{f.name}": (int(v) if isinstance(v, bool) else
                                  ",".join(map(repr, v)) if isinstance(v, tuple) else v)
             for f in dataclasses.fields(solver) for v in [getattr(solver, f.name)]}
+
+
+def _stepper_bytes(n_blades: int) -> int:
+    # The state (5, N), and a 6-stage additive Runge-Kutta step's explicit and implicit stage
+    # values of it (KenCarp4; an explicit method holds as many): 13 copies of 5N float64.
+    return 13 * 5 * n_blades * 8
 
 
 def _pid(options, period):
@@ -77,6 +88,9 @@ class IMEXMethod(AbstractMethod):
 
     def settings(self):
         return _flat_fields(self.solver)
+
+    def working_bytes(self, n_blades, options):
+        return _stepper_bytes(n_blades)
 
     def window(self, system, y0, ts, period, options):
         out = self.solver.steady_window(system, y0, ts, rtol=options.rtol, atol=options.atol,
@@ -103,6 +117,9 @@ class HarmonicMethod(AbstractMethod):
 
     def settings(self):
         return _flat_fields(self.solver)
+
+    def working_bytes(self, n_blades, options):
+        return self.solver.working_bytes(n_blades)
 
     def window(self, system, y0, ts, period, options):
         """The window synthesised from the harmonic balance solution, at the window's times
@@ -136,6 +153,9 @@ class DiffraxMethod(AbstractMethod):
 
     def settings(self):
         return {}
+
+    def working_bytes(self, n_blades, options):
+        return _stepper_bytes(n_blades)
 
     def window(self, system, y0, ts, period, options):
         sol = dfx.diffeqsolve(

@@ -8,9 +8,10 @@ import numpy as np
 from ._batch import run_cases
 from ._disk import Crack, Disk, _host_bound
 from ._results import SweepResult
-from ._solve import SolveOptions, solve_options
+from ._batch import MIN_WIDTH
+from ._solve import SolveOptions, check_memory, solve_options
 from ._study import CaseLayout
-from ._validate import instance, integer, real, real_array
+from ._validate import SEED_HIGH, SEED_WHY, float64_solve, instance, integer, real, real_array
 from ._warmstart import check_warm_start, run_warm
 
 
@@ -29,7 +30,7 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
 
     - `disk`: the Disk. `depths`: crack depths a (m), each in [0, H). `locations`: distances
       l_c of the crack from the blade tip (m), each in [0, L]. `seeds`: mistuning seeds
-      (integers ≥ 0). All three are batches: non-empty 1-D lists, tuples, ranges or arrays (a
+      (integers in [0, 2**63)). All three are batches: non-empty 1-D lists, tuples, ranges or arrays (a
       single number is refused: write `[1e-3]`).
     - `crack_blade`: index of the cracked blade, in [0, N).
     - `chunk_size`, `progress`, `checkpoint_dir`, `recompute_stale`: see `run_cases`
@@ -47,23 +48,31 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
     **Returns:** a `SweepResult`.
     """
 
+    float64_solve("sweep")
     instance("disk", disk, Disk, "a bladejax.Disk")
     depths = real_array("depths", depths, "m", low=0.0, high=_host_bound(disk.thickness),
                         high_open=True, entry="Crack.depth")
     locations = real_array("locations", locations, "m", low=0.0, high=_host_bound(disk.length),
                            entry="Crack.location")
-    seeds = real_array("seeds", seeds, low=0, integers=True)
+    seeds = real_array("seeds", seeds, low=0, high=SEED_HIGH, high_open=True, integers=True,
+                       why=SEED_WHY)
     integer("crack_blade", crack_blade, low=0)
     Crack(blade=crack_blade).validate(disk)  # the bound against the disk, as simulate says it
     real("detection_factor", detection_factor, low=0.0, low_open=True)
     # chunk_size, progress, checkpoint_dir and recompute_stale are checked by run_cases, also
     # before anything is solved.
     options = solve_options(options, solve)
+    warm_start = check_warm_start(warm_start, options)
+    # Before the case list is built: the chunks, every case's Features, and (warm starts) the
+    # references' end states, solved all at once.
+    n = seeds.size * (1 + depths.size * locations.size)
+    check_memory("sweep", disk.n_blades, options, n_cases=n, width=max(
+        min(chunk_size, n) if type(chunk_size) is int else MIN_WIDTH, MIN_WIDTH,
+        0 if warm_start is None else seeds.size))
     layout = CaseLayout(depths=depths, locations=locations, seeds=seeds,
                         blades=np.full(seeds.shape, crack_blade),
                         extra_seeds=np.zeros(0, seeds.dtype))
     # --- scale hook: warm starts (_warmstart.py) ---
-    warm_start = check_warm_start(warm_start)
     run = run_cases if warm_start is None else partial(run_warm, n_ref=layout.n_uncracked,
                                                        warm_start=warm_start)
     features = run(disk, **layout.cases(), options=options, chunk_size=chunk_size,

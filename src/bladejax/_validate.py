@@ -12,6 +12,8 @@ bladejax through `Disk(...)`, `sweep(...)` or a TOML file:
   refused even when whole (2.0), so a float that slipped through arithmetic is noticed.
 - Values traced by `jax.jit`/`vmap` cannot be checked on the host: they are passed through
   unchecked (the solver's per-case status reports what goes wrong inside a batch).
+- Sizes are checked against the machine before anything is allocated (`fits_in_memory`), and
+  every solve refuses to run in float32 (`float64_solve`).
 """
 
 import math
@@ -19,6 +21,7 @@ import os
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 _REAL_KINDS = "iuf"  # numpy dtype kinds of real numbers: signed, unsigned, floating
@@ -39,10 +42,15 @@ def _unit(unit: str) -> str:
     return "" if unit in ("", "-") else f" {unit}"
 
 
+def _bound(value) -> str:
+    # Python ints exactly (a seed bound 2**63 must not read 9.22337e+18), other numbers as %g.
+    return str(value) if type(value) is int else f"{value:g}"
+
+
 def _interval(low, high, low_open, high_open) -> str:
     """"[0, 2.5)"-style text; a str bound (e.g. "N") is written as given."""
-    lo = "-inf" if low is None else f"{low:g}"
-    hi = "inf" if high is None else high if isinstance(high, str) else f"{high:g}"
+    lo = "-inf" if low is None else _bound(low)
+    hi = "inf" if high is None else high if isinstance(high, str) else _bound(high)
     return f"{'(' if low_open or low is None else '['}{lo}, {hi}{')' if high_open or high is None else ']'}"
 
 
@@ -60,11 +68,12 @@ def _as_real_array(value):
 
 def real(label: str, value, unit: str = "-", *, low: float | None = None,
          high: float | None = None, low_open: bool = False, high_open: bool = False,
-         arrays: bool = False):
+         arrays: bool = False, why: str = ""):
     """Check a real number (or, with `arrays`, a real array of any shape) against an interval.
 
     `label` names the field ("Disk.length", "detection_factor"); `unit` is written after the
-    value and the interval. Returns the value unchanged; traced values are not checked.
+    value and the interval; `why` (if given) says, after the range, why the range is what it is.
+    Returns the value unchanged; traced values are not checked.
     """
     if type(value) in (float, int) and math.isfinite(value) and not (
             low is not None and (value <= low if low_open else value < low)
@@ -87,14 +96,20 @@ def real(label: str, value, unit: str = "-", *, low: float | None = None,
     if high is not None:
         bad |= (arr >= high) if high_open else (arr > high)
     if np.any(bad):
-        raise ValueError(f"{label} = {value!r}{u} is out of range: allowed {allowed}{u}.")
+        raise ValueError(f"{label} = {value!r}{u} is out of range: allowed {allowed}{u}"
+                         f"{_why(why)}.")
     return value
 
 
+def _why(why: str) -> str:
+    return f" ({why})" if why else ""
+
+
 def integer(label: str, value, *, low: int | None = None, high: int | str | None = None,
-            high_open: bool = False, unit: str = "", arrays: bool = False):
+            high_open: bool = False, unit: str = "", arrays: bool = False, why: str = ""):
     """Check an integer (or, with `arrays`, an integer array) against [low, high] (or [low,
-    high) with `high_open`). A str `high` (e.g. "N", not known yet) is only written."""
+    high) with `high_open`). A str `high` (e.g. "N", not known yet) is only written; `why`
+    says, after the range, why it is what it is."""
     if is_traced(value):
         return value
     if isinstance(value, (bool, np.bool_)):
@@ -121,7 +136,7 @@ def integer(label: str, value, *, low: int | None = None, high: int | str | None
         bad |= (arr >= high) if high_open else (arr > high)
     if np.any(bad):
         raise ValueError(f"{label} = {value!r} is out of range: allowed integers in "
-                         f"{allowed}{sp}.")
+                         f"{allowed}{sp}{_why(why)}.")
     return value
 
 
@@ -154,7 +169,7 @@ def instance(label: str, value, cls, allowed: str):
 
 def real_array(label: str, value, unit: str = "-", *, low: float | None = None,
                high: float | None = None, low_open: bool = False, high_open: bool = False,
-               integers: bool = False, entry: str | None = None) -> np.ndarray:
+               integers: bool = False, entry: str | None = None, why: str = "") -> np.ndarray:
     """Check a batch of values: a non-empty 1-D list, tuple, range or array of real numbers
     (integers with `integers`), each finite and in the interval. Returns a numpy array
     (float64, or int64 with `integers`); the messages name the first bad entry, as
@@ -180,7 +195,7 @@ def real_array(label: str, value, unit: str = "-", *, low: float | None = None,
     if not entries:
         raise ValueError(f"{label} = {value!r} is empty: allowed {what}.")
     check = integer if integers else real
-    kwargs = dict(low=low, high=high, high_open=high_open)
+    kwargs = dict(low=low, high=high, high_open=high_open, why=why)
     if not integers:
         kwargs.update(low_open=low_open, unit=unit)
     field = entry
@@ -233,3 +248,65 @@ def folder(label: str, value) -> Path | None:
     if isinstance(value, str) and not value.strip():
         raise ValueError(f"{label} = {value!r} is empty: allowed a folder path or None.")
     return Path(value)
+
+
+#: Seeds are in [0, SEED_HIGH): they reach `jax.random.PRNGKey` (the mistuning draw) and
+#: `fold_in` (sensor noise) as int64, whose 64 bits the key uses (with float64 on), so 2**32
+#: and 0 draw different disks; 2**63 and above do not fit an int64.
+SEED_HIGH = 2**63
+SEED_WHY = "a seed reaches jax.random.PRNGKey as an int64"
+
+
+def seed(label: str, value, *, arrays: bool = False):
+    """Check a mistuning or noise seed: an integer in [0, 2**63)."""
+    return integer(label, value, low=0, high=SEED_HIGH, high_open=True, arrays=arrays,
+                   why=SEED_WHY)
+
+
+def float64_solve(entry: str) -> None:
+    """Refuse to solve in float32: call first in every solving entry point (before any array
+    is made, so that nothing is compiled in float32).
+
+    Why a refusal, not a float64 solve inside the library: the switch is process-wide (the
+    user's), and a scoped one (`jax.enable_x64(True)` in jax 0.10; `jax.experimental.
+    enable_x64` is gone) would have to cast every input (a Disk's array fields, `y0`) and
+    hand float64 results to a float32 program, on every path (sweeps on Dask workers
+    included). Measured (issue 22) on the standard case, float32 gives blade 0's 1x 1.3 % off
+    (13x the accuracy criterion) with status 0 "ok": the decision must be visible."""
+    if jnp.dtype(jnp.result_type(float)) != np.float64:
+        raise RuntimeError(
+            f"{entry}: jax computes in float32 here (jax_enable_x64 is off), and bladejax "
+            "solves only in float64 (in float32 the standard crack's 1x is 1.3 % off, 13x the "
+            "accuracy criterion, with status 0): allowed float64 only. Fix: call "
+            'jax.config.update("jax_enable_x64", True) before any computation.')
+
+
+def machine_memory() -> int | None:
+    """The machine's physical memory (bytes), or None where the OS does not say."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def _bytes(n: float) -> str:
+    for unit, size in (("PiB", 2**50), ("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n / 2**10:.3g} KiB"
+
+
+def fits_in_memory(label: str, need: int, what: str, memory: int | None = None) -> int:
+    """Refuse (ValueError) a job that needs more than the machine's physical memory.
+
+    `need` (bytes) is a lower bound of what it would hold at once, `what` says of what (the
+    sizes that set it). Called before anything of that size is allocated, so that a size that
+    cannot fit is refused with the numbers, not with a raw MemoryError after minutes of
+    compiling. `memory` (bytes) defaults to `machine_memory()`; None there: nothing is checked.
+    """
+    memory = machine_memory() if memory is None else memory
+    if memory is not None and need > memory:
+        raise ValueError(f"{label} would need at least {_bytes(need)} of memory ({what}), and "
+                         f"this machine has {_bytes(memory)}: allowed sizes that need less than "
+                         f"{_bytes(memory)}.")
+    return need

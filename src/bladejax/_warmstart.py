@@ -18,6 +18,7 @@ import numpy as np
 
 from ._disk import Disk
 from ._dynamics import assemble
+from ._harmonic import HarmonicBalance
 from ._solvers import method_of
 from ._solve import SolveOptions, zero_state
 
@@ -51,13 +52,24 @@ def reference_end_states(disk: Disk, seeds, options: SolveOptions) -> np.ndarray
     return np.where(ok[:, None, None], states, zero_state(disk)[None])
 
 
-def check_warm_start(value) -> int | None:
+def check_warm_start(value, options: SolveOptions) -> int | None:
+    """`warm_start` of a sweep: None, or transient periods (an integer ≥ 0) with a time
+    integration (the harmonic balance has no transient: refused here, before any solve)."""
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"warm_start = {value!r} ({type(value).__name__}) has the wrong type: "
+                        "allowed None (every case from rest) or an integer >= 0 (transient "
+                        "periods of a cracked case started from its seed's uncracked steady "
+                        "state).")
+    if value < 0:
         raise ValueError(f"warm_start = {value!r} is out of range: allowed None (every case "
                          "from rest) or an integer >= 0 (transient periods of a cracked case "
                          "started from its seed's uncracked steady state).")
+    if isinstance(options.solver, HarmonicBalance):
+        raise ValueError(f"warm_start = {value!r} needs a time integration: the harmonic "
+                         "balance has no transient; allowed warm_start=None with "
+                         "HarmonicBalance.")
     return int(value)
 
 
