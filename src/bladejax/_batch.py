@@ -32,14 +32,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checkpoint import Checkpoint, keyed_folder
-from ._disk import Crack, Disk, _host_bound
+from ._disk import Crack, Disk, _host_bound, one_disk
 from ._dynamics import _assemble
 from ._devices import resolve_devices
 from ._exported import call, static_text
 from ._features import Features, window_features
 from ._solve import SolveOptions, check_memory, solve_window, traced_disk, zero_state
 from ._validate import (SEED_HIGH, SEED_WHY, boolean, float64_solve, folder, instance, integer,
-                        real_array, seed as check_seed)
+                        real, real_array, seed as check_seed)
 
 
 MIN_WIDTH = 2
@@ -309,6 +309,7 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     """
     float64_solve("run_cases")
     instance("disk", disk, Disk, "a bladejax.Disk")
+    one_disk("run_cases", disk)
     instance("options", options, SolveOptions, "a bladejax.SolveOptions")
     cases = {
         "depth": real_array("depths", depths, "m", low=0.0, high=_host_bound(disk.thickness),
@@ -338,6 +339,7 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     check_memory("run_cases", disk.n_blades, options, width=max(chunk_size, MIN_WIDTH), n_cases=n,
                  windows=0 if measurement is None else max(chunk_size, MIN_WIDTH))
     if y0 is not None:  # part of the cases (and so of the fingerprint) only when given
+        real("y0", y0, "m, m/s", arrays=True)
         cases["y0"] = np.asarray(y0, dtype=float)
         if cases["y0"].shape != (n, 5, disk.n_blades):
             raise ValueError(f"y0 has shape {cases['y0'].shape}; allowed ({n}, 5, "

@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._validate import seed as check_seed
 
 
 # First root of cosh(x)·cos(x) = −1 (cantilever, first bending mode), to double precision.
@@ -74,7 +75,9 @@ def rotating_stiffness(disk) -> Float[Array, ""]:
 
 
 def mistuning_factors(disk, seed: ArrayLike) -> Float[Array, " blades"]:
-    """Stiffness mistuning factors δk_i ~ Normal(0, σ²) drawn from an integer `seed` (-)."""
+    """Stiffness mistuning factors δk_i ~ Normal(0, σ²) drawn from an integer `seed` in
+    [0, 2**63) (-); a traced seed is not checked."""
+    check_seed("seed", seed, arrays=True)
     key = jax.random.PRNGKey(seed)
     return disk.mistuning_std * jax.random.normal(key, (disk.n_blades,))
 

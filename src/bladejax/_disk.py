@@ -143,6 +143,19 @@ class Disk(eqx.Module):
         return 2 * math.pi / self.excitation_frequency
 
 
+def one_disk(entry: str, disk: Disk) -> Disk:
+    """Check that `disk` is one disk (every float field a number, none an array of several):
+    what a solve takes (`simulate`, `sweep`, `montecarlo`, `run_cases`). Arrays of values are
+    for `jax.vmap` over the mechanics functions; a solve would fail deep in its trace."""
+    for name in [f for f, _, _ in _DISK_FIELDS] + ["poisson_ratio"]:
+        value = getattr(disk, name)
+        if not is_traced(value) and np.ndim(value) != 0:
+            raise ValueError(f"{entry}: Disk.{name} = {value!r} is an array of shape "
+                             f"{np.shape(value)}: allowed one real number (a solve takes one "
+                             "disk; solve one Disk per value).")
+    return disk
+
+
 class Crack(eqx.Module):
     """A breathing edge crack in one blade trunk (MODEL.md §3).
 
@@ -179,4 +192,15 @@ class Crack(eqx.Module):
              arrays=True)
         integer("Crack.blade", self.blade, low=0, high=disk.n_blades, high_open=True,
                 unit=f"for a disk of {disk.n_blades} blades", arrays=True)
+        return self
+
+    def check_one(self, entry: str) -> "Crack":
+        """Check that every field is one number (not an array of cracks): what `simulate`
+        and `periodic_sensitivities` take."""
+        for name in ("blade", "depth", "location"):
+            value = getattr(self, name)
+            if not is_traced(value) and np.ndim(value) != 0:
+                raise ValueError(f"{entry}: Crack.{name} = {value!r} is an array of shape "
+                                 f"{np.shape(value)}: allowed one number (one crack; a sweep "
+                                 "takes several depths and locations).")
         return self

@@ -21,7 +21,7 @@ from ._breathing import AbstractBreathingLaw
 from ._contact import AbstractShroudLaw, MacroslipFriction, UnilateralSpring
 from ._crack import _open_crack_stiffness
 from ._disk import Crack, Disk
-from ._validate import instance, integer
+from ._validate import instance, seed as check_seed
 
 STATE_ROWS = ("tenon_displacement", "blade_displacement", "tenon_velocity", "blade_velocity",
               "shroud_slider")
@@ -61,14 +61,14 @@ def assemble(disk: Disk, crack: Crack | None = None, seed: ArrayLike = 0) -> Bla
 
     Jittable and vmappable over `crack.depth`, `crack.location`, `crack.blade` and `seed`.
     With `crack=None` every blade is intact (k_c = k_i). The crack must fit the disk (depth in
-    [0, H), location in [0, L] (m), blade in [0, N)) and `seed` is an integer ≥ 0, else a
+    [0, H), location in [0, L] (m), blade in [0, N)) and `seed` an integer in [0, 2**63), else a
     ValueError/TypeError; traced values (under `jit`/`vmap`) cannot be checked and are not.
     """
     instance("disk", disk, Disk, "a bladejax.Disk")
     if crack is not None:
         instance("crack", crack, Crack, "a bladejax.Crack or None")
         crack.validate(disk)
-    integer("seed", seed, low=0, arrays=True)
+    check_seed("seed", seed, arrays=True)
     return _assemble(disk, crack, seed)
 
 

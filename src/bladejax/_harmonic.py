@@ -37,9 +37,9 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from ._cyclic import cyclic_block_solve
-from ._disk import Crack, Disk
+from ._disk import Crack, Disk, one_disk
 from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
-from ._validate import fits_in_memory, float64_solve, instance, seed as check_seed
+from ._validate import fits_in_memory, float64_solve, instance, is_traced, seed as check_seed
 from ._fourier import (amplitudes, derivative, derivative_matrix, n_coefficients, product_block,
                        project, resize, synthesize)
 
@@ -492,7 +492,13 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
     numbers are.
     """
     float64_solve("solve_periodic")  # a Python check: also when traced inside a batch
+    instance("system", system, BladedDiskSystem, "a BladedDiskSystem (bladejax.assemble)")
+    instance("hb", hb, HarmonicBalance, "a bladejax.HarmonicBalance")
     n, k = system.n_blades, n_coefficients(hb.harmonics)
+    if initial is not None and not is_traced(initial) and np.shape(initial) != (2, n, k):
+        raise ValueError(f"initial has shape {np.shape(initial)}: allowed (2, {n}, {k}) "
+                         f"(x_t and x_b, blades, the {k} coefficients of {hb.harmonics} "
+                         "harmonics) or None.")
     fixed = jax.lax.stop_gradient(system)  # Newton's iterates carry no tangent
     warm = initial is not None
     c = (jnp.asarray(initial, system.blade_stiffness.dtype) if warm
@@ -576,8 +582,9 @@ def periodic_sensitivities(disk: Disk, crack: Crack, seed: int = 0,
     """
     float64_solve("periodic_sensitivities")
     instance("disk", disk, Disk, "a bladejax.Disk")
+    one_disk("periodic_sensitivities", disk)
     instance("crack", crack, Crack, "a bladejax.Crack")
-    crack.validate(disk)
+    crack.validate(disk).check_one("periodic_sensitivities")
     check_seed("seed", seed)
     hb = HarmonicBalance() if solver is None else solver
     instance("solver", hb, HarmonicBalance, "None or a bladejax.HarmonicBalance")

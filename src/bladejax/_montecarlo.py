@@ -21,7 +21,7 @@ import jax
 import numpy as np
 
 from ._batch import run_cases
-from ._disk import Crack, Disk, _host_bound
+from ._disk import Crack, Disk, _host_bound, one_disk
 from ._features import Features
 from ._pod import AbstractPODLink
 from ._results import MonteCarloResult
@@ -70,7 +70,8 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, bas
     - `noise_seed`: case i's noise key is `fold_in(PRNGKey(noise_seed), i)` (i its index in the
       study's flat case list), so chunking and resuming do not change the noise.
     - `false_alarm_target`: the threshold is the (1 − target) quantile of the references'
-      2x indicators; or `threshold`: a given value (one, or one per sensor).
+      2x indicators; or `threshold`: a given value > 0 (one, or one per sensor; the 2x/1x
+      indicator is ≥ 0, so 0 or below would flag every disk).
     - `detection_factor`: factor of the per-disk criterion (as `sweep`).
     - `pod_link`: "log-logistic" (default, MIL-HDBK-1823A) or "log-normal", or an
       `AbstractPODLink`.
@@ -88,6 +89,7 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, bas
 
     float64_solve("montecarlo")
     instance("disk", disk, Disk, "a bladejax.Disk")
+    one_disk("montecarlo", disk)
     depths = real_array("depths", depths, "m", low=0.0, low_open=True,
                         high=_host_bound(disk.thickness), high_open=True, entry="Crack.depth")
     locations = real_array("locations", locations, "m", low=0.0, high=_host_bound(disk.length),
@@ -117,12 +119,13 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, bas
     sensors = as_sensors(sensors)
     if threshold is not None:
         if isinstance(threshold, (list, tuple, np.ndarray, jax.Array)):
-            values = real_array("threshold", threshold)
+            values = real_array("threshold", threshold, low=0.0, low_open=True)
             if values.size not in (1, len(sensors)):
                 raise ValueError(f"threshold = {threshold!r} has {values.size} values: allowed "
                                  f"one, or one per sensor ({len(sensors)}).")
         else:
-            values = np.asarray([real("threshold", threshold)], dtype=float)
+            values = np.asarray([real("threshold", threshold, low=0.0, low_open=True)],
+                                dtype=float)
         threshold = tuple(float(t) for t in np.broadcast_to(values, (len(sensors),)))
     # chunk_size, progress and checkpoint_dir are checked by run_cases before any solve.
     options = solve_options(options, solve)

@@ -127,6 +127,11 @@ def _angles(value):
         return value
 
 
+#: Tip-timing probes: casings carry a few to a few dozen; 1000 refuses a typo (10**12 probes
+#: would be allocated by `equally_spaced` before any check could see them).
+MAX_PROBES = 1000
+
+
 class TipTiming(AbstractSensor):
     """Blade tip timing: fixed probes in the casing see each blade once per revolution.
 
@@ -149,6 +154,9 @@ class TipTiming(AbstractSensor):
 
     def __check_init__(self):
         real_array("TipTiming.probe_angles", self.probe_angles, "rad")
+        if len(self.probe_angles) > MAX_PROBES:
+            raise ValueError(f"TipTiming.probe_angles has {len(self.probe_angles)} probes: "
+                             f"allowed 1 to {MAX_PROBES} (casings carry a few dozen at most).")
         real("TipTiming.std", self.std, "m", low=0.0)
         # the 2x indicator needs 2 harmonics; the features hold 5
         integer("TipTiming.n_harmonics", self.n_harmonics, low=2, high=N_HARMONICS)
@@ -157,7 +165,8 @@ class TipTiming(AbstractSensor):
     def equally_spaced(cls, n_probes: int, *, std: float = 0.0,
                        n_harmonics: int = N_HARMONICS) -> "TipTiming":
         """`n_probes` probes at 2π·p/n_probes (rad)."""
-        integer("n_probes", n_probes, low=1)
+        integer("n_probes", n_probes, low=1, high=MAX_PROBES,
+                why="casings carry a few dozen at most")
         return cls(probe_angles=2.0 * np.pi * np.arange(int(n_probes)) / int(n_probes), std=std,
                    n_harmonics=n_harmonics)
 

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from ._disk import Crack, Disk
+from ._disk import Crack, Disk, one_disk
 from ._dynamics import BladedDiskSystem, _assemble
 from ._features import Features, window_features
 from ._harmonic import NOT_CONVERGED, TRUNCATED, HarmonicBalance
@@ -44,6 +44,7 @@ STATUS_MESSAGES = {
 #: part allows an error the size of the response.
 MAX_RTOL = 0.1
 MAX_ATOL = 1e-3
+MAX_SAMPLES = 2**40  # (transient + window periods) × samples per period, see __check_init__
 RTOL_WHY = ("a relative tolerance above 10 % controls no accuracy; the features need about "
             "3e-4")
 ATOL_WHY = "in m and m/s; 1e-3 m is the size of the standard case's whole response"
@@ -112,7 +113,21 @@ class SolveOptions(eqx.Module):
                 why="the step counters are int64")
         real("rtol", self.rtol, low=0.0, low_open=True, high=MAX_RTOL, why=RTOL_WHY)
         real("atol", self.atol, "m, m/s", low=0.0, low_open=True, high=MAX_ATOL, why=ATOL_WHY)
-        method_of(self.solver).check()
+        method_of(self.solver).check(self)
+        # A window that cannot fit even for the smallest disk (2 blades) is refused here,
+        # with the numbers; each solve checks its own disk and batch again.
+        check_memory("SolveOptions (one case of a 2-blade disk)", 2, self, width=1)
+        # The window's times t = (transient_periods + j / samples_per_period)·T must stay
+        # resolved in float64: with (transient + window)·samples ≤ 2**40 a sample interval
+        # is at least 2**52 / 2**40 = 4096 ulps of t (10**30 transient periods: none).
+        samples = (self.transient_periods + self.window_periods) * self.samples_per_period
+        if samples > MAX_SAMPLES:
+            raise ValueError(
+                f"(transient_periods + window_periods) x samples_per_period = "
+                f"({self.transient_periods} + {self.window_periods}) x "
+                f"{self.samples_per_period} = {samples} is out of range: allowed at most "
+                f"2**40 = {MAX_SAMPLES} (the sample times t must stay resolved in float64: "
+                "at 2**40 one sample interval is 4096 ulps of t).")
 
     def attributes(self) -> dict:
         """The options as flat attributes (numbers and strings) for a results file."""
@@ -283,9 +298,12 @@ def traced_disk(disk: Disk) -> Disk:
     static parts of the assembled system (the Jenkins element's whole-number exponent selects
     a fast path when the program is traced), so a new regularisation compiles anew."""
     dtype = jnp.result_type(float)
+    # 0-d arrays too (a jnp.float32 scalar field becomes float64 like every other input).
     names = [f.name for f in dataclasses.fields(disk)
              if not f.metadata.get("static", False)
-             and isinstance(getattr(disk, f.name), (float, np.floating))]
+             and (isinstance(getattr(disk, f.name), (float, np.floating))
+                  or isinstance(getattr(disk, f.name), (np.ndarray, jax.Array))
+                  and np.ndim(getattr(disk, f.name)) == 0)]
     return eqx.tree_at(lambda d: [getattr(d, n) for n in names], disk,
                        [jnp.asarray(getattr(disk, n), dtype) for n in names])
 
@@ -316,9 +334,10 @@ def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     """
     float64_solve("simulate")
     instance("disk", disk, Disk, "a bladejax.Disk")
+    one_disk("simulate", disk)
     if crack is not None:
         instance("crack", crack, Crack, "a bladejax.Crack or None")
-        crack.validate(disk)
+        crack.validate(disk).check_one("simulate")
     check_seed("seed", seed)
     options = solve_options(options, solve)
     # Before the state at rest or any window is made: the pair solved (see _simulate_jit) and

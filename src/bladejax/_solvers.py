@@ -31,8 +31,9 @@ class AbstractMethod(eqx.Module):
         """(rtol, atol) when the options give None."""
 
     @abc.abstractmethod
-    def check(self) -> None:
-        """Host-side checks of the solver's settings not made by the solver itself."""
+    def check(self, options) -> None:
+        """Host-side checks of the solver's settings not made by the solver itself, and of
+        the `options` (SolveOptions) against them."""
 
     @abc.abstractmethod
     def settings(self) -> dict:
@@ -81,7 +82,7 @@ class IMEXMethod(AbstractMethod):
         # at 1e-3) meets it at 0.36 of the allowance (5e-4: 0.83; docs/regularisation.md).
         return 3e-4, 3e-7
 
-    def check(self):
+    def check(self, options):
         # IMEX checks its numbers itself (_integrators.py); its flag is checked here, so that
         # IMEX(implicit_slider="no") cannot reach a solve as a truthy string.
         boolean("IMEX.implicit_slider", self.solver.implicit_slider)
@@ -112,8 +113,13 @@ class HarmonicMethod(AbstractMethod):
     def default_tolerances(self):
         return 1e-6, 1e-9
 
-    def check(self):
-        pass
+    def check(self, options):
+        # Before any solve (SolveOptions.__check_init__; the window checks again).
+        hb = self.solver
+        if options.samples_per_period <= 2 * hb.harmonics:
+            raise ValueError(f"samples_per_period = {options.samples_per_period} cannot hold "
+                             f"the {hb.harmonics} harmonics of the harmonic balance: allowed > "
+                             f"{2 * hb.harmonics}.")
 
     def settings(self):
         return _flat_fields(self.solver)
@@ -127,10 +133,7 @@ class HarmonicMethod(AbstractMethod):
         phase 2π·(j mod spp)/spp; its FFT harmonics are the solution's own as long as the
         window resolves them (spp > 2H)."""
         hb = self.solver
-        if options.samples_per_period <= 2 * hb.harmonics:
-            raise ValueError(f"samples_per_period = {options.samples_per_period} cannot hold "
-                             f"the {hb.harmonics} harmonics of the harmonic balance: allowed > "
-                             f"{2 * hb.harmonics}.")
+        self.check(options)  # SolveOptions checked it already; options built otherwise too
         spp = options.samples_per_period
         j = np.arange(options.window_periods * spp) % spp
         phases = jnp.asarray(2.0 * np.pi * j / spp, dtype=system.blade_stiffness.dtype)
@@ -148,7 +151,7 @@ class DiffraxMethod(AbstractMethod):
     def default_tolerances(self):
         return 1e-6, 1e-9
 
-    def check(self):
+    def check(self, options):
         pass
 
     def settings(self):

@@ -6,7 +6,7 @@ from functools import partial
 import numpy as np
 
 from ._batch import run_cases
-from ._disk import Crack, Disk, _host_bound
+from ._disk import Crack, Disk, _host_bound, one_disk
 from ._results import SweepResult
 from ._batch import MIN_WIDTH
 from ._solve import SolveOptions, check_memory, solve_options
@@ -50,6 +50,7 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
 
     float64_solve("sweep")
     instance("disk", disk, Disk, "a bladejax.Disk")
+    one_disk("sweep", disk)
     depths = real_array("depths", depths, "m", low=0.0, high=_host_bound(disk.thickness),
                         high_open=True, entry="Crack.depth")
     locations = real_array("locations", locations, "m", low=0.0, high=_host_bound(disk.length),
