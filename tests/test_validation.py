@@ -231,3 +231,195 @@ def test_public_mechanics_accept_what_fits_also_under_jit_and_vmap():
     jitted = jax.jit(lambda a: bladejax.crack_flexibility(DISK, bladejax.Crack(depth=a)))
     np.testing.assert_allclose(jitted(1.3e-3), bladejax.crack_flexibility(DISK, bladejax.Crack()),
                                rtol=1e-12)
+
+
+# --- issue 22.7: what still got through (tolerances, sizes, seeds, precision) ------------------
+
+from bladejax import _batch, _harmonic, _solve, _validate  # noqa: E402
+
+
+class _Solved(Exception):
+    """The input passed every check and reached the solve (replaced by this trap)."""
+
+
+@pytest.fixture
+def trapped(monkeypatch):
+    """No solve can run: passing the checks raises _Solved (nothing compiles)."""
+    def trap(*args, **kwargs):
+        raise _Solved
+
+    monkeypatch.setattr(_solve, "_simulate_jit", trap)
+    monkeypatch.setattr(_batch, "_chunk_features", trap)
+    monkeypatch.setattr(_harmonic, "_sensitivities", trap)
+
+
+TINY = dict(transient_periods=1, window_periods=2, samples_per_period=16)
+
+
+@pytest.mark.parametrize("kwargs,field,value,low,high", [
+    (dict(rtol=2.0), "rtol", 2.0, 0.0, 0.1), (dict(rtol=0.11), "rtol", 0.11, 0.0, 0.1),
+    (dict(atol=1.1e-3), "atol", 1.1e-3, 0.0, 1e-3),
+    (dict(solver=None, rtol=1e-4, atol=0.5), "atol", 0.5, 0.0, 1e-3)])
+def test_tolerances_have_upper_bounds(kwargs, field, value, low, high, trapped):
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.simulate(DISK, bladejax.Crack(), **TINY, **kwargs)
+    _assert_message(excinfo, field, value, low, high)
+    assert "accuracy" in str(excinfo.value) or "response" in str(excinfo.value)
+    with pytest.raises(_Solved):  # the bounds themselves are allowed
+        bladejax.simulate(DISK, bladejax.Crack(), rtol=0.1, atol=1e-3, **TINY)
+
+
+def test_other_tolerances_have_upper_bounds():
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.IMEX(transient_rtol=0.5)
+    _assert_message(excinfo, "transient_rtol", 0.5, 0.0, 0.1)
+    assert bladejax.IMEX(transient_rtol=0.1).transient_rtol == 0.1
+    with pytest.raises(ValueError) as excinfo:
+        bladejax.HarmonicBalance(tolerance=0.5)
+    _assert_message(excinfo, "tolerance", 0.5, 0.0, 1e-3)
+    for kwargs, field in ((dict(max_iterations=2**31), "max_iterations"),
+                          (dict(slider_periods=101), "slider_periods"),
+                          (dict(continuation=tuple(range(30, 8, -1))), "continuation")):
+        with pytest.raises(ValueError, match=f"HarmonicBalance.{field} = .* allowed"):
+            bladejax.HarmonicBalance(**kwargs)
+    with pytest.raises(ValueError, match=r"newton_iterations = 101 .*\[1, 100\]"):
+        bladejax.IMEX(newton_iterations=101)
+
+
+@pytest.mark.parametrize("call", [
+    lambda: bladejax.simulate(DISK, bladejax.Crack(), seed=2**70, **TINY),
+    lambda: bladejax.simulate(DISK, bladejax.Crack(), seed=2**63, **TINY),
+    lambda: bladejax.sweep(DISK, depths=[1e-3], locations=[0.05], seeds=[0, 2**63],
+                           progress=False, **TINY),
+    lambda: bladejax.montecarlo(DISK, depths=[1e-3], locations=[0.05], n_seeds=2,
+                                base_seed=2**63 - 1, progress=False, **TINY),
+    lambda: bladejax.montecarlo(DISK, depths=[1e-3], locations=[0.05], n_seeds=2,
+                                noise_seed=2**64, progress=False, **TINY),
+    lambda: bladejax.run_cases(DISK, depths=[1e-3], locations=[0.05], seeds=[0], blades=[0],
+                               options=bladejax.SolveOptions(**TINY), measurement_seed=2**63),
+    lambda: bladejax.assemble(DISK, None, seed=2**70),
+    lambda: bladejax.mistuned_stiffness(DISK, np.uint64(2**63)),
+], ids=["simulate-2**70", "simulate-2**63", "sweep", "montecarlo-last-seed", "noise_seed",
+        "measurement_seed", "assemble", "mistuned_stiffness"])
+def test_seeds_are_refused_outside_int64(call, trapped):
+    with pytest.raises(ValueError) as excinfo:  # was a raw OverflowError
+        call()
+    message = str(excinfo.value)
+    assert "seed" in message and str(2**63) in message and "PRNGKey" in message, message
+
+
+def test_the_largest_seed_is_accepted_and_draws_its_own_disk(trapped):
+    with pytest.raises(_Solved):
+        bladejax.simulate(DISK, bladejax.Crack(), seed=2**63 - 1, **TINY)
+    # All 64 bits of a seed are used: the bound is not 2**32.
+    k = [np.asarray(bladejax.mistuned_stiffness(DISK, s)) for s in (0, 2**32, 2**63 - 1)]
+    assert not np.array_equal(k[0], k[1]) and not np.array_equal(k[0], k[2])
+
+
+def test_fits_in_memory_refuses_only_beyond_the_machine():
+    assert _validate.fits_in_memory("job", 2**30, "x", memory=2**30) == 2**30
+    with pytest.raises(ValueError) as excinfo:
+        _validate.fits_in_memory("job", 2**30 + 1, "a window", memory=2**30)
+    message = str(excinfo.value)
+    assert "job would need at least 1 GiB" in message and "(a window)" in message, message
+    assert "this machine has 1 GiB" in message and "allowed" in message, message
+    memory = _validate.machine_memory()  # what the messages below name
+    assert memory is not None and memory > 2**28
+
+
+@pytest.mark.parametrize("call,says", [
+    (lambda: bladejax.simulate(DISK, bladejax.Crack(), samples_per_period=2**40),
+     "16 x 1099511627776 samples"),
+    (lambda: bladejax.simulate(bladejax.Disk(n_blades=10_000), None, samples_per_period=2**16),
+     "10000 blades"),
+    (lambda: bladejax.sweep(DISK, depths=np.linspace(1e-4, 2e-3, 10**4),
+                            locations=np.linspace(0.0, 0.09, 10**4), seeds=range(100),
+                            progress=False, **TINY), "10000000100 case(s)"),
+    (lambda: bladejax.montecarlo(DISK, depths=[1e-3], locations=[0.05], n_seeds=10**15,
+                                 progress=False, **TINY), "x 2 readings"),
+    (lambda: bladejax.sweep(DISK, depths=[1e-3], locations=[0.05], seeds=range(10**12),
+                            progress=False, **TINY), "1000000000000 entries"),
+    (lambda: bladejax.simulate(DISK, None, solver=bladejax.HarmonicBalance(
+        harmonics=10**5, samples_per_period=4 * 10**5 + 2), samples_per_period=2 * 10**5 + 2,
+        window_periods=2), "2 x 200002 samples"),
+    (lambda: bladejax.periodic_sensitivities(DISK, bladejax.Crack(), solver=bladejax.
+                                             HarmonicBalance(harmonics=10**5,
+                                                             samples_per_period=4 * 10**5 + 2)),
+     "100000 harmonics"),
+], ids=["samples_per_period", "n_blades", "sweep-grid", "montecarlo-n_seeds", "seeds-range",
+        "harmonic-balance", "periodic_sensitivities"])
+def test_sizes_that_cannot_fit_are_refused_before_allocating(call, says, trapped):
+    with pytest.raises(ValueError) as excinfo:  # was a raw MemoryError (or an allocation)
+        call()
+    message = str(excinfo.value)
+    assert "would need at least" in message and says in message, message
+    assert f"this machine has {_validate._bytes(_validate.machine_memory())}" in message, message
+
+
+def test_sizes_with_bounds_of_their_own():
+    with pytest.raises(ValueError) as excinfo:  # was accepted (a solve would allocate it)
+        bladejax.Disk(n_blades=10**12)
+    _assert_message(excinfo, "n_blades", 1e12, 2.0, 10_000)
+    assert bladejax.Disk(n_blades=10_000).n_blades == 10_000
+    with pytest.raises(ValueError, match=r"= 16000000000000000000000000000032 .* 2\*\*40"):
+        bladejax.SolveOptions(transient_periods=10**30, window_periods=2, samples_per_period=16)
+    with pytest.raises(ValueError, match=r"max_steps = 2\*\*70|max_steps = 1180591620717411303424"):
+        bladejax.SolveOptions(max_steps=2**70)
+    with pytest.raises(ValueError, match=r"n_probes = 1000000000000 .*\[1, 1000\]"):
+        bladejax.TipTiming.equally_spaced(10**12)
+
+
+# The precision decision (issue 22.7): every solving entry point refuses float32, before
+# anything is compiled, and leaves the user's setting alone. The test process has x64 on
+# (conftest.py), so this runs in a fresh interpreter with jax's default, float32.
+_FLOAT32 = r"""
+import json, time
+import jax
+import bladejax as bj
+from bladejax import _batch, _harmonic, _solve
+
+def trap(*args, **kwargs):
+    raise SystemExit("a float32 solve got past the precision check")
+
+_solve._simulate_jit = _batch._chunk_features = _harmonic._sensitivities = trap
+_harmonic._continued = trap
+disk, crack = bj.Disk(), bj.Crack(blade=0, depth=1.3e-3, location=0.065)
+calls = {
+    "simulate": lambda: bj.simulate(disk, crack, seed=0),
+    "sweep": lambda: bj.sweep(disk, depths=[1.3e-3], locations=[0.065], progress=False),
+    "montecarlo": lambda: bj.montecarlo(disk, depths=[1.3e-3], locations=[0.065], n_seeds=2,
+                                        progress=False),
+    "run_cases": lambda: bj.run_cases(disk, depths=[1.3e-3], locations=[0.065], seeds=[0],
+                                      blades=[0], options=bj.SolveOptions(), progress=False),
+    "periodic_sensitivities": lambda: bj.periodic_sensitivities(disk, crack),
+    # The system's shapes only (eval_shape traces, nothing runs or compiles).
+    "solve_periodic": lambda: bj.solve_periodic(
+        jax.eval_shape(lambda: bj.assemble(disk, crack, 0)), bj.HarmonicBalance()),
+}
+out = {"x64_before": bool(jax.config.jax_enable_x64)}
+for name, call in calls.items():
+    try:
+        call()
+        out[name] = "accepted"
+    except RuntimeError as err:
+        out[name] = str(err)
+out["x64_after"] = bool(jax.config.jax_enable_x64)
+print(json.dumps(out))
+"""
+
+
+def test_float32_solves_are_refused_at_every_entry_point():
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
+    proc = subprocess.run([sys.executable, "-c", _FLOAT32], capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out.pop("x64_before") is False and out.pop("x64_after") is False  # left alone
+    for entry, message in out.items():
+        assert message.startswith(f"{entry}: jax computes in float32"), (entry, message)
+        assert 'jax.config.update("jax_enable_x64", True)' in message, message
