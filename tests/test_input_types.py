@@ -20,8 +20,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
+import jax
+
 import bladejax as bj
-from bladejax import _batch, _disk, _solve, cli
+from bladejax import _batch, _disk, _harmonic, _solve, _warmstart, cli
 
 EXAMPLES = 6  # per field: the fields are many, and each example only builds objects
 SETTINGS = settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=True,
@@ -45,6 +47,9 @@ def no_solves():
 
         mp.setattr(_batch, "_chunk_features", trap)
         mp.setattr(_solve, "_simulate_jit", trap)
+        mp.setattr(_harmonic, "_sensitivities", trap)  # periodic_sensitivities
+        mp.setattr(_harmonic, "_continued", trap)  # solve_periodic's Newton
+        mp.setattr(_warmstart, "_end_states", trap)  # a warm sweep's references
         yield
 
 
@@ -99,6 +104,12 @@ def bad_int(low=0, high=None):
     return st.one_of(*options)
 
 
+# Seeds: [0, 2**63) (they reach jax.random.PRNGKey as int64): below, and beyond int64.
+BAD_SEED = st.one_of(bad_int(0), st.integers(min_value=2**63, max_value=2**80),
+                     st.just(np.uint64(2**63)))
+# Sizes that cannot fit in any memory (refused before anything is allocated).
+HUGE = st.integers(min_value=2**44, max_value=2**70)
+
 BAD_BOOL = st.one_of(st.integers(0, 1), st.floats(0, 1), _WORDS, st.none(), st.just([True]))
 BAD_STR = st.one_of(st.integers(), st.floats(), st.booleans(), st.none(), st.just(["rotating"]),
                     st.just("rotate"), st.just("Rotating"))
@@ -129,7 +140,7 @@ _POSITIVE = {name for name, _, zero_ok in _disk._DISK_FIELDS if not zero_ok}
 DISK_FIELDS = {name: bad_real(0.0, low_open=name in _POSITIVE) for name, _, _ in
                _disk._DISK_FIELDS}
 DISK_FIELDS.update({
-    "poisson_ratio": bad_real(0.0, high=0.5, high_open=True), "n_blades": bad_int(2),
+    "poisson_ratio": bad_real(0.0, high=0.5, high_open=True), "n_blades": bad_int(2, 10_000),
     "engine_order": bad_int(1), "spin_softening": BAD_BOOL, "crack_base": BAD_STR,
     "tenon_law": bad_law(bj.UnilateralSpring()), "gap_law": bad_law(bj.MacroslipFriction()),
     "shroud_law": bad_law(bj.CosineBreathing()), "breathing_law": bad_law(bj.JenkinsElement())})
@@ -186,14 +197,17 @@ def test_crack_refuses_invalid_values(field, data, invalid_inputs):
 
 # --- solver objects and sensors -------------------------------------------------------------
 
-OPTIONS = {"transient_periods": bad_int(0), "window_periods": bad_int(1),
-           "samples_per_period": bad_int(16), "max_steps": bad_int(1),
-           # None is each one's default
-           "rtol": bad_real(0.0, low_open=True).filter(lambda v: v is not None),
-           "atol": bad_real(0.0, low_open=True).filter(lambda v: v is not None),
-           "solver": st.one_of(_WORDS, st.integers(), st.just(bj.Disk()))}
-IMEX = {"transient_rtol": bad_real(0.0, low_open=True, high=1.0, high_open=True),
-        "newton_iterations": bad_int(1),
+OPTIONS = {"transient_periods": st.one_of(bad_int(0), HUGE),  # huge: sample times unresolved
+           "window_periods": st.one_of(bad_int(1), HUGE),
+           "samples_per_period": st.one_of(bad_int(16), HUGE), "max_steps": bad_int(1, 2**63 - 1),
+           # None is each one's default; above 0.1 (rtol) or 1e-3 (atol) no accuracy is controlled
+           "rtol": bad_real(0.0, low_open=True, high=0.1).filter(lambda v: v is not None),
+           "atol": bad_real(0.0, low_open=True, high=1e-3).filter(lambda v: v is not None),
+           "solver": st.one_of(_WORDS, st.integers(), st.just(bj.Disk()),
+                               # too many harmonics for the default 256 samples per period
+                               st.just(bj.HarmonicBalance(harmonics=200, samples_per_period=802)))}
+IMEX = {"transient_rtol": bad_real(0.0, low_open=True, high=0.1),
+        "newton_iterations": bad_int(1, 100),
         # a flag: anything but True/False (numpy bools are accepted)
         "implicit_slider": st.one_of(st.just("no"), st.just(1), st.just(0.0), st.none(),
                                      st.just([True]))}
@@ -216,10 +230,37 @@ def test_imex_refuses_invalid_values(field, data, invalid_inputs):
     _refused(lambda: bj.IMEX(**{field: value}), field, counter=invalid_inputs, group="IMEX")
 
 
+HARMONIC_BALANCE = {
+    "harmonics": bad_int(1), "max_iterations": bad_int(1, 2**31 - 1),
+    "slider_substeps": bad_int(1), "slider_periods": bad_int(2, 100),
+    # the default 10 harmonics need an even count > 40
+    "samples_per_period": st.one_of(bad_int(1), st.sampled_from([40, 41, 999])),
+    "tolerance": bad_real(0.0, low_open=True, high=1e-3),
+    "check_fraction": bad_real(0.0, low_open=True, high=1.0, high_open=True),
+    "truncation_check": BAD_BOOL,
+    "continuation": st.one_of(_WORDS, st.none(), st.just([10.0]), st.just((3.0, 10.0)),
+                              st.just((1.0,)), st.just((math.nan,)), st.just((True,)),
+                              st.just((5.0, 5.0)), st.just(tuple(range(40, 10, -1))))}
+
+
+def test_every_harmonic_balance_field_is_covered():
+    assert set(HARMONIC_BALANCE) == {f.name for f in dataclasses.fields(bj.HarmonicBalance)}
+
+
+@pytest.mark.parametrize("field", sorted(HARMONIC_BALANCE))
+@SETTINGS
+@given(data=st.data())
+def test_harmonic_balance_refuses_invalid_values(field, data, invalid_inputs):
+    value = data.draw(HARMONIC_BALANCE[field])
+    _refused(lambda: bj.HarmonicBalance(**{field: value}), f"HarmonicBalance.{field}",
+             counter=invalid_inputs, group="HarmonicBalance")
+
+
 SENSORS = {
     (bj.WhiteNoise, "std"): bad_real(0.0), (bj.WhiteNoise, "tenon_std"): bad_real(0.0).filter(
         lambda v: v is not None),
-    (bj.TipTiming, "probe_angles"): bad_batch(low=None),
+    (bj.TipTiming, "probe_angles"): st.one_of(bad_batch(low=None),
+                                              st.just(np.linspace(0.0, 6.0, 1001))),
     (bj.TipTiming, "std"): bad_real(0.0), (bj.TipTiming, "n_harmonics"): bad_int(2, 5),
 }
 
@@ -235,7 +276,7 @@ def test_sensors_refuse_invalid_values(sensor, field, data, invalid_inputs):
     _refused(lambda: sensor(**kwargs), f"{sensor.__name__}.{field}", counter=invalid_inputs,
              group="sensors")
     if sensor is bj.TipTiming and field == "n_harmonics":
-        n = data.draw(bad_int(1))
+        n = data.draw(bad_int(1, 1000))
         _refused(lambda: bj.TipTiming.equally_spaced(n), "n_probes", counter=invalid_inputs,
                  group="sensors")
 
@@ -247,29 +288,51 @@ H, L = bj.Disk().thickness, bj.Disk().length
 FOLDER = st.one_of(st.integers(), st.floats(), st.booleans(), st.just(["ckpt"]), st.just(""),
                    st.just("   "), st.just({"a": 1}))
 
-SIMULATE = {"disk": st.one_of(st.none(), _WORDS, st.just({}), st.just(bj.Crack())),
+ARRAY_DISK = bj.Disk(rpm=np.array([5000.0, 6000.0]))  # for vmap; a solve takes one disk
+SIMULATE = {"disk": st.one_of(st.none(), _WORDS, st.just({}), st.just(bj.Crack()),
+                              st.just(ARRAY_DISK)),
             "crack": st.one_of(_WORDS, st.integers(), st.just({}), st.just(bj.Disk()),
-                               st.just(bj.Crack(depth=3e-3)), st.just(bj.Crack(blade=12))),
-            "seed": bad_int(0),
+                               st.just(bj.Crack(depth=3e-3)), st.just(bj.Crack(blade=12)),
+                               st.just(bj.Crack(depth=np.array([1e-3, 2e-3])))),
+            "seed": BAD_SEED,
+            "options": st.one_of(_WORDS, st.just({}), st.just(bj.IMEX()), st.just(TINY)),
             "y0": st.one_of(_WORDS, st.just([[0.0] * 12] * 5), st.just(np.zeros((5, 11))),
                             st.just(np.full((5, 12), np.nan)), st.just(np.zeros((5, 12), complex)),
                             st.just(np.zeros((5, 12), bool))),
-            **{k: OPTIONS[k] for k in ("window_periods", "rtol", "solver")}}
+            **OPTIONS}
+# What a message may name besides the field: the object the value belongs to, or the
+# memory a size would need (the message names the sizes, e.g. "n_blades = 10000").
+ALSO = ("Crack", "IMEX", "HarmonicBalance", "Disk.", "memory", "samples_per_period")
+
+
+def _entry_kwargs(base: dict, field: str, value) -> dict:
+    """`base` and the tiny solve sizes with `field` set to `value`; `options` replaces the
+    sizes (it may not be given with them)."""
+    kwargs = dict(base) if field == "options" else dict(base, **TINY)
+    kwargs[field] = value
+    return kwargs
 
 
 @pytest.mark.parametrize("field", sorted(SIMULATE))
 @SETTINGS
 @given(data=st.data())
 def test_simulate_refuses_invalid_values(field, data, invalid_inputs):
-    kwargs = dict(disk=bj.Disk(), crack=bj.Crack(), **TINY)
-    kwargs[field] = data.draw(SIMULATE[field])
-    _refused(lambda: bj.simulate(**kwargs), field, "Crack", "IMEX", counter=invalid_inputs,
+    kwargs = _entry_kwargs(dict(disk=bj.Disk(), crack=bj.Crack()), field,
+                           data.draw(SIMULATE[field]))
+    _refused(lambda: bj.simulate(**kwargs), field, *ALSO, counter=invalid_inputs,
              group="simulate")
 
 
+BAD_SEEDS = st.one_of(bad_batch(integers=True), st.just([0, 2**63]),
+                      st.just(range(2**63 - 1, 2**63 + 1)), st.just(range(10**15)))
+DEVICES = st.one_of(st.sampled_from([0, -1, 1.5, True, 10**6, [], [0], "cpu"]), st.none().map(
+    lambda _: jax.devices() * 2))  # a device twice
 SWEEP = {"depths": bad_batch(0.0, high=H, high_open=True),
          "locations": bad_batch(0.0, high=L),
-         "seeds": bad_batch(integers=True),
+         "seeds": BAD_SEEDS, "devices": DEVICES,
+         "warm_start": st.one_of(st.integers(max_value=-1), st.floats(0, 5), st.booleans(),
+                                 _WORDS, st.just([2])),
+         "options": st.one_of(_WORDS, st.just({}), st.just(bj.IMEX()), st.just(TINY)),
          "crack_blade": st.one_of(bad_int(0), st.integers(12, 100)),
          "chunk_size": bad_int(1), "progress": BAD_BOOL, "checkpoint_dir": FOLDER,
          "recompute_stale": BAD_BOOL, "detection_factor": bad_real(0.0, low_open=True),
@@ -280,47 +343,60 @@ SWEEP = {"depths": bad_batch(0.0, high=H, high_open=True),
 @SETTINGS
 @given(data=st.data())
 def test_sweep_refuses_invalid_values(field, data, invalid_inputs):
-    kwargs = dict(depths=[1e-3], locations=[0.05], seeds=[0], progress=False, **TINY)
-    kwargs[field] = data.draw(SWEEP[field])
-    _refused(lambda: bj.sweep(bj.Disk(), **kwargs), field, "Crack", "IMEX", counter=invalid_inputs,
+    kwargs = _entry_kwargs(dict(depths=[1e-3], locations=[0.05], seeds=[0], progress=False),
+                           field, data.draw(SWEEP[field]))
+    _refused(lambda: bj.sweep(bj.Disk(), **kwargs), field, *ALSO, counter=invalid_inputs,
              group="sweep")
+
+
+def test_a_sweep_of_an_array_disk_is_refused(invalid_inputs):
+    _refused(lambda: bj.sweep(ARRAY_DISK, depths=[1e-3], locations=[0.05], progress=False,
+                              **TINY), "Disk.rpm", counter=invalid_inputs, group="sweep")
 
 
 MONTECARLO = {
     "depths": bad_batch(0.0, low_open=True, high=H, high_open=True),
-    "locations": bad_batch(0.0, high=L), "n_seeds": bad_int(2), "n_healthy": bad_int(0),
-    "base_seed": bad_int(0), "noise_seed": bad_int(0), "blade_seed": bad_int(0),
+    "locations": bad_batch(0.0, high=L), "n_seeds": st.one_of(bad_int(2), HUGE),
+    "n_healthy": st.one_of(bad_int(0), HUGE),
+    "base_seed": st.one_of(BAD_SEED, st.just(2**63 - 1)),  # its 2 seeds: the last is 2**63
+    "noise_seed": BAD_SEED, "blade_seed": BAD_SEED, "devices": DEVICES,
+    "options": st.one_of(_WORDS, st.just({}), st.just(bj.IMEX()), st.just(TINY)),
     "crack_blade": st.one_of(bad_int(0), st.integers(12, 100)), "random_blade": BAD_BOOL,
     "false_alarm_target": bad_real(0.0, low_open=True, high=1.0, high_open=True),
     "threshold": st.one_of(NOT_FINITE, _WORDS, st.booleans(), st.just([0.1, 0.2, 0.3]),
-                           st.just(["0.1"]), st.just([])),
+                           st.just(["0.1"]), st.just([]), st.floats(max_value=0.0),
+                           st.just([-0.1])),  # the 2x/1x indicator is >= 0
     "detection_factor": bad_real(0.0, low_open=True),
     "pod_link": st.one_of(_WORDS, st.integers(), st.none(), st.just(bj.ExactSensor())),
     "sensors": st.one_of(_WORDS.filter(bool), st.booleans(), st.floats(max_value=-1e-9),
                        st.just([None, None]), st.just([]), st.just({"type": "laser"}),
                        st.just(bj.TipTiming.equally_spaced(4))),
     "chunk_size": bad_int(1), "progress": BAD_BOOL, "checkpoint_dir": FOLDER,
-    "recompute_stale": BAD_BOOL, **{k: OPTIONS[k] for k in ("samples_per_period", "atol")}}
+    "recompute_stale": BAD_BOOL, **OPTIONS}
 
 
 @pytest.mark.parametrize("field", sorted(MONTECARLO))
 @SETTINGS
 @given(data=st.data())
 def test_montecarlo_refuses_invalid_values(field, data, invalid_inputs):
-    kwargs = dict(depths=[1e-3], locations=[0.05], n_seeds=2, progress=False, **TINY)
-    kwargs[field] = data.draw(MONTECARLO[field])
-    names = (field, "Crack", "sensor", "TipTiming", "WhiteNoise")
+    kwargs = _entry_kwargs(dict(depths=[1e-3], locations=[0.05], n_seeds=2, progress=False),
+                           field, data.draw(MONTECARLO[field]))
+    names = (field, *ALSO, "sensor", "TipTiming", "WhiteNoise", "seeds")
     _refused(lambda: bj.montecarlo(bj.Disk(), **kwargs), *names, counter=invalid_inputs,
              group="montecarlo")
 
 
 RUN_CASES = {"depths": bad_batch(0.0, high=H, high_open=True), "locations": bad_batch(0.0, high=L),
-             "seeds": bad_batch(integers=True), "blades": bad_batch(integers=True, high=12),
+             "seeds": BAD_SEEDS, "blades": bad_batch(integers=True, high=12),
+             "devices": DEVICES,
+             "y0": st.one_of(_WORDS, st.just([[0.0]]), st.just(np.zeros((1, 5, 11))),
+                             st.just(np.full((1, 5, 12), np.nan)),
+                             st.just(np.zeros((1, 5, 12), complex))),
              "options": st.one_of(st.none(), _WORDS, st.just({})), "chunk_size": bad_int(1),
              "progress": BAD_BOOL, "checkpoint_dir": FOLDER,
              "measurement": st.one_of(_WORDS, st.integers(), st.just(bj.Disk())),
              "measurement_seed": bad_int(0), "recompute_stale": BAD_BOOL,
-             "disk": st.one_of(st.none(), st.just(bj.Crack()))}
+             "disk": st.one_of(st.none(), st.just(bj.Crack()), st.just(ARRAY_DISK))}
 
 
 @pytest.mark.parametrize("field", sorted(RUN_CASES))
@@ -330,8 +406,43 @@ def test_run_cases_refuses_invalid_values(field, data, invalid_inputs):
     kwargs = dict(disk=bj.Disk(), depths=[1e-3], locations=[0.05], seeds=[0], blades=[0],
                   options=bj.SolveOptions(**TINY), progress=False)
     kwargs[field] = data.draw(RUN_CASES[field])
-    _refused(lambda: bj.run_cases(**kwargs), field, "Crack", counter=invalid_inputs,
+    _refused(lambda: bj.run_cases(**kwargs), field, "Crack", "Disk.", counter=invalid_inputs,
              group="run_cases")
+
+
+# The harmonic balance's own entry points. A system's shapes (eval_shape: nothing runs).
+SYSTEM = jax.eval_shape(lambda: bj.assemble(bj.Disk(), bj.Crack(), 0))
+SOLVE_PERIODIC = {"system": st.one_of(st.none(), _WORDS, st.just(bj.Disk())),
+                  "hb": st.one_of(st.none(), _WORDS, st.just(bj.IMEX()), st.just({})),
+                  "initial": st.one_of(st.just(np.zeros((2, 12, 5))), st.just(np.zeros(3)),
+                                       st.just(np.zeros((2, 11, 21))))}
+SENSITIVITIES = {"disk": SIMULATE["disk"],
+                 "crack": st.one_of(st.none(), _WORDS, st.just(bj.Crack(depth=3e-3)),
+                                    st.just(bj.Crack(depth=np.array([1e-3, 2e-3])))),
+                 "seed": BAD_SEED,
+                 "solver": st.one_of(_WORDS, st.integers(), st.just(bj.IMEX()),
+                                     st.just(bj.HarmonicBalance(harmonics=10**5,
+                                                                samples_per_period=400_002)))}
+
+
+@pytest.mark.parametrize("field", sorted(SOLVE_PERIODIC))
+@SETTINGS
+@given(data=st.data())
+def test_solve_periodic_refuses_invalid_values(field, data, invalid_inputs):
+    kwargs = dict(system=SYSTEM, hb=bj.HarmonicBalance())
+    kwargs[field] = data.draw(SOLVE_PERIODIC[field])
+    _refused(lambda: bj.solve_periodic(**kwargs), field, counter=invalid_inputs,
+             group="harmonic balance")
+
+
+@pytest.mark.parametrize("field", sorted(SENSITIVITIES))
+@SETTINGS
+@given(data=st.data())
+def test_periodic_sensitivities_refuse_invalid_values(field, data, invalid_inputs):
+    kwargs = dict(disk=bj.Disk(), crack=bj.Crack())
+    kwargs[field] = data.draw(SENSITIVITIES[field])
+    _refused(lambda: bj.periodic_sensitivities(**kwargs), field, *ALSO,
+             counter=invalid_inputs, group="harmonic balance")
 
 
 def test_batches_of_unequal_length_are_refused():
@@ -523,8 +634,8 @@ def test_toml_tables_of_the_wrong_kind_are_refused(table, value, name, tmp_path,
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"]  # nothing was created
 
 
-GROUPS = ("Disk", "laws", "Crack", "SolveOptions", "IMEX", "sensors", "simulate", "sweep",
-          "montecarlo", "run_cases", "TOML")
+GROUPS = ("Disk", "laws", "Crack", "SolveOptions", "IMEX", "HarmonicBalance", "sensors",
+          "simulate", "sweep", "montecarlo", "run_cases", "harmonic balance", "TOML")
 
 
 def test_the_count_of_invalid_inputs(invalid_inputs):

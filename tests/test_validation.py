@@ -329,16 +329,19 @@ def test_fits_in_memory_refuses_only_beyond_the_machine():
 
 @pytest.mark.parametrize("call,says", [
     (lambda: bladejax.simulate(DISK, bladejax.Crack(), samples_per_period=2**40),
-     "16 x 1099511627776 samples"),
+     "samples_per_period = 16 x 1099511627776 samples"),
     (lambda: bladejax.simulate(bladejax.Disk(n_blades=10_000), None, samples_per_period=2**16),
-     "10000 blades"),
+     "n_blades = 10000 blades"),
     (lambda: bladejax.sweep(DISK, depths=np.linspace(1e-4, 2e-3, 10**4),
                             locations=np.linspace(0.0, 0.09, 10**4), seeds=range(100),
-                            progress=False, **TINY), "10000000100 case(s)"),
+                            progress=False, **TINY),
+     "len(seeds) x (1 + len(depths) x len(locations)) = 10000000100 case(s)"),
     (lambda: bladejax.montecarlo(DISK, depths=[1e-3], locations=[0.05], n_seeds=10**15,
-                                 progress=False, **TINY), "x 2 readings"),
+                                 progress=False, **TINY),
+     "n_seeds x (1 + len(depths) x len(locations)) + n_healthy = 2000000000000000 case(s) x 2 "
+     "readings"),
     (lambda: bladejax.sweep(DISK, depths=[1e-3], locations=[0.05], seeds=range(10**12),
-                            progress=False, **TINY), "1000000000000 entries"),
+                            progress=False, **TINY), "len(seeds) = 1000000000000 entries"),
     (lambda: bladejax.simulate(DISK, None, solver=bladejax.HarmonicBalance(
         harmonics=10**5, samples_per_period=4 * 10**5 + 2), samples_per_period=2 * 10**5 + 2,
         window_periods=2), "2 x 200002 samples"),

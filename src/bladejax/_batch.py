@@ -336,7 +336,8 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     chunk_size = int(min(chunk_size, max(n, 1)))
     # Before any chunk is made: a chunk of at least MIN_WIDTH cases solved at once (its
     # windows kept for a measurement), and every case's Features on the host.
-    check_memory("run_cases", disk.n_blades, options, width=max(chunk_size, MIN_WIDTH), n_cases=n,
+    check_memory("run_cases", disk.n_blades, options, width=max(chunk_size, MIN_WIDTH),
+                 n_cases=n, cases="len(depths)",
                  windows=0 if measurement is None else max(chunk_size, MIN_WIDTH))
     if y0 is not None:  # part of the cases (and so of the fingerprint) only when given
         real("y0", y0, "m, m/s", arrays=True)

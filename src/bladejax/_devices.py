@@ -114,7 +114,8 @@ def resolve_devices(devices=None) -> tuple:
         raise ValueError(f"devices = {devices!r} is not allowed: an integer from 1 to "
                          f"{len(local)} or a non-empty sequence of jax devices.")
     if len(set(devices)) != len(devices):
-        raise ValueError(f"devices = {devices!r} lists a device twice.")
+        raise ValueError(f"devices = {devices!r} lists a device twice: allowed distinct "
+                         "devices.")
     return tuple(devices)
 
 

@@ -136,6 +136,7 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, bas
     n = n_seeds * (1 + depths.size * locations.size) + n_healthy
     width = max(min(chunk_size, n) if type(chunk_size) is int else 2, 2)
     check_memory("montecarlo", disk.n_blades, options, width=width, n_cases=n,
+                 cases="n_seeds x (1 + len(depths) x len(locations)) + n_healthy",
                  readings=2 * len(sensors), windows=width)
 
     seeds = base_seed + np.arange(n_seeds, dtype=np.int64)

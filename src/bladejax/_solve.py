@@ -180,18 +180,22 @@ def features_bytes(n_blades: int, options: SolveOptions) -> int:
 
 
 def check_memory(label: str, n_blades: int, options: SolveOptions, *, width: int,
-                 n_cases: int = 0, readings: int = 1, windows: int = 0) -> int:
+                 n_cases: int = 0, readings: int = 1, windows: int = 0,
+                 cases: str = "") -> int:
     """Refuse (ValueError, with the numbers) a job that cannot fit in this machine's memory,
     before anything of its size is allocated: `width` cases solved at once (a chunk, or the
     pair of `simulate`), the Features of `n_cases` cases × `readings` (sensors × draws) on the
     host, and `windows` more windows (M, 2, N) kept (a Result's, or a chunk's for the
-    sensors). Returns the bytes (a lower bound)."""
+    sensors). `cases` says what sets `n_cases` (e.g. "n_seeds x (1 + depths x locations)").
+    Returns the bytes (a lower bound)."""
     m = options.window_periods * options.samples_per_period
     need = (width * case_bytes(n_blades, options) + 16 * m * n_blades * windows
             + n_cases * (readings * features_bytes(n_blades, options) + 32))
-    what = (f"{width} case(s) solved at once, each of {n_blades} blades with a window of "
-            f"{options.window_periods} x {options.samples_per_period} samples"
-            + (f", and the features of {n_cases} case(s)" if n_cases else "")
+    what = (f"{width} case(s) solved at once, each of n_blades = {n_blades} blades with a "
+            f"window of window_periods x samples_per_period = {options.window_periods} x "
+            f"{options.samples_per_period} samples"
+            + (f", and the features of {cases + ' = ' if cases else ''}{n_cases} case(s)"
+               if n_cases else "")
             + (f" x {readings} readings" if n_cases and readings > 1 else ""))
     return fits_in_memory(label, need, what)
 

@@ -118,8 +118,8 @@ class HarmonicMethod(AbstractMethod):
         hb = self.solver
         if options.samples_per_period <= 2 * hb.harmonics:
             raise ValueError(f"samples_per_period = {options.samples_per_period} cannot hold "
-                             f"the {hb.harmonics} harmonics of the harmonic balance: allowed > "
-                             f"{2 * hb.harmonics}.")
+                             f"the solver's HarmonicBalance.harmonics = {hb.harmonics}: allowed "
+                             f"> 2 x harmonics = {2 * hb.harmonics}.")
 
     def settings(self):
         return _flat_fields(self.solver)

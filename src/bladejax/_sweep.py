@@ -67,7 +67,8 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
     # Before the case list is built: the chunks, every case's Features, and (warm starts) the
     # references' end states, solved all at once.
     n = seeds.size * (1 + depths.size * locations.size)
-    check_memory("sweep", disk.n_blades, options, n_cases=n, width=max(
+    check_memory("sweep", disk.n_blades, options, n_cases=n,
+                 cases="len(seeds) x (1 + len(depths) x len(locations))", width=max(
         min(chunk_size, n) if type(chunk_size) is int else MIN_WIDTH, MIN_WIDTH,
         0 if warm_start is None else seeds.size))
     layout = CaseLayout(depths=depths, locations=locations, seeds=seeds,

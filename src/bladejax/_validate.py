@@ -183,7 +183,7 @@ def real_array(label: str, value, unit: str = "-", *, low: float | None = None,
     if isinstance(value, range) and len(value) > 1:
         # A range is checked by its ends (it is monotonic) and made an array directly:
         # list(range(10**12)) would fill the memory entry by entry.
-        fits_in_memory(label, 8 * len(value), f"{len(value)} entries")
+        fits_in_memory(label, 8 * len(value), f"len({label}) = {len(value)} entries")
         real_array(label, [value[0], value[-1]], unit, low=low, high=high, low_open=low_open,
                    high_open=high_open, integers=integers, entry=entry, why=why)
         return np.arange(value.start, value.stop, value.step,
