@@ -351,7 +351,8 @@ def test_sweep_refuses_invalid_values(field, data, invalid_inputs):
 
 def test_a_sweep_of_an_array_disk_is_refused(invalid_inputs):
     _refused(lambda: bj.sweep(ARRAY_DISK, depths=[1e-3], locations=[0.05], progress=False,
-                              **TINY), "Disk.rpm", counter=invalid_inputs, group="sweep")
+                              **TINY), "sweep: Disk.rpm", counter=invalid_inputs,
+             group="sweep")
 
 
 MONTECARLO = {
