@@ -640,8 +640,8 @@ GROUPS = ("Disk", "laws", "Crack", "SolveOptions", "IMEX", "HarmonicBalance", "s
 
 
 def test_the_count_of_invalid_inputs(invalid_inputs):
-    """Runs last in this file: every group was tried, some 1100 inputs in all (the counts are
-    printed at the end of the session)."""
+    """Runs last in this file: every group was tried, some 1300 inputs in all (1318 on
+    2026-12-19; the counts are printed at the end of the session)."""
     if not all(invalid_inputs[g] for g in GROUPS):
         pytest.skip("only part of this file ran")
-    assert sum(invalid_inputs[g] for g in GROUPS) >= 1000, dict(invalid_inputs)
+    assert sum(invalid_inputs[g] for g in GROUPS) >= 1250, dict(invalid_inputs)

@@ -1,7 +1,10 @@
 """bladejax: batched simulation of cracked, mistuned bladed disks (MODEL.md).
 
-float64 is recommended for the physics (`jax.config.update("jax_enable_x64", True)` before any
-computation); the CLI and the tests turn it on, the library does not force it on importers.
+Solves need float64: turn it on with `jax.config.update("jax_enable_x64", True)` before any
+computation. Without it every solving entry point (`simulate`, `sweep`, `montecarlo`,
+`run_cases`, `solve_periodic`, `periodic_sensitivities`) raises a RuntimeError before anything
+is compiled (in float32 the standard crack's 1x is 1.3 % off, 13x the accuracy criterion).
+The library never changes the setting itself; the CLI and the tests turn it on.
 
 Importing bladejax exposes every local CPU core as a jax device and turns on a per-user
 persistent compilation cache, unless the user chose otherwise (`_devices.py`).

@@ -39,9 +39,8 @@ _DISK_FIELDS = (
 )
 
 
-#: The most blades a Disk may have. Bladed disks in service have tens to a few hundred blades
-#: (a compressor or turbine stage: 20–150); 10,000 leaves a wide margin, and refuses a typo such
-#: as 10**12 at once, before any function allocates N-long arrays (the mistuning draw would try
+#: The most blades a Disk may have. Bladed disks in service have tens to a few hundred blades;
+#: 10,000 leaves a wide margin, and refuses a typo such as 10**12 at once, before any function allocates N-long arrays (the mistuning draw would try
 #: 8 TB). What fits the machine is checked again by every solve (`_solve.check_memory`).
 MAX_BLADES = 10_000
 
@@ -59,8 +58,8 @@ class Disk(eqx.Module):
     `disk_radius` R (m); `youngs_modulus` E (Pa) [choice: 7.1e10, aluminium alloy];
     `poisson_ratio` ν (-); `density` ρ (kg/m³); `damping_ratio` ζ of the trunk (-).
 
-    **Operation:** `n_blades` N (2 … 10,000); `engine_order` E0 of the airflow force; `rpm` speed D (rev/min);
-    `force_amplitude` f0 (N).
+    **Operation:** `n_blades` N (2 … 10,000); `engine_order` E0 of the airflow force; `rpm`
+    speed D (rev/min); `force_amplitude` f0 (N).
 
     **Tenon:** `tenon_mass` m_t (kg), `tenon_damping` c_t (N·s/m), `tenon_stiffness` k_t (N/m),
     `coupling_stiffness` k_g (N/m) between tenons once their gaps close, `tenon_friction` μ_t (-),

@@ -154,7 +154,6 @@ class HarmonicBalance(eqx.Module):
                              f"allowed (0, {MAX_TOLERANCE:g}] (a residual above 0.1 % of the "
                              "force is above the accuracy criterion of the features).")
 
-
     def working_bytes(self, n_blades: int) -> int:
         """A lower bound of the bytes one Newton step of one case holds (float64; the memory
         check of every solve, before anything is allocated): at the M AFT samples the pointwise
