@@ -39,6 +39,12 @@ _DISK_FIELDS = (
 )
 
 
+#: The most blades a Disk may have. Bladed disks in service have tens to a few hundred blades;
+#: 10,000 leaves a wide margin, and refuses a typo such as 10**12 at once, before any function allocates N-long arrays (the mistuning draw would try
+#: 8 TB). What fits the machine is checked again by every solve (`_solve.check_memory`).
+MAX_BLADES = 10_000
+
+
 class Disk(eqx.Module):
     """A bladed disk: N blades, each a tenon and a blade trunk (MODEL.md §1, Table 1 defaults).
 
@@ -52,8 +58,8 @@ class Disk(eqx.Module):
     `disk_radius` R (m); `youngs_modulus` E (Pa) [choice: 7.1e10, aluminium alloy];
     `poisson_ratio` ν (-); `density` ρ (kg/m³); `damping_ratio` ζ of the trunk (-).
 
-    **Operation:** `n_blades` N; `engine_order` E0 of the airflow force; `rpm` speed D (rev/min);
-    `force_amplitude` f0 (N).
+    **Operation:** `n_blades` N (2 … 10,000); `engine_order` E0 of the airflow force; `rpm`
+    speed D (rev/min); `force_amplitude` f0 (N).
 
     **Tenon:** `tenon_mass` m_t (kg), `tenon_damping` c_t (N·s/m), `tenon_stiffness` k_t (N/m),
     `coupling_stiffness` k_g (N/m) between tenons once their gaps close, `tenon_friction` μ_t (-),
@@ -108,7 +114,8 @@ class Disk(eqx.Module):
                  arrays=True)
         real("Disk.poisson_ratio", self.poisson_ratio, "-", low=0.0, high=0.5, high_open=True,
              arrays=True)
-        integer("Disk.n_blades", self.n_blades, low=2, unit="blades")
+        integer("Disk.n_blades", self.n_blades, low=2, high=MAX_BLADES, unit="blades",
+                why="disks in service have up to a few hundred")
         integer("Disk.engine_order", self.engine_order, low=1)
         boolean("Disk.spin_softening", self.spin_softening)
         choice("Disk.crack_base", self.crack_base, ("rotating", "static"))
@@ -133,6 +140,19 @@ class Disk(eqx.Module):
     def period(self) -> float:
         """Excitation period T = 2π/ω (s)."""
         return 2 * math.pi / self.excitation_frequency
+
+
+def one_disk(entry: str, disk: Disk) -> Disk:
+    """Check that `disk` is one disk (every float field a number, none an array of several):
+    what a solve takes (`simulate`, `sweep`, `montecarlo`, `run_cases`). Arrays of values are
+    for `jax.vmap` over the mechanics functions; a solve would fail deep in its trace."""
+    for name in [f for f, _, _ in _DISK_FIELDS] + ["poisson_ratio"]:
+        value = getattr(disk, name)
+        if not is_traced(value) and np.ndim(value) != 0:
+            raise ValueError(f"{entry}: Disk.{name} = {value!r} is an array of shape "
+                             f"{np.shape(value)}: allowed one real number (a solve takes one "
+                             "disk; solve one Disk per value).")
+    return disk
 
 
 class Crack(eqx.Module):
@@ -171,4 +191,15 @@ class Crack(eqx.Module):
              arrays=True)
         integer("Crack.blade", self.blade, low=0, high=disk.n_blades, high_open=True,
                 unit=f"for a disk of {disk.n_blades} blades", arrays=True)
+        return self
+
+    def check_one(self, entry: str) -> "Crack":
+        """Check that every field is one number (not an array of cracks): what `simulate`
+        and `periodic_sensitivities` take."""
+        for name in ("blade", "depth", "location"):
+            value = getattr(self, name)
+            if not is_traced(value) and np.ndim(value) != 0:
+                raise ValueError(f"{entry}: Crack.{name} = {value!r} is an array of shape "
+                                 f"{np.shape(value)}: allowed one number (one crack; a sweep "
+                                 "takes several depths and locations).")
         return self

@@ -9,10 +9,11 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ._batch import solve_case
-from ._disk import Crack, Disk
-from ._solve import Result, SolveOptions, solve_options, zero_state
-from ._validate import instance, integer, real
+from ._batch import MIN_WIDTH, solve_case
+from ._devices import resolve_devices
+from ._disk import Crack, Disk, one_disk
+from ._solve import Result, SolveOptions, check_memory, solve_options, zero_state
+from ._validate import float64_solve, instance, real, seed as check_seed
 
 
 def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
@@ -23,7 +24,7 @@ def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     **Arguments:**
 
     - `disk`: the Disk; `crack`: a Crack or None for an intact disk.
-    - `seed`: integer seed (≥ 0) of the stiffness mistuning (MODEL.md §2).
+    - `seed`: integer seed in [0, 2**63) of the stiffness mistuning (MODEL.md §2).
     - `y0`: initial state, a real array (5, N) — rows x_t, x_b (m), v_t, v_b (m/s), w (m);
       rest if None.
     - `options`: a `SolveOptions` (None: the defaults), or its fields as keyword shortcuts
@@ -33,13 +34,22 @@ def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
       bit for bit; on another device count it agrees to the solver's tolerance.
 
     **Returns:** a `Result`. A failed solve is reported in `Result.status`, not raised.
+
+    **Raises** TypeError/ValueError for bad input (and for sizes that cannot fit in this
+    machine's memory), RuntimeError if jax is in float32 (`jax_enable_x64` off).
     """
+    float64_solve("simulate")
     instance("disk", disk, Disk, "a bladejax.Disk")
+    one_disk("simulate", disk)
     if crack is not None:
         instance("crack", crack, Crack, "a bladejax.Crack or None")
-        crack.validate(disk)
-    integer("seed", seed, low=0)
+        crack.validate(disk).check_one("simulate")
+    check_seed("seed", seed)
     options = solve_options(options, solve)
+    devices = resolve_devices(devices)
+    # Before the state at rest or any window is made: the chunk solved (MIN_WIDTH copies of
+    # the case on each device) and the Result's window.
+    check_memory("simulate", disk.n_blades, options, width=MIN_WIDTH * len(devices), windows=1)
     if y0 is not None:
         real("y0", y0, "m, m/s", arrays=True)
         y0 = np.asarray(y0, dtype=float)

@@ -10,6 +10,7 @@ import dataclasses
 
 import diffrax as dfx
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
@@ -20,7 +21,8 @@ from ._features import Features, window_features
 from ._harmonic import NOT_CONVERGED, TRUNCATED, HarmonicBalance
 from ._integrators import IMEX
 from ._solvers import method_of
-from ._validate import host_float, host_int, instance, integer, real
+from ._validate import (fits_in_memory, float64_solve, host_float, host_int, instance, integer,
+                        real, seed as check_seed)
 
 STATUS_MESSAGES = {
     0: "ok",
@@ -31,6 +33,21 @@ STATUS_MESSAGES = {
     NOT_CONVERGED: "harmonic balance: Newton did not converge",
     TRUNCATED: "harmonic balance: truncation above the accuracy criterion",
 }
+
+
+#: Upper bounds of the step controller's tolerances. The accuracy criterion of the features is
+#: 0.1 % (or 1e-5 of the blade's 1x), and the loosest window tolerance measured to meet it is
+#: rtol 3e-4 (docs/regularisation.md); at rtol 1e-2 the transient already misses it 3.6x. A
+#: relative tolerance above 10 % lets each step err by a tenth of the response itself: it no
+#: longer controls accuracy, so it is refused as a typo (2.0 for 2e-4), not run. atol (m, m/s):
+#: 1e-3 m is the standard case's whole response (its 1x is 1.4e-3 m), so above it the absolute
+#: part allows an error the size of the response.
+MAX_RTOL = 0.1
+MAX_ATOL = 1e-3
+MAX_SAMPLES = 2**40  # (transient + window periods) × samples per period, see __check_init__
+RTOL_WHY = ("a relative tolerance above 10 % controls no accuracy; the features need about "
+            "3e-4")
+ATOL_WHY = "in m and m/s; 1e-3 m is the size of the standard case's whole response"
 
 
 class SolveOptions(eqx.Module):
@@ -50,12 +67,14 @@ class SolveOptions(eqx.Module):
       synthesised from the Fourier coefficients; status 5 if Newton did not converge, 6 if
       its truncation check exceeds the accuracy criterion).
     - `rtol`, `atol`: tolerances of the adaptive step controller over the window (atol in the
-      state's units, m and m/s). None: the solver's default, 3e-4 and 3e-7 for `IMEX` (with
+      state's units, m and m/s), rtol in (0, 0.1] and atol in (0, 1e-3] (looser controls no
+      accuracy: see `MAX_RTOL`). None: the solver's default, 3e-4 and 3e-7 for `IMEX` (with
       its transient at 1e-3: the loosest measured that keep every 1x–5x amplitude of the
       standard case within 0.1 % or 1e-5 of 1x of a tight solve; docs/regularisation.md),
       1e-6 and 1e-9 for a diffrax solver (whose step is limited by
       stability, not by the tolerance).
-    - `max_steps`: step budget per case (accepted and rejected) before status 1.
+    - `max_steps`: step budget per case (accepted and rejected) before status 1, in
+      [1, 2**63) (the step counters are int64).
     """
 
     transient_periods: int = eqx.field(static=True)
@@ -88,11 +107,27 @@ class SolveOptions(eqx.Module):
 
     def __check_init__(self):
         for name, low in (("transient_periods", 0), ("window_periods", 1),
-                          ("samples_per_period", 16), ("max_steps", 1)):
+                          ("samples_per_period", 16)):
             integer(name, getattr(self, name), low=low)
-        for name in ("rtol", "atol"):
-            real(name, getattr(self, name), low=0.0, low_open=True)
-        method_of(self.solver).check()
+        integer("max_steps", self.max_steps, low=1, high=2**63, high_open=True,
+                why="the step counters are int64")
+        real("rtol", self.rtol, low=0.0, low_open=True, high=MAX_RTOL, why=RTOL_WHY)
+        real("atol", self.atol, "m, m/s", low=0.0, low_open=True, high=MAX_ATOL, why=ATOL_WHY)
+        method_of(self.solver).check(self)
+        # A window that cannot fit even for the smallest disk (2 blades) is refused here,
+        # with the numbers; each solve checks its own disk and batch again.
+        check_memory("SolveOptions (one case of a 2-blade disk)", 2, self, width=1)
+        # The window's times t = (transient_periods + j / samples_per_period)·T must stay
+        # resolved in float64: with (transient + window)·samples ≤ 2**40 a sample interval
+        # is at least 2**52 / 2**40 = 4096 ulps of t (10**30 transient periods: none).
+        samples = (self.transient_periods + self.window_periods) * self.samples_per_period
+        if samples > MAX_SAMPLES:
+            raise ValueError(
+                f"(transient_periods + window_periods) x samples_per_period = "
+                f"({self.transient_periods} + {self.window_periods}) x "
+                f"{self.samples_per_period} = {samples} is out of range: allowed at most "
+                f"2**40 = {MAX_SAMPLES} (the sample times t must stay resolved in float64: "
+                "at 2**40 one sample interval is 4096 ulps of t).")
 
     def attributes(self) -> dict:
         """The options as flat attributes (numbers and strings) for a results file."""
@@ -125,6 +160,44 @@ class SolveOptions(eqx.Module):
 
 
 SOLVE_FIELDS = tuple(f.name for f in dataclasses.fields(SolveOptions))
+
+
+def case_bytes(n_blades: int, options: SolveOptions) -> int:
+    """A lower bound of the bytes one case of a batch holds while it is solved (float64): its
+    saved window (M, 2, N) and the window's times (M), M = window_periods × samples_per_period;
+    one real FFT of the window for the features ((M/2 + 1) × N complex); the solver's own
+    arrays (`AbstractMethod.working_bytes`: the state and its stages, or the harmonic
+    balance's AFT arrays)."""
+    m = options.window_periods * options.samples_per_period
+    return (8 * (2 * m * n_blades + m) + 16 * (m // 2 + 1) * n_blades
+            + method_of(options.solver).working_bytes(n_blades, options))
+
+
+def features_bytes(n_blades: int, options: SolveOptions) -> int:
+    """Bytes of one case's Features on the host (float64 and int64): amplitudes and 1x…5x of
+    blades and tenons, the spectrum up to 6x (6·window_periods + 1 bins), three scalars."""
+    return 8 * (n_blades * (12 + 6 * options.window_periods + 1) + 3)
+
+
+def check_memory(label: str, n_blades: int, options: SolveOptions, *, width: int,
+                 n_cases: int = 0, readings: int = 1, windows: int = 0,
+                 cases: str = "") -> int:
+    """Refuse (ValueError, with the numbers) a job that cannot fit in this machine's memory,
+    before anything of its size is allocated: `width` cases solved at once (a chunk, or the
+    pair of `simulate`), the Features of `n_cases` cases × `readings` (sensors × draws) on the
+    host, and `windows` more windows (M, 2, N) kept (a Result's, or a chunk's for the
+    sensors). `cases` says what sets `n_cases` (e.g. "n_seeds x (1 + depths x locations)").
+    Returns the bytes (a lower bound)."""
+    m = options.window_periods * options.samples_per_period
+    need = (width * case_bytes(n_blades, options) + 16 * m * n_blades * windows
+            + n_cases * (readings * features_bytes(n_blades, options) + 32))
+    what = (f"{width} case(s) solved at once, each of n_blades = {n_blades} blades with a "
+            f"window of window_periods x samples_per_period = {options.window_periods} x "
+            f"{options.samples_per_period} samples"
+            + (f", and the features of {cases + ' = ' if cases else ''}{n_cases} case(s)"
+               if n_cases else "")
+            + (f" x {readings} readings" if n_cases and readings > 1 else ""))
+    return fits_in_memory(label, need, what)
 
 
 def solve_options(options: SolveOptions | None, shortcuts: dict) -> SolveOptions:
@@ -216,9 +289,12 @@ def traced_disk(disk: Disk) -> Disk:
     static parts of the assembled system (the Jenkins element's whole-number exponent selects
     a fast path when the program is traced), so a new regularisation compiles anew."""
     dtype = jnp.result_type(float)
+    # 0-d arrays too (a jnp.float32 scalar field becomes float64 like every other input).
     names = [f.name for f in dataclasses.fields(disk)
              if not f.metadata.get("static", False)
-             and isinstance(getattr(disk, f.name), (float, np.floating))]
+             and (isinstance(getattr(disk, f.name), (float, np.floating))
+                  or isinstance(getattr(disk, f.name), (np.ndarray, jax.Array))
+                  and np.ndim(getattr(disk, f.name)) == 0)]
     return eqx.tree_at(lambda d: [getattr(d, n) for n in names], disk,
                        [jnp.asarray(getattr(disk, n), dtype) for n in names])
 

@@ -31,12 +31,18 @@ class AbstractMethod(eqx.Module):
         """(rtol, atol) when the options give None."""
 
     @abc.abstractmethod
-    def check(self) -> None:
-        """Host-side checks of the solver's settings not made by the solver itself."""
+    def check(self, options) -> None:
+        """Host-side checks of the solver's settings not made by the solver itself, and of
+        the `options` (SolveOptions) against them."""
 
     @abc.abstractmethod
     def settings(self) -> dict:
         """The solver's own fields as flat `solver.<name>` attributes for a results file."""
+
+    @abc.abstractmethod
+    def working_bytes(self, n_blades: int, options) -> int:
+        """A lower bound of the bytes one case's solve holds besides its saved window (float64;
+        the memory check of `_solve.case_bytes`, before anything is allocated)."""
 
     @abc.abstractmethod
     def window(self, system, y0, ts, period: float, options):
@@ -55,6 +61,12 @@ def _flat_fields(solver) -> dict:
             for f in dataclasses.fields(solver) for v in [getattr(solver, f.name)]}
 
 
+def _stepper_bytes(n_blades: int) -> int:
+    # The state (5, N), and a 6-stage additive Runge-Kutta step's explicit and implicit stage
+    # values of it (KenCarp4; an explicit method holds as many): 13 copies of 5N float64.
+    return 13 * 5 * n_blades * 8
+
+
 def _pid(options, period):
     # dtmin ends a case whose error estimate is NaN (it would shrink the step for ever).
     return dfx.PIDController(rtol=options.rtol, atol=options.atol, dtmin=1e-9 * period,
@@ -70,13 +82,16 @@ class IMEXMethod(AbstractMethod):
         # at 1e-3) meets it at 0.36 of the allowance (5e-4: 0.83; docs/regularisation.md).
         return 3e-4, 3e-7
 
-    def check(self):
+    def check(self, options):
         # IMEX checks its numbers itself (_integrators.py); its flag is checked here, so that
         # IMEX(implicit_slider="no") cannot reach a solve as a truthy string.
         boolean("IMEX.implicit_slider", self.solver.implicit_slider)
 
     def settings(self):
         return _flat_fields(self.solver)
+
+    def working_bytes(self, n_blades, options):
+        return _stepper_bytes(n_blades)
 
     def window(self, system, y0, ts, period, options):
         out = self.solver.steady_window(system, y0, ts, rtol=options.rtol, atol=options.atol,
@@ -98,11 +113,19 @@ class HarmonicMethod(AbstractMethod):
     def default_tolerances(self):
         return 1e-6, 1e-9
 
-    def check(self):
-        pass
+    def check(self, options):
+        # Before any solve (SolveOptions.__check_init__; the window checks again).
+        hb = self.solver
+        if options.samples_per_period <= 2 * hb.harmonics:
+            raise ValueError(f"samples_per_period = {options.samples_per_period} cannot hold "
+                             f"the solver's HarmonicBalance.harmonics = {hb.harmonics}: allowed "
+                             f"> 2 x harmonics = {2 * hb.harmonics}.")
 
     def settings(self):
         return _flat_fields(self.solver)
+
+    def working_bytes(self, n_blades, options):
+        return self.solver.working_bytes(n_blades)
 
     def window(self, system, y0, ts, period, options):
         """The window synthesised from the harmonic balance solution, at the window's times
@@ -110,10 +133,7 @@ class HarmonicMethod(AbstractMethod):
         phase 2π·(j mod spp)/spp; its FFT harmonics are the solution's own as long as the
         window resolves them (spp > 2H)."""
         hb = self.solver
-        if options.samples_per_period <= 2 * hb.harmonics:
-            raise ValueError(f"samples_per_period = {options.samples_per_period} cannot hold "
-                             f"the {hb.harmonics} harmonics of the harmonic balance: allowed > "
-                             f"{2 * hb.harmonics}.")
+        self.check(options)  # SolveOptions checked it already; options built otherwise too
         spp = options.samples_per_period
         j = np.arange(options.window_periods * spp) % spp
         phases = jnp.asarray(2.0 * np.pi * j / spp, dtype=system.blade_stiffness.dtype)
@@ -131,11 +151,14 @@ class DiffraxMethod(AbstractMethod):
     def default_tolerances(self):
         return 1e-6, 1e-9
 
-    def check(self):
+    def check(self, options):
         pass
 
     def settings(self):
         return {}
+
+    def working_bytes(self, n_blades, options):
+        return _stepper_bytes(n_blades)
 
     def window(self, system, y0, ts, period, options):
         sol = dfx.diffeqsolve(
