@@ -266,3 +266,97 @@ def tip_timing_by_hand(window, period, window_periods, probes, engine_order, t_s
     samples = np.real(np.einsum("bprk,kb->bpr", np.exp(1j * psi[..., None] * k),
                                 weights[:, None] * coeffs))
     return times, samples if noise is None else samples + np.asarray(noise)
+
+
+def den_hartog_steady_state(disk, seed, blade):
+    """Exact periodic steady state of one blade of a disk whose blades are decoupled (gaps
+    open, no shroud, no crack; MODEL.md §6 with F_L = F_R = P = 0): a 2-DOF linear blade
+    (tenon + trunk) with Coulomb friction μ_t N_t sgn(ẋ_t) on the tenon, under
+    F_i = f0 cos(ωt + φ_i), φ_i = 2πE0·i/N. Den Hartog's construction for continuous slip:
+
+    - half-wave symmetry x(t + T/2) = −x(t), so the friction is a square wave of amplitude
+      μN that switches sign where ẋ_t = 0; τ is the instant it turns positive;
+    - the state is z = z_h + z_s: z_h the linear response to the harmonic force (complex
+      4×4 solve), z_s the response to the square wave, exact by matrix exponentials of the
+      first-order system ż = A z + b on each half period (`scipy.linalg.expm` of the
+      augmented matrix [[A, b], [0, 0]]), with z_s(τ + T/2) = −z_s(τ) solved exactly;
+    - τ is the root (scipy brentq) of ẋ_t(τ) = 0 where ẋ_t rises through zero.
+
+    The mass m_b = 33/140·ρWHL and damping c_b = 2ζ√(k_r m_b) are the closed forms of
+    MODEL.md §2; only the blade's mistuned trunk stiffness k_i comes from the library's
+    assembly. Raises AssertionError if the construction does not hold (the tenon would stick:
+    ẋ_t changes sign inside a half period, or the net force at a reversal does not exceed μN).
+
+    **Returns** a function `state(t)` (t in s, any shape) giving [x_t, x_b, ẋ_t, ẋ_b] (m, m/s)
+    with a leading axis of 4, and the dict `info` with `tau` (s), `limit` μN (N) and
+    `min_slip_velocity`: the smallest |ẋ_t| (m/s) at least T/100 away from a reversal.
+    """
+    import math
+
+    from scipy.linalg import expm
+    from scipy.optimize import brentq
+
+    system, omega, k_t, mass, damping = _blade_matrices(disk, seed)
+    k = float(system.blade_stiffness[blade])
+    stiffness = np.array([[k_t + k, -k], [-k, k]])
+    minv = np.linalg.inv(mass)
+    a = np.block([[np.zeros((2, 2)), np.eye(2)], [-minv @ stiffness, -minv @ damping]])
+    limit = disk.tenon_friction * disk.tenon_normal_load
+    period = 2 * math.pi / omega
+    phase = 2 * math.pi * disk.engine_order * blade / disk.n_blades
+    # z_h = Re(Z e^{i(ωt + φ)}), (iω − A) Z = [0, 0, 0, f0/m_b]
+    z_h = np.linalg.solve(1j * omega * np.eye(4) - a,
+                          np.array([0, 0, 0, disk.force_amplitude / mass[1, 1]], complex))
+    # friction −μN·s on the tenon: on the half period where s = +1, ż = A z + b
+    b = np.array([0.0, 0.0, -limit / mass[0, 0], 0.0])
+
+    aug = np.zeros((5, 5))
+    aug[:4, :4], aug[:4, 4] = a, b
+    half = expm(aug * period / 2)  # [[e^{AT/2}, ∫₀^{T/2} e^{As} ds·b], [0, 1]]
+    z0 = np.linalg.solve(np.eye(4) + half[:4, :4], -half[:4, 4])  # z_s(T/2) = −z_s(0)
+    # Inside a half period z_s(u) = e^{Au}(z0 + A⁻¹b) − A⁻¹b, evaluated for many u at once by
+    # the eigenvectors of A (4 distinct eigenvalues: two damped modes).
+    lam, vec = np.linalg.eig(a)
+    particular = np.linalg.solve(a, b)
+    modal = np.linalg.solve(vec, z0 + particular)
+
+    def flow(u):
+        return np.real(vec @ (modal[:, None] * np.exp(lam[:, None] * u))) - particular[:, None]
+
+    assert np.allclose(flow(np.array([period / 2]))[:, 0], -z0, rtol=1e-9,
+                       atol=1e-9 * np.abs(z0).max())
+
+    def harmonic(t):
+        return np.real(z_h[:, None] * np.exp(1j * (omega * np.ravel(t) + phase)))
+
+    # ẋ_t(τ) = Re(iωZ e^{i(ωτ+φ)})[2] + z_s(0)[2] = 0: a shifted cosine of τ, two roots a
+    # period; the one where the motion is consistent (checked below) is Den Hartog's τ.
+    v = lambda t: harmonic(t)[2, 0] + z0[2]  # noqa: E731
+    grid = np.linspace(0.0, period, 257)
+    values = np.array([v(t) for t in grid])
+    rising = np.nonzero((values[:-1] < 0) & (values[1:] >= 0))[0]
+    assert rising.size == 1, ("|ẋ_t| of the square wave's response exceeds the harmonic "
+                              "response's: no continuous slip")
+    tau = brentq(v, grid[rising[0]], grid[rising[0] + 1], xtol=1e-16, rtol=1e-15)
+
+    def friction_part(t):
+        u = np.mod(np.ravel(t) - tau, period)
+        first = u < period / 2
+        return np.where(first, 1.0, -1.0) * flow(np.where(first, u, u - period / 2))
+
+    def state(t):
+        t = np.asarray(t, dtype=float)
+        return (harmonic(t) + friction_part(t)).reshape((4,) + t.shape)
+
+    # No sticking: ẋ_t > 0 inside (τ, τ + T/2) and < 0 inside the other half, and at the
+    # reversal τ the net force on the tenon other than friction exceeds μN (it starts moving
+    # the other way instead of sticking).
+    u = np.linspace(0.0, period, 2001)[1:-1]
+    u = u[np.abs(u - period / 2) > 1e-9 * period]
+    vt = state(tau + u)[2]
+    assert np.all(np.where(u < period / 2, vt > 0, vt < 0)), "the tenon velocity changes sign"
+    z_tau = state(tau)
+    net = -(stiffness[0] @ z_tau[:2] + damping[0] @ z_tau[2:])  # F on the tenon but friction
+    assert net > limit, f"the tenon would stick at reversal: net force {net} <= μN = {limit}"
+    away = (np.minimum(u % (period / 2), period / 2 - u % (period / 2)) > period / 100)
+    return state, dict(tau=tau, limit=limit, min_slip_velocity=float(np.abs(vt[away]).min()))
