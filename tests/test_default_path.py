@@ -6,9 +6,12 @@ checked against references that share no code with the library's integrator.
   tenon; Den Hartog's exact continuous-slip steady state (`helpers.den_hartog_steady_state`).
 - The default cracked disk on a reduced window from rest against a tight explicit diffrax
   solve (Tsit5) of `bladejax.equations_of_motion`.
-- The harmonic balance at the default laws on a 4-blade disk: its 1x against a tight time
-  integration and its truncation check (status 6) against the rule of
+- The harmonic balance at the default laws on a 4-blade disk (slow): its 1x against a tight
+  time integration and its truncation check (status 6) against the rule of
   docs/harmonic_balance.md.
+
+The default tolerances miss the full criterion on both time-domain references (measured,
+strict xfails below, so the run fails once they pass); what holds is asserted.
 
 The accuracy allowance is the one of docs/regularisation.md and benchmarks: each harmonic 1x…5x
 within max(0.1 % of itself, 1e-5 of that blade's 1x). For saved samples the equivalent used
@@ -16,10 +19,11 @@ here: every sample of a blade within 1e-3 of that blade's 1x amplitude (a 1x off
 allowance, in amplitude or phase, moves the samples by up to that much; the small harmonics'
 tighter share of the allowance is checked on the harmonics themselves).
 
-The time-integration tests use the reduced size of tests/test_sweep.py (6 + 2 periods, 64
-samples/period) with a Crack, the default laws and default tolerances: the compiled program
-of `test_sweep.py::test_batched_equals_one_at_a_time` (disk values are traced inputs, so the
-Den Hartog disk shares it too).
+Compiled programs are shared with other default-run tests: the default solves use the size of
+tests/test_sweep.py (6 + 2 periods, 64 samples/period, a Crack, default laws and tolerances:
+`test_batched_equals_one_at_a_time`'s program), the tight Den Hartog solve the reduced size and
+tight IMEX of tests/test_regularisation.py; disk values are traced inputs, so the Den Hartog
+disk shares both.
 """
 
 import numpy as np
