@@ -220,7 +220,7 @@ def _trunk_amplitudes(coefficients, n=5):
 
 
 @pytest.mark.slow  # two harmonic balance programs (H = 10 checked, H = 5) and two tight
-# solves: ~20 min cold on 2 loaded cores (compiles 13 + 4.5 min at load 8), ~4 min warm
+# solves: 721 s at load 8 with the programs cached; their first compiles 770 s and 271 s
 def test_harmonic_balance_at_default_laws_1x_and_truncation_status():
     """4 blades, default laws, seed 0, uncracked and the key crack:
 
