@@ -119,3 +119,54 @@ def test_every_module_imports_in_a_fresh_interpreter(name):
     proc = subprocess.run([sys.executable, "-c", f"import bladejax.{name}"],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
+
+
+def _magic_status_codes(name: str, source: str | None = None) -> list[str]:
+    """Places in module `name` (or in `source`) where a status is compared with, or chosen among, integer
+    literals instead of `Status` members: `status == 0`, `status = jnp.where(c, 0, 2)`."""
+    def literal(node):
+        return (isinstance(node, ast.Constant) and type(node.value) is int) or (
+            isinstance(node, ast.UnaryOp) and literal(node.operand))
+
+    def about_status(node):
+        return any("status" in (getattr(n, "id", "") or getattr(n, "attr", "")).lower()
+                   for n in ast.walk(node) if isinstance(n, (ast.Name, ast.Attribute)))
+
+    found = []
+    source = (PACKAGE / f"{name}.py").read_text() if source is None else source
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Compare):
+            sides = [node.left, *node.comparators]
+            if any(literal(s) for s in sides) and any(about_status(s) for s in sides):
+                found.append(f"{name}.py:{node.lineno}")
+        elif isinstance(node, ast.Assign) and any(about_status(t) for t in node.targets):
+            for call in ast.walk(node.value):
+                if (isinstance(call, ast.Call) and getattr(call.func, "attr", "") == "where"
+                        and any(literal(a) for a in call.args[1:])):
+                    found.append(f"{name}.py:{call.lineno}")
+    return found
+
+
+def test_status_codes_are_named_never_magic_integers():
+    """Every module writes and reads per-case statuses through `Status` (_status.py)."""
+    assert _magic_status_codes("x", "ok = (out.status == 0)\n") == ["x.py:1"]
+    assert _magic_status_codes("x", "status = jnp.where(a, 0, jnp.where(b, 1, 3))\n") == [
+        "x.py:1", "x.py:1"]
+    assert _magic_status_codes("x", "status = jnp.where(a, Status.OK, s)\nn = x == 0\n") == []
+    found = [place for name in MODULES for place in _magic_status_codes(name)]
+    assert not found, found
+
+
+def test_the_status_codes_keep_their_values():
+    """Results files store statuses as integers: a renumbered code would misread every file
+    written before it, so the values are pinned here, and the message table follows them."""
+    import bladejax
+
+    assert {s.name: int(s) for s in bladejax.Status} == {
+        "OK": 0, "MAX_STEPS": 1, "NON_FINITE": 2, "SOLVER_FAILED": 3, "UNWRITTEN_SAMPLE": 4,
+        "NOT_CONVERGED": 5, "TRUNCATED": 6}
+    assert bladejax.STATUS_MESSAGES == {int(s): s.message for s in bladejax.Status}
+    assert bladejax.Status(2).message.startswith("non-finite")
+    # Only _status.py holds the table: no module imports _solve (or any other) to get it.
+    assert [name for name in MODULES if "STATUS_MESSAGES = " in
+            (PACKAGE / f"{name}.py").read_text()] == ["_status"]

@@ -54,8 +54,8 @@ def test_options_round_trip_and_lookup():
     options = bladejax.SolveOptions(solver=hb)
     assert bladejax.SolveOptions.from_attributes(options.attributes()) == options
     assert bladejax._solve.solver_named("HarmonicBalance") == bladejax.HarmonicBalance()
-    assert bladejax.STATUS_MESSAGES[_harmonic.NOT_CONVERGED].startswith("harmonic balance")
-    assert bladejax.STATUS_MESSAGES[_harmonic.TRUNCATED] == (
+    assert bladejax.Status.NOT_CONVERGED.message.startswith("harmonic balance")
+    assert bladejax.STATUS_MESSAGES[bladejax.Status.TRUNCATED] == (
         "harmonic balance: truncation above the accuracy criterion")
     checked = bladejax.HarmonicBalance(harmonics=9, check_fraction=0.3, truncation_check=False)
     options = bladejax.SolveOptions(solver=checked)
@@ -300,7 +300,7 @@ def test_truncation_check_flags_a_case_outside_the_criterion():
     1x): status 6, never a silent number. (The linear limit above is the case where the check
     must pass.) The estimate is recomputed here from a separate H = 1 solve."""
     system, hb, checked = _truncated_case()
-    assert int(checked.status) == _harmonic.TRUNCATED
+    assert int(checked.status) == bladejax.Status.TRUNCATED
     assert float(checked.residual) <= hb.tolerance  # converged: the check alone flags it
     assert float(checked.truncation) > 1.0
     assert bladejax.STATUS_MESSAGES[int(checked.status)].endswith("accuracy criterion")

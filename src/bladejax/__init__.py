@@ -79,12 +79,8 @@ from ._harmonic import (
     periodic_sensitivities as periodic_sensitivities,
     solve_periodic as solve_periodic,
 )
-from ._solve import (
-    STATUS_MESSAGES as STATUS_MESSAGES,
-    Result as Result,
-    SolveOptions as SolveOptions,
-    simulate as simulate,
-)
+from ._solve import Result as Result, SolveOptions as SolveOptions, simulate as simulate
+from ._status import STATUS_MESSAGES as STATUS_MESSAGES, Status as Status
 from ._batch import AbstractMeasurement as AbstractMeasurement, run_cases as run_cases
 from ._sensors import (
     AbstractSensor as AbstractSensor,

@@ -130,7 +130,7 @@ def _load(path: Path, devices: tuple):
 def _runtime_checks_as_nan():
     """Trace with equinox's runtime checks (`eqx.error_if`: diffrax's checks of the save times,
     the white-noise sensor's std ≥ 0) in their "nan" mode: a failed check makes that case's
-    numbers NaN (reported per case as non-finite, status 2) instead of a host callback that
+    numbers NaN (reported per case as `Status.NON_FINITE`) instead of a host callback that
     raises for the whole batch, which jax.export could not serialise either. Every value
     they guard is also checked on the host before any solve (`_validate.py`). equinox reads
     its mode (`EQX_ON_ERROR`) from this module global at trace time."""

@@ -58,7 +58,7 @@ class Features(eqx.Module):
 
     `amplitude`/`tenon_amplitude` (m), shape (N,); `harmonics`/`tenon_harmonics` (m), shape
     (N, 5) for 1x…5x; `spectrum` (m), shape (N, bins) single-sided up to 6x of the blades;
-    `steadiness` (-); `status` (0 ok, see `STATUS_MESSAGES`); `num_steps` accepted solver steps.
+    `steadiness` (-); `status` (a `Status` code, 0 ok); `num_steps` accepted solver steps.
     """
 
     amplitude: Float[Array, "... blades"]

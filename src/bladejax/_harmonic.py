@@ -22,7 +22,7 @@ slider's memory enters through the jvp of the march (K directions); the result i
 block-tridiagonal matrix with blocks of 2K (`_cyclic.py`). Newton with a backtracking line
 search starts from c = 0, so its first step is the linear (stuck, gaps open) solution.
 
-Every converged case is checked against a second solve with fewer harmonics (status 6 where
+Every converged case is checked against a second solve with fewer harmonics (`Status.TRUNCATED` where
 they differ by more than the accuracy criterion), and the solution is differentiable with
 respect to the system's arrays by the implicit function theorem (`_implicit`,
 `periodic_sensitivities`), with the same structured Jacobian and block solve.
@@ -39,12 +39,11 @@ from jaxtyping import Array, Float, Int
 from ._cyclic import cyclic_block_solve
 from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
+from ._status import Status
 from ._validate import instance, integer
 from ._fourier import (amplitudes, derivative, derivative_matrix, n_coefficients, product_block,
                        project, resize, synthesize)
 
-NOT_CONVERGED = 5  # status code of a case whose Newton iteration did not converge
-TRUNCATED = 6  # status code of a converged case whose truncation check exceeds the criterion
 CHECKED_HARMONICS = 5  # the features the truncation check covers: 1x … 5x of every trunk
 CONTINUATION_TOLERANCE = 1e-6  # max|R|/f0 of the smoothed solves that start the next one
 
@@ -55,7 +54,7 @@ class HarmonicBalance(eqx.Module):
     Pass it as `solver=` to `simulate`, `sweep`, `montecarlo` (or `--solver HarmonicBalance`).
     The steady window is then synthesised from the Fourier coefficients at the window's sample
     times, so its 1x…Hx harmonics are exactly those of the solution; `num_steps` reports Newton
-    iterations (residual evaluations) and status 5 (NOT_CONVERGED) a case that did not converge.
+    iterations (residual evaluations) and `Status.NOT_CONVERGED` a case that did not converge.
 
     **Arguments:**
 
@@ -73,7 +72,7 @@ class HarmonicBalance(eqx.Module):
     - `slider_substeps`: RK4 steps of the shroud slider march per AFT interval, ≥ 1.
     - `slider_periods`: periods the slider is marched (the last one is used), ≥ 2.
     - `truncation_check`: solve the case a second time with H_c = ⌊`check_fraction`·H⌋
-      harmonics (same continuation) and give it status 6 (TRUNCATED) where the two solutions'
+      harmonics (same continuation) and give it `Status.TRUNCATED` where the two solutions'
       trunk 1x…5x differ by more than the accuracy criterion max(0.1 % of itself, 1e-5 of the
       trunk's 1x) (`solve_periodic`); bool.
     - `check_fraction`: H_c / H of that check, in (0, 1).
@@ -148,8 +147,8 @@ class PeriodicSolution(eqx.Module):
     `iterations` residual evaluations (the truncation check's included); `truncation` the
     truncation check's estimate (`solve_periodic`), the worst over trunks and 1x…5x of
     |A_k(H) − A_k(H_c)| / max(10⁻³·A_k(H), 10⁻⁵·A_1(H)) (dimensionless; > 1 fails; inf if
-    the check's solve did not converge; 0 without a check); `status` 0 ok, 2 non-finite,
-    5 not converged, 6 truncation above the accuracy criterion.
+    the check's solve did not converge; 0 without a check); `status` a `Status` code: OK,
+    NON_FINITE, NOT_CONVERGED, or TRUNCATED (truncation above the accuracy criterion).
     """
 
     coefficients: Float[Array, "... 2 blades K"]
@@ -456,7 +455,7 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
     1x…5x over the accuracy criterion's allowance (`truncation_estimate`) estimates the
     truncation error of the H solution (from above while the error falls with H; validated
     against the true error in docs/harmonic_balance.md). Above 1, or if the check's solve does
-    not converge, the case gets status 6 (TRUNCATED): its numbers are not within the
+    not converge, the case gets `Status.TRUNCATED`: its numbers are not within the
     criterion, and a sweep reports it as a failed case. Its evaluations are counted in
     `iterations`; the returned coefficients are the H solution's.
 
@@ -475,7 +474,8 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
     c, top, total = _continued(fixed, c, hb, warm)
     finite = jnp.all(jnp.isfinite(c)) & jnp.isfinite(top)
     converged = top <= hb.tolerance
-    status = jnp.where(finite, jnp.where(converged, 0, NOT_CONVERGED), 2)
+    status = jnp.where(finite, jnp.where(converged, Status.OK, Status.NOT_CONVERGED),
+                       Status.NON_FINITE)
     estimate = jnp.zeros((), c.dtype)
     if hb.truncation_check:
         low = dataclasses.replace(hb, harmonics=check_harmonics(hb), truncation_check=False)
@@ -484,7 +484,7 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
         total = total + it
         estimate = jnp.where(top_low <= hb.tolerance, truncation_estimate(c, c_low), jnp.inf)
         estimate = jnp.where(jnp.isnan(estimate), jnp.inf, estimate)
-        status = jnp.where((status == 0) & ~(estimate <= 1.0), TRUNCATED, status)
+        status = jnp.where((status == Status.OK) & ~(estimate <= 1.0), Status.TRUNCATED, status)
     c = _implicit(hb)(system, c)
     return PeriodicSolution(coefficients=c, residual=top, iterations=total,
                             status=status.astype(jnp.int32), truncation=estimate)
@@ -541,7 +541,7 @@ def periodic_sensitivities(disk: Disk, crack: Crack, seed: int = 0,
     One harmonic balance solve (`solver`, default `HarmonicBalance()`) and one tangent solve
     per parameter (N + 2 of them, sharing the structured Jacobian at the root): forward-mode
     implicit differentiation of `solve_periodic`, never through the Newton loop. Check
-    `result.solution.status` (0 ok) before using any number.
+    `result.solution.status` (`Status.OK`) before using any number.
 
     **Arguments:** `disk` a Disk; `crack` a Crack (depth in [0, H) m, location in [0, L] m);
     `seed` the mistuning seed (integer ≥ 0); `solver` a HarmonicBalance or None.

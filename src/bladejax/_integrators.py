@@ -43,6 +43,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
 from ._dynamics import BladedDiskSystem, explicit_rhs, implicit_rhs, shroud_kinematics
+from ._status import Status
 from ._validate import boolean, host_bool, host_float, host_int, integer, real
 
 XT, XB, VT, VB, W = range(5)  # rows of the state (see _dynamics.STATE_ROWS)
@@ -329,7 +330,7 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
                else jnp.asarray(jnp.inf, dtype))
     window_dtmax = jnp.minimum(largest, saves_per_step * spacing)
     # A step size collapsing to round-off means a non-finite right-hand side (every trial step
-    # is rejected): stop there (status 2) instead of rejecting until max_steps.
+    # is rejected): stop there (Status.NON_FINITE) instead of rejecting until max_steps.
     dtmin = 1e-14 * jnp.maximum(jnp.abs(t_end), 1.0)
     pid = dfx.PIDController(
         rtol=rtol_w, atol=atol_w, pcoeff=pcoeff, icoeff=icoeff, safety=safety,
@@ -363,11 +364,13 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
     finite = jnp.all(jnp.isfinite(y_final)) & jnp.all(jnp.isfinite(jnp.where(
         written[:, None, None], ys, 0.0)))
     status = jnp.where(
-        ~finite | (sol.result == dfx.RESULTS.dt_min_reached), 2,
-        jnp.where(sol.result == dfx.RESULTS.successful, 0,
-                  jnp.where(sol.result == dfx.RESULTS.max_steps_reached, 1, 3)))
+        ~finite | (sol.result == dfx.RESULTS.dt_min_reached), Status.NON_FINITE,
+        jnp.where(sol.result == dfx.RESULTS.successful, Status.OK,
+                  jnp.where(sol.result == dfx.RESULTS.max_steps_reached, Status.MAX_STEPS,
+                            Status.SOLVER_FAILED)))
     # Reaching t_end with a save point unwritten is a defect, never a result.
-    status = jnp.where((status == 0) & ~jnp.all(written), 4, status)
+    status = jnp.where((status == Status.OK) & ~jnp.all(written), Status.UNWRITTEN_SAMPLE,
+                       status)
     n_steps = sol.stats["num_steps"]
     n_acc = sol.stats["num_accepted_steps"]
     return Solution(ys, y_final, n_steps, status.astype(jnp.int32), n_acc, n_steps - n_acc)
@@ -406,8 +409,8 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
 
     **Returns:** `(ys, y_final, num_steps, status)`: the state at `save_ts` (M, 5, N); the state
     at the end (5, N); the number of steps taken (accepted plus rejected, as diffrax's
-    `num_steps`); a status code, 0 success, 1 `max_steps` reached, 2 non-finite values,
-    3 another diffrax failure, 4 a save point left unwritten (a defect; those samples are NaN).
+    `num_steps`); a `Status` code: OK, MAX_STEPS, NON_FINITE, SOLVER_FAILED (another diffrax
+    failure) or UNWRITTEN_SAMPLE (a save point left unwritten, a defect; those samples are NaN).
     Save points the solve did not reach are NaN.
     """
     sol = integrate_stats(system, y0, t0, t_end, save_ts, rtol=rtol, atol=atol,
@@ -416,8 +419,8 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
 
 
 class SteadyWindow(NamedTuple):
-    """Output of `IMEX.steady_window`: states at the save times (M, rows, N), status (0 ok,
-    1 max_steps, 2 non-finite), accepted steps, attempted steps (accepted + rejected)."""
+    """Output of `IMEX.steady_window`: states at the save times (M, rows, N), `Status` code,
+    accepted steps, attempted steps (accepted + rejected)."""
 
     ys: Array
     status: Array

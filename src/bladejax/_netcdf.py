@@ -11,7 +11,7 @@ from . import _breathing, _contact
 from ._disk import Disk
 from ._features import N_HARMONICS, Features
 from ._files import atomic_write, writable_folder
-from ._solve import STATUS_MESSAGES
+from ._status import STATUS_MESSAGES
 
 LAW_FIELDS = ("tenon_law", "gap_law", "shroud_law", "breathing_law")
 LAW_CLASSES = {cls.__name__: cls for cls in (

@@ -25,6 +25,7 @@ from ._plots import plot_montecarlo
 from ._pod import AbstractPODLink, LogLogisticLink
 from ._sensors import sensor_from_dict, sensor_to_dict
 from ._solve import SolveOptions
+from ._status import Status
 from ._statistics import (
     CRITERIA,
     ROC_POINTS,
@@ -43,7 +44,7 @@ class SweepResult(eqx.Module):
     Arrays of the cracked cases have leading axes (depth, location, seed): `amplitude` (…, N),
     `harmonics` (…, N, 5) for 1x…5x, `tenon_amplitude`, `tenon_harmonics`, `spectrum` (…, N,
     bins), `steadiness`, `status`, `num_steps`. `reference` holds the same for the uncracked disk
-    of every seed (leading axis seed). Lengths in metres. Failed cases (status ≠ 0) give NaN
+    of every seed (leading axis seed). Lengths in metres. Failed cases (status ≠ `Status.OK`) give NaN
     changes; the others are unaffected.
     """
 
@@ -74,7 +75,8 @@ class SweepResult(eqx.Module):
     def ok(self) -> np.ndarray:
         """True where the cracked case and its reference both solved, shape (depth, location,
         seed)."""
-        return (np.asarray(self.cracked.status) == 0) & (np.asarray(self.reference.status) == 0)
+        return ((np.asarray(self.cracked.status) == Status.OK)
+                & (np.asarray(self.reference.status) == Status.OK))
 
     def _change(self, cracked, reference):
         return masked(np.asarray(cracked) - np.asarray(reference)[None, None], self.ok)
@@ -97,7 +99,7 @@ class SweepResult(eqx.Module):
     @property
     def reference_indicator(self) -> np.ndarray:
         """Largest 2x/1x ratio over the blades of each uncracked reference (-), shape (seed,)."""
-        ok = np.asarray(self.reference.status) == 0
+        ok = np.asarray(self.reference.status) == Status.OK
         return np.where(ok, np.asarray(detection_indicator(self.reference.harmonics)), np.nan)
 
     @property
@@ -233,10 +235,10 @@ class MonteCarloResult(eqx.Module):
 
     @property
     def n_failed(self) -> int:
-        """Cases whose solve failed (status ≠ 0), counted once over the sensors."""
-        return int((np.asarray(self.cracked.status)[0] != 0).sum()
-                   + (np.asarray(self.reference.status)[0] != 0).sum()
-                   + (np.asarray(self.healthy.status)[0] != 0).sum())
+        """Cases whose solve failed (status ≠ `Status.OK`), counted once over the sensors."""
+        return int((np.asarray(self.cracked.status)[0] != Status.OK).sum()
+                   + (np.asarray(self.reference.status)[0] != Status.OK).sum()
+                   + (np.asarray(self.healthy.status)[0] != Status.OK).sum())
 
     @property
     def threshold_quantile(self) -> float:

@@ -18,20 +18,11 @@ from jaxtyping import Array, Float, Int
 from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem, _assemble
 from ._features import Features, window_features
-from ._harmonic import NOT_CONVERGED, TRUNCATED, HarmonicBalance
+from ._harmonic import HarmonicBalance
 from ._integrators import IMEX
 from ._solvers import method_of
+from ._status import Status
 from ._validate import host_float, host_int, instance, integer, real
-
-STATUS_MESSAGES = {
-    0: "ok",
-    1: "solver reached max_steps",
-    2: "non-finite state (NaN or inf; or a step size collapsing on one)",
-    3: "solver failed (step size or other diffrax error)",
-    4: "solver left a window sample unwritten (NaN)",
-    NOT_CONVERGED: "harmonic balance: Newton did not converge",
-    TRUNCATED: "harmonic balance: truncation above the accuracy criterion",
-}
 
 
 class SolveOptions(eqx.Module):
@@ -48,15 +39,15 @@ class SolveOptions(eqx.Module):
       PID step control over the whole run).
       Or `bladejax.HarmonicBalance()`: the periodic steady state directly (issue 13;
       `transient_periods`, `rtol`, `atol`, `max_steps` and `y0` are then unused, the window is
-      synthesised from the Fourier coefficients; status 5 if Newton did not converge, 6 if
-      its truncation check exceeds the accuracy criterion).
+      synthesised from the Fourier coefficients; `Status.NOT_CONVERGED` if Newton did not
+      converge, `Status.TRUNCATED` if its truncation check exceeds the accuracy criterion).
     - `rtol`, `atol`: tolerances of the adaptive step controller over the window (atol in the
       state's units, m and m/s). None: the solver's default, 3e-4 and 3e-7 for `IMEX` (with
       its transient at 1e-3: the loosest measured that keep every 1x–5x amplitude of the
       standard case within 0.1 % or 1e-5 of 1x of a tight solve; docs/regularisation.md),
       1e-6 and 1e-9 for a diffrax solver (whose step is limited by
       stability, not by the tolerance).
-    - `max_steps`: step budget per case (accepted and rejected) before status 1.
+    - `max_steps`: step budget per case (accepted and rejected) before `Status.MAX_STEPS`.
     """
 
     transient_periods: int = eqx.field(static=True)
@@ -182,7 +173,7 @@ class Result(eqx.Module):
 
     `time` (s), shape (M,); `blade_displacement`, `tenon_displacement` (m), shape (M, N);
     `amplitude`, `harmonics` (N, 5) for 1x…5x, `tenon_amplitude`, `tenon_harmonics`,
-    `spectrum` (N, bins) up to 6x, `steadiness` (-), `status` (0 ok), `num_steps`; and the
+    `spectrum` (N, bins) up to 6x, `steadiness` (-), `status` (a `Status` code), `num_steps`; and the
     `disk`, `crack` and mistuning `seed` that produced them.
     """
 
@@ -207,7 +198,7 @@ class Result(eqx.Module):
     @property
     def message(self) -> str:
         """The solver status in words."""
-        return STATUS_MESSAGES[int(self.status)]
+        return Status(int(self.status)).message
 
 
 @eqx.filter_jit

@@ -18,6 +18,7 @@ import numpy as np
 from ._dynamics import equations_of_motion
 from ._harmonic import HarmonicBalance, periodic_window, solve_periodic
 from ._integrators import IMEX
+from ._status import Status
 from ._validate import boolean
 
 
@@ -149,8 +150,10 @@ class DiffraxMethod(AbstractMethod):
         ys = sol.ys
         finite = jnp.all(jnp.isfinite(ys))
         status = jnp.where(
-            sol.result == dfx.RESULTS.successful, jnp.where(finite, 0, 2),
-            jnp.where(sol.result == dfx.RESULTS.max_steps_reached, 1, jnp.where(finite, 3, 2)))
+            sol.result == dfx.RESULTS.successful,
+            jnp.where(finite, Status.OK, Status.NON_FINITE),
+            jnp.where(sol.result == dfx.RESULTS.max_steps_reached, Status.MAX_STEPS,
+                      jnp.where(finite, Status.SOLVER_FAILED, Status.NON_FINITE)))
         return ys, status, sol.stats["num_accepted_steps"]
 
     def end_state(self, system, y0, period, options):
@@ -160,7 +163,8 @@ class DiffraxMethod(AbstractMethod):
             dt0=period / options.samples_per_period, y0=y0, args=system,
             saveat=dfx.SaveAt(t1=True), stepsize_controller=_pid(options, period),
             max_steps=options.max_steps, throw=False)
-        return sol.ys[-1], jnp.where(sol.result == dfx.RESULTS.successful, 0, 3)
+        return sol.ys[-1], jnp.where(sol.result == dfx.RESULTS.successful, Status.OK,
+                                     Status.SOLVER_FAILED)
 
 
 _METHODS = {IMEX: IMEXMethod, HarmonicBalance: HarmonicMethod}

@@ -22,6 +22,7 @@ import dataclasses
 import numpy as np
 
 from ._pod import AbstractPODLink, LogLogisticLink, LogNormalLink, fit_pod
+from ._status import Status
 from ._study import indicator, located, masked, rate
 
 CRITERIA = ("population", "per_disk")
@@ -201,10 +202,10 @@ def statistics(*, cracked, reference, reference_repeat, healthy, blades, depths,
     """Every statistic of a study from its raw Features (leading axes: sensor, then depth,
     location, realisation / realisation / healthy)."""
     n_sensors = np.asarray(reference.status).shape[0]
-    ok = ((np.asarray(cracked.status) == 0)
-          & (np.asarray(reference.status) == 0)[:, None, None, :])
-    reference_ok = np.asarray(reference.status) == 0
-    healthy_ok = np.asarray(healthy.status) == 0
+    ok = ((np.asarray(cracked.status) == Status.OK)
+          & (np.asarray(reference.status) == Status.OK)[:, None, None, :])
+    reference_ok = np.asarray(reference.status) == Status.OK
+    healthy_ok = np.asarray(healthy.status) == Status.OK
     ind = np.where(ok, indicator(cracked.harmonics), np.nan)
     ref_ind = np.where(reference_ok, indicator(reference.harmonics), np.nan)
     repeat_ind = np.where(reference_ok, indicator(reference_repeat.harmonics), np.nan)

@@ -3,7 +3,7 @@
 
 import numpy as np
 
-from ._solve import STATUS_MESSAGES
+from ._status import Status
 from ._statistics import CRITERIA, link_name
 
 
@@ -19,13 +19,13 @@ def sweep_summary(result) -> str:
     for i, d in enumerate(result.depths):
         for j, loc in enumerate(result.locations):
             for k, s in enumerate(result.seeds):
-                st = int(status[i, j, k]) or int(ref_status[k])
+                st = Status(int(status[i, j, k]) or int(ref_status[k]))
                 mark = lambda b: f"{b:d}{'*' if b == blade else ' '}"  # noqa: E731
                 lines.append(
                     f"{d * 1e3:8.2f} {loc * 1e3:7.1f} {int(s):5d} {ind[i, j, k]:9.2e} "
                     f"{ref[k]:10.2e} {('yes' if det[i, j, k] else 'no'):>8} "
                     f"{mark(int(la[i, j, k])):>6} {mark(int(l1[i, j, k])):>5} "
-                    f"{'ok' if st == 0 else STATUS_MESSAGES[st]:<6}")
+                    f"{'ok' if st == Status.OK else st.message:<6}")
     lines.append(f"(* = the cracked blade, index {blade}; detection: 2x/1x above "
                  f"{result.detection_factor:g} x the uncracked disk's)")
     if result.warm_start is not None:

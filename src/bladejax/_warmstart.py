@@ -20,6 +20,7 @@ from ._disk import Disk
 from ._dynamics import assemble
 from ._solvers import method_of
 from ._solve import SolveOptions, zero_state
+from ._status import Status
 
 
 def _end_state(system, y0, period, options: SolveOptions):
@@ -47,7 +48,7 @@ def reference_end_states(disk: Disk, seeds, options: SolveOptions) -> np.ndarray
                                  jnp.asarray(zero_state(disk), dtype), float(disk.period),
                                  options)
     states, status = np.asarray(states)[: seeds.size], np.asarray(status)[: seeds.size]
-    ok = (status == 0) & np.all(np.isfinite(states), axis=(1, 2))
+    ok = (status == Status.OK) & np.all(np.isfinite(states), axis=(1, 2))
     return np.where(ok[:, None, None], states, zero_state(disk)[None])
 
 
