@@ -41,11 +41,15 @@ def test_validation_names_field_value_and_range():
         bladejax.HarmonicBalance(slider_periods=1)
     with pytest.raises(ValueError, match=r"continuation = \(3.0, 10.0\)"):
         bladejax.HarmonicBalance(continuation=(3.0, 10.0))
+    with pytest.raises(ValueError, match=r"continuation\[1\] = 0.5 .*\(1, inf\)"):
+        bladejax.HarmonicBalance(continuation=(10.0, 0.5))
+    with pytest.raises(TypeError, match=r"max_iterations = True .*integer in \[1, inf\)"):
+        bladejax.HarmonicBalance(max_iterations=True)
     with pytest.raises(TypeError, match=r"continuation = \[10.0\]"):
         bladejax.HarmonicBalance(continuation=[10.0])
     with pytest.raises(ValueError, match=r"check_fraction = 1.0 .*\(0, 1\)"):
         bladejax.HarmonicBalance(check_fraction=1.0)
-    with pytest.raises(TypeError, match=r"truncation_check = 'yes' .*True, False"):
+    with pytest.raises(TypeError, match=r"truncation_check = 'yes' .*True or False"):
         bladejax.HarmonicBalance(truncation_check="yes")
 
 

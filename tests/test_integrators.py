@@ -241,6 +241,18 @@ def test_bad_imex_settings_name_the_value(kwargs, message):
         bladejax.IMEX(**kwargs)
 
 
+def test_integrate_defaults_are_imex_defaults():
+    """`integrate` without options solves as `IMEX()` does (the two used to differ: 4 Newton
+    iterations and an implicit slider against IMEX's 3 and explicit)."""
+    import inspect
+
+    defaults = {name: p.default for name, p in
+                inspect.signature(integrators.integrate_stats).parameters.items()}
+    imex = bladejax.IMEX()
+    assert defaults["implicit_slider"] is imex.implicit_slider is False
+    assert defaults["newton_iterations"] == imex.newton_iterations == 3
+
+
 def test_solve_options_defaults_follow_the_solver():
     imex = bladejax.SolveOptions()
     assert isinstance(imex.solver, bladejax.IMEX) and (imex.rtol, imex.atol) == (3e-4, 3e-7)

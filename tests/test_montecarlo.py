@@ -338,12 +338,13 @@ def test_engine_order_reaches_the_sensors(monkeypatch):
                       sensors=bj.TipTiming.equally_spaced(12), progress=False, **TINY)
 
 
-def test_fingerprint_without_measurement_is_unchanged():
+def test_fingerprint_tells_measurements_and_device_counts_apart():
     cases = {"depth": np.zeros(2), "location": np.zeros(2), "seed": np.arange(2),
              "blade": np.zeros(2, np.int64)}
     options = bj.SolveOptions(**TINY)
     old = _batch._fingerprint(DISK, cases, options)
-    assert _batch._fingerprint(DISK, cases, options, None, 5) == old
+    assert _batch._fingerprint(DISK, cases, options, None, 5) == old  # exact: no seed to use
+    assert _batch._fingerprint(DISK, cases, options, n_devices=2) != old
     panel = _sensors.SensorPanel(sensors=SENSORS)
     assert _batch._fingerprint(DISK, cases, options, panel, 0) != old
     assert (_batch._fingerprint(DISK, cases, options, panel, 0)

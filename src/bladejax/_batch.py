@@ -81,7 +81,7 @@ class ExactMeasurement(_AbstractReading):
         return Features(*kept)
 
     def fingerprint_text(self, measurement_seed):
-        return ""  # the same hash as before measurements existed: old checkpoints resume
+        return "measurement=exact"  # no noise: the measurement seed changes nothing
 
 
 class AbstractMeasurement(_AbstractReading):
@@ -194,13 +194,13 @@ def _chunk_features(disk, depths, locations, seeds, blades, y0, index, seed, per
 
 def _fingerprint(disk: Disk, cases: dict, options: SolveOptions, measurement=None,
                  measurement_seed: int = 0, n_devices: int = 1) -> str:
-    """A hash of everything that determines the numbers (not of the chunk size)."""
+    """A hash of everything that determines the numbers (not of the chunk size). Nothing is
+    kept for older folders' sake: a checkpoint of other code is refused by its source hash
+    (`_checkpoint.code_identity`) before its fingerprint is compared."""
     h = hashlib.sha256()
-    if n_devices > 1:  # one device: the same hash as before multi-device runs existed
-        h.update(f"devices={n_devices}".encode())
+    h.update(f"devices={n_devices}".encode())
     h.update(repr(disk).encode())
     h.update(repr(options).encode())
-    # measurement None (ExactMeasurement): nothing, the same hash as before measurements existed
     h.update(_reading(measurement).fingerprint_text(measurement_seed).encode())
     h.update(str(jnp.result_type(float)).encode())
     for name in sorted(cases):

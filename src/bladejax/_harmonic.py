@@ -40,9 +40,9 @@ from ._cyclic import cyclic_block_solve
 from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
 from ._status import Status
-from ._validate import instance, integer
+from ._validate import boolean, instance, integer, real
 from ._fourier import (amplitudes, derivative, derivative_matrix, n_coefficients, product_block,
-                       project, resize, synthesize)
+                       project, synthesize)
 
 CHECKED_HARMONICS = 5  # the features the truncation check covers: 1x … 5x of every trunk
 CONTINUATION_TOLERANCE = 1e-6  # max|R|/f0 of the smoothed solves that start the next one
@@ -98,45 +98,23 @@ class HarmonicBalance(eqx.Module):
     def __check_init__(self):
         for name, low in (("harmonics", 1), ("max_iterations", 1), ("slider_substeps", 1),
                           ("slider_periods", 2), ("samples_per_period", 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                raise TypeError(f"HarmonicBalance.{name} = {value!r} must be an integer "
-                                f"(allowed [{low}, inf)).")
-            if value < low:
-                raise ValueError(f"HarmonicBalance.{name} = {value!r} is out of range: allowed "
-                                 f"[{low}, inf).")
-        if not isinstance(self.truncation_check, (bool, np.bool_)):
-            raise TypeError(f"HarmonicBalance.truncation_check = {self.truncation_check!r} must "
-                            "be a bool (allowed True, False).")
-        fraction = self.check_fraction
-        if isinstance(fraction, bool) or not isinstance(fraction, (float, int, np.floating,
-                                                                   np.integer)):
-            raise TypeError(f"HarmonicBalance.check_fraction = {fraction!r} must be a number "
-                            "(allowed (0, 1)).")
-        if not (np.isfinite(fraction) and 0 < fraction < 1):
-            raise ValueError(f"HarmonicBalance.check_fraction = {fraction!r} is out of range: "
-                             "allowed (0, 1).")
+            integer(f"HarmonicBalance.{name}", getattr(self, name), low=low)
+        boolean("HarmonicBalance.truncation_check", self.truncation_check)
+        real("HarmonicBalance.check_fraction", self.check_fraction, low=0.0, high=1.0,
+             low_open=True, high_open=True)
+        real("HarmonicBalance.tolerance", self.tolerance, low=0.0, high=1.0, low_open=True,
+             high_open=True)
         m, h = self.samples_per_period, self.harmonics
         if m <= 4 * h or m % 2:
             raise ValueError(f"HarmonicBalance.samples_per_period = {m!r} is out of range: "
                              f"allowed even integers > 4·harmonics = {4 * h}.")
-        steps = self.continuation
-        if not isinstance(steps, tuple) or not all(
-                isinstance(f, (float, int, np.floating, np.integer)) and not isinstance(f, bool)
-                for f in steps):
-            raise TypeError(f"HarmonicBalance.continuation = {steps!r} must be a tuple of "
-                            "numbers (allowed: each > 1, decreasing).")
-        if any(not (np.isfinite(f) and f > 1) for f in steps) or list(steps) != sorted(
-                steps, reverse=True) or len(set(steps)) != len(steps):
+        steps = instance("HarmonicBalance.continuation", self.continuation, tuple,
+                         "a tuple of numbers, each > 1, strictly decreasing")
+        for i, factor in enumerate(steps):
+            real(f"HarmonicBalance.continuation[{i}]", factor, low=1.0, low_open=True)
+        if list(steps) != sorted(steps, reverse=True) or len(set(steps)) != len(steps):
             raise ValueError(f"HarmonicBalance.continuation = {steps!r} is out of range: "
                              "allowed factors > 1, strictly decreasing.")
-        tol = self.tolerance
-        if isinstance(tol, bool) or not isinstance(tol, (float, int, np.floating, np.integer)):
-            raise TypeError(f"HarmonicBalance.tolerance = {tol!r} must be a number "
-                            "(allowed (0, 1)).")
-        if not (np.isfinite(tol) and 0 < tol < 1):
-            raise ValueError(f"HarmonicBalance.tolerance = {tol!r} is out of range: "
-                             "allowed (0, 1).")
 
 
 class PeriodicSolution(eqx.Module):
@@ -339,21 +317,15 @@ def _newton(system, c0, hb, tolerance, max_iterations):
     1/64 (to leave a plateau); on acceptance Δ is the new Newton step and α = 1, otherwise α is
     halved. It stops when max|R| ≤ tolerance·f0 or after `max_iterations` evaluations.
     """
-    n, k = c0.shape[1], c0.shape[2]
     dtype = c0.dtype
     scale = jnp.where(system.force_amplitude > 0, system.force_amplitude, 1.0)
-
-    def newton_step(res, jac):
-        rhs = -jnp.transpose(res, (1, 0, 2)).reshape(n, 2 * k)
-        step = cyclic_block_solve(jac[:, 0], jac[:, 1], jac[:, 2], rhs)
-        return jnp.transpose(step.reshape(n, 2, k), (1, 0, 2))
 
     def norms(res):
         return jnp.max(jnp.abs(res)) / scale, jnp.sqrt(jnp.mean(res**2)) / scale
 
     res0, jac0 = _residual_and_jacobian(system, c0, hb)
     top0, rms0 = norms(res0)
-    init = dict(c=c0, top=top0, rms=rms0, step=newton_step(res0, jac0),
+    init = dict(c=c0, top=top0, rms=rms0, step=_block_solve(jac0, -res0),
                 alpha=jnp.ones((), dtype), it=jnp.ones((), jnp.int32), done=top0 <= tolerance)
 
     def cond(s):
@@ -365,7 +337,7 @@ def _newton(system, c0, hb, tolerance, max_iterations):
         top, rms = norms(res)
         accept = (rms < (1.0 - 1e-4 * s["alpha"]) * s["rms"]) | (s["alpha"] <= 1.0 / 64)
         accept = accept & jnp.isfinite(rms)
-        new_step = newton_step(res, jac)
+        new_step = _block_solve(jac, -res)
         pick = lambda a, b: jnp.where(accept, a, b)  # noqa: E731
         return dict(c=pick(trial, s["c"]), top=pick(top, s["top"]), rms=pick(rms, s["rms"]),
                     step=pick(new_step, s["step"]),

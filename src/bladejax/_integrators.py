@@ -302,9 +302,14 @@ class _TwoTolerances(dfx.AbstractAdaptiveStepSizeController):
                                             error_order, controller_state)
 
 
+# The defaults of `IMEX` and of the functions below, in one place, so they cannot drift apart.
+NEWTON_ITERATIONS = 3
+IMPLICIT_SLIDER = False
+
+
 def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, atol,
-                    max_steps, dt0=None, dtmax=None, implicit_slider: bool = True,
-                    newton_iterations: int = 4, save_rows=None, saves_per_step: int = 2,
+                    max_steps, dt0=None, dtmax=None, implicit_slider: bool = IMPLICIT_SLIDER,
+                    newton_iterations: int = NEWTON_ITERATIONS, save_rows=None, saves_per_step: int = 2,
                     pcoeff: float = 0.4,
                     icoeff: float = 0.3, safety: float = 0.9, factormin: float = 0.2,
                     factormax: float = 10.0, transient_end=None, transient_rtol=None,
@@ -397,9 +402,9 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
     - `rtol`, `atol`: tolerances of the error test, RMS over all 5N components of
       err/(atol + rtol·max(|y_n|, |y_n+1|)); `atol` may be an array broadcasting to (5, N).
     - `max_steps`: most steps (accepted plus rejected) before giving up.
-    - `**options`: `implicit_slider` (True), `newton_iterations` (4), `save_rows` (rows of
-      the state to save; default all five, e.g. `(1,)` for x_b alone, which makes `ys`
-      (M, 1, N)), `saves_per_step` (2: where save points are due, a step is at most this
+    - `**options`: `implicit_slider` (False), `newton_iterations` (3) (both as `IMEX`'s),
+      `save_rows` (rows of the state to save; default all five, e.g. `(1,)` for x_b alone,
+      which makes `ys` (M, 1, N)), `saves_per_step` (2: where save points are due, a step is at most this
       many of their intervals long), `dt0` (default: diffrax's starting step), `dtmax`, and
       the PI controller's
       `pcoeff` (0.4), `icoeff` (0.3), `safety` (0.9),
@@ -454,8 +459,10 @@ class IMEX(eqx.Module):
     # Converters: numpy scalars become Python numbers (hashable static fields, one repr in
     # every checkpoint fingerprint); other types are left for __check_init__ to refuse.
     transient_rtol: float = eqx.field(default=1e-3, static=True, converter=host_float)
-    newton_iterations: int = eqx.field(default=3, static=True, converter=host_int)
-    implicit_slider: bool = eqx.field(default=False, static=True, converter=host_bool)
+    newton_iterations: int = eqx.field(default=NEWTON_ITERATIONS, static=True,
+                                       converter=host_int)
+    implicit_slider: bool = eqx.field(default=IMPLICIT_SLIDER, static=True,
+                                      converter=host_bool)
 
     def __check_init__(self):
         real("IMEX.transient_rtol", self.transient_rtol, low=0.0, high=1.0, low_open=True,

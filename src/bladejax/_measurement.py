@@ -34,9 +34,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, PRNGKeyArray
 
+from ._features import N_HARMONICS
 from ._validate import integer
-
-N_HARMONICS = 5  # 1x … 5x, as the features
 
 
 def add_white_noise(signal: Float[Array, "..."], std: ArrayLike, key: PRNGKeyArray) -> Float[Array, "..."]:

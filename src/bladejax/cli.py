@@ -51,7 +51,7 @@ def _add_solve_flags(p: argparse.ArgumentParser) -> None:
                    "name such as Tsit5 or Dopri8; or HarmonicBalance (the periodic steady "
                    "state directly, default settings)")
     g.add_argument("--rtol", type=float, help="relative tolerance over the window (default "
-                   "1e-3 with IMEX, 1e-6 with a diffrax solver)")
+                   "3e-4 with IMEX, 1e-6 with a diffrax solver)")
     g.add_argument("--chunk-size", type=int, help="cases per vmapped solve (default 64)")
     g.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
