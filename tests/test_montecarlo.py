@@ -308,9 +308,25 @@ def test_case_list_and_random_blade(monkeypatch, tmp_path):
     # the last case (1 mm, 65 mm, realisation 4) failed: left out of the rates, not fatal
     assert a.n_failed == 1 and a.n_ok[0].tolist() == [[5, 5], [5, 4]]
     assert a.located_by_amplitude[0, 1, 1, 4] == -1
-    names = sorted(p.name for p in a.plot(tmp_path))  # two locations: rates vs location too
+    # The figures leave the user's backend alone ("template" stands for a notebook's: the
+    # plots once switched any such backend to Agg) and pyplot's figure list empty.
+    import matplotlib
+    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
+
+    before = matplotlib.get_backend()
+    matplotlib.use("template")
+    try:
+        names = sorted(p.name for p in a.plot(tmp_path))  # two locations: rates vs location
+        figures = a.figures()
+        assert matplotlib.get_backend() == "template" and plt.get_fignums() == []
+    finally:
+        matplotlib.use(before)
     assert names == ["montecarlo_pod.png", "montecarlo_rates_depth.png",
                      "montecarlo_rates_location.png", "montecarlo_roc.png"]
+    assert all((tmp_path / n).stat().st_size > 10_000 for n in names)
+    assert sorted(figures) == ["pod", "rates_depth", "rates_location", "roc"]
+    assert all(isinstance(f, Figure) for f in figures.values())
 
 
 def test_engine_order_reaches_the_sensors(monkeypatch):

@@ -1,47 +1,53 @@
-"""Figures (matplotlib, saved as PNG): the paper's kinds from a SweepResult, and the POD, rate
-and ROC curves of a MonteCarloResult.
+"""Figures (matplotlib): the paper's kinds from a SweepResult, and the POD, rate and ROC curves
+of a MonteCarloResult; `plot_sweep` / `plot_montecarlo` save them as PNG files.
+
+Every figure is a `matplotlib.figure.Figure` made directly, never through pyplot: no backend
+is chosen or switched (a notebook keeps its own), no figure is registered in pyplot's global
+list (nothing to close), and PNG files are written by the Agg canvas that `savefig` picks for
+the format, on servers and in CI alike.
 
 Blades are labelled 1 … N on the figures, as in the paper; in code they are 0 … N−1.
 """
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._statistics import CRITERIA
 from ._summary import mm
 
-
-def _pyplot():
-    import matplotlib
-
-    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo"):
-        matplotlib.use("Agg")  # files, not windows: works on servers and in CI
-    import matplotlib.pyplot as plt
-
-    return plt
+if TYPE_CHECKING:  # matplotlib is imported on the first figure, not with bladejax
+    from matplotlib.figure import Figure
 
 
-def _save(fig, path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    _pyplot().close(fig)
-    return path
+def _figure(**kwargs) -> "Figure":
+    from matplotlib.figure import Figure
+
+    return Figure(**kwargs)
 
 
-def plot_spectra(result, path: str | os.PathLike, *, depth_index: int = -1,
-                 location_index: int = -1, seed_index: int = 0) -> Path:
-    """Spectra of every blade trunk without and with the crack (paper Fig 16–17), one PNG."""
-    plt = _pyplot()
+def _save(figures: dict, folder, prefix: str = "") -> list[Path]:
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in figures.items():
+        paths.append(folder / f"{prefix}{name}.png")
+        fig.savefig(paths[-1], dpi=120, bbox_inches="tight")
+    return paths
+
+
+def spectra_figure(result, *, depth_index: int = -1, location_index: int = -1,
+                   seed_index: int = 0) -> "Figure":
+    """Spectra of every blade trunk without and with the crack (paper Fig 16–17)."""
     idx = (depth_index, location_index, seed_index)
     n = result.disk.n_blades
     orders = np.arange(np.asarray(result.spectrum).shape[-1]) / result.options.window_periods
     cols = 4
     rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.2 * rows), sharex=True,
-                             squeeze=False)
+    fig = _figure(figsize=(3.2 * cols, 2.2 * rows))
+    axes = fig.subplots(rows, cols, sharex=True, squeeze=False)
     ref = np.asarray(result.reference.spectrum)[seed_index]
     cracked = np.asarray(result.spectrum)[idx]
     for b in range(n):
@@ -63,13 +69,12 @@ def plot_spectra(result, path: str | os.PathLike, *, depth_index: int = -1,
     loc = result.locations[idx[1]] * 1e3
     fig.suptitle(f"Blade trunk spectra, crack a = {d:.2f} mm at l_c = {loc:.0f} mm from the tip, "
                  f"seed {int(result.seeds[seed_index])}")
-    return _save(fig, path)
+    return fig
 
 
-def plot_amplitudes(result, path: str | os.PathLike, *, depth_index: int = -1,
-                    location_index: int = -1, seed_index: int = 0) -> Path:
+def amplitudes_figure(result, *, depth_index: int = -1, location_index: int = -1,
+                      seed_index: int = 0) -> "Figure":
     """Bars per blade: amplitude without/with crack and its change (paper Fig 13–15)."""
-    plt = _pyplot()
     idx = (depth_index, location_index, seed_index)
     n = result.disk.n_blades
     blades = np.arange(1, n + 1)
@@ -77,7 +82,8 @@ def plot_amplitudes(result, path: str | os.PathLike, *, depth_index: int = -1,
     cracked = np.asarray(result.amplitude)[idx] * 1e3
     delta = result.delta_amplitude[idx] * 1e3
     d1x = result.delta_harmonics[idx][:, 0] * 1e3
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.6))
+    fig = _figure(figsize=(11, 3.6))
+    ax1, ax2 = fig.subplots(1, 2)
     ax1.bar(blades - 0.2, ref, 0.4, label="no crack")
     ax1.bar(blades + 0.2, cracked, 0.4, label="breathing crack")
     shown = np.concatenate([ref, cracked])
@@ -100,18 +106,16 @@ def plot_amplitudes(result, path: str | os.PathLike, *, depth_index: int = -1,
     loc = result.locations[idx[1]] * 1e3
     fig.suptitle(f"Crack in blade {result.crack_blade + 1}: a = {d:.2f} mm, l_c = {loc:.0f} mm, "
                  f"seed {int(result.seeds[seed_index])} (red: cracked blade)")
-    return _save(fig, path)
+    return fig
 
 
-def plot_feature_curves(result, path: str | os.PathLike, *, along: str = "depth",
-                        index: int = -1, seed_index: int = 0,
-                        feature: str = "delta_amplitude") -> Path:
+def feature_curves_figure(result, *, along: str = "depth", index: int = -1,
+                          seed_index: int = 0, feature: str = "delta_amplitude") -> "Figure":
     """A feature of every blade against crack depth or location (paper Fig 12, 14, 15, 18–20).
 
     `along` is "depth" (at location `index`) or "location" (at depth `index`); `feature` one of
     "amplitude", "delta_amplitude", "harmonic1".."harmonic5", "delta_harmonic1".."5".
     """
-    plt = _pyplot()
     if along not in ("depth", "location"):
         raise ValueError(f"along = {along!r}: allowed 'depth' or 'location'.")
     values, label = _feature_values(result, feature)
@@ -122,7 +126,8 @@ def plot_feature_curves(result, path: str | os.PathLike, *, along: str = "depth"
     else:
         x, y = result.locations * 1e3, values[index]
         xlabel = f"crack distance from tip l_c (mm), a = {result.depths[index] * 1e3:.2f} mm"
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+    fig = _figure(figsize=(6.5, 4))
+    ax = fig.subplots()
     for b in range(result.disk.n_blades):
         cracked = b == result.crack_blade
         ax.plot(x, y[:, b] * 1e3, "o-" if cracked else ".-", lw=2.2 if cracked else 0.8,
@@ -131,7 +136,7 @@ def plot_feature_curves(result, path: str | os.PathLike, *, along: str = "depth"
     ax.set_ylabel(label + " (mm)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=6, ncol=3)
-    return _save(fig, path)
+    return fig
 
 
 def _feature_values(result, feature: str):
@@ -149,35 +154,46 @@ def _feature_values(result, feature: str):
                      "delta_harmonic1..5.")
 
 
-def plot_sweep(result, folder: str | os.PathLike) -> list[Path]:
-    """The standard set of figures of a sweep, as PNG files in `folder`."""
-    folder = Path(folder)
-    paths = [plot_spectra(result, folder / "spectra.png"),
-             plot_amplitudes(result, folder / "amplitudes.png")]
+def sweep_figures(result) -> dict[str, "Figure"]:
+    """The standard figures of a sweep, by name: "spectra", "amplitudes" and, along each axis
+    with several values, "<feature>_vs_<depth|location>"."""
+    figures = {"spectra": spectra_figure(result), "amplitudes": amplitudes_figure(result)}
     for along, size in (("depth", result.depths.size), ("location", result.locations.size)):
         if size > 1:
             for feature in ("amplitude", "delta_amplitude", "delta_harmonic1", "delta_harmonic2"):
-                paths.append(plot_feature_curves(result, folder / f"{feature}_vs_{along}.png",
-                                                 along=along, feature=feature))
-    return paths
+                figures[f"{feature}_vs_{along}"] = feature_curves_figure(
+                    result, along=along, feature=feature)
+    return figures
+
+
+def plot_sweep(result, folder: str | os.PathLike) -> list[Path]:
+    """The standard set of figures of a sweep (`sweep_figures`), as PNG files in `folder`."""
+    return _save(sweep_figures(result), folder)
 
 
 def plot_montecarlo(res, folder: str | os.PathLike, *,
                     prefix: str = "montecarlo_") -> list[Path]:
-    """PNG figures: POD curves with the 95% lower band and the hit rates; detection and
-    localisation rates vs depth (and vs location if several); ROC curves of the 2x indicator."""
-    plt = _pyplot()
-    folder = Path(folder)
-    paths = []
+    """The figures of a study (`montecarlo_figures`), as PNG files `<prefix><name>.png`."""
+    return _save(montecarlo_figures(res), folder, prefix)
+
+
+def montecarlo_figures(res) -> dict[str, "Figure"]:
+    """The figures of a study, by name: "pod" (POD curves with the 95% lower band and the hit
+    rates), "rates_depth" (detection and localisation rates vs depth), "rates_location" (vs
+    location, if several) and "roc" (ROC curves of the 2x indicator)."""
+    figures = {}
     order = np.argsort(np.asarray(res.depths))  # curves by depth, whatever the input order
     depths_mm = np.asarray(res.depths)[order] * 1e3
     locs = np.asarray(res.locations)
     n_s = len(res.sensors)
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    from matplotlib import colormaps, rcParams
+
+    colors = rcParams["axes.prop_cycle"].by_key()["color"]
     fits = res.pod_fits()
 
     # POD curves
-    fig, axes = plt.subplots(1, len(CRITERIA), figsize=(5.2 * len(CRITERIA), 3.8), squeeze=False)
+    fig = figures["pod"] = _figure(figsize=(5.2 * len(CRITERIA), 3.8))
+    axes = fig.subplots(1, len(CRITERIA), squeeze=False)
     a_grid = np.geomspace(depths_mm.min() * 0.5, min(depths_mm.max() * 1.5,
                                                      res.disk.thickness * 1e3 * 0.99), 200) * 1e-3
     for c_i, c in enumerate(CRITERIA):
@@ -207,14 +223,14 @@ def plot_montecarlo(res, folder: str | os.PathLike, *,
                      fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="lower right")
-    paths.append(_save(fig, folder / f"{prefix}pod.png"))
 
     # rates vs depth (and location)
     rates = (("detection (population)", res.detection_rate),
              ("detection (per disk)", res.detection_rate_per_disk),
              ("located by amplitude", res.localisation_rate_amplitude),
              ("located by 1x", res.localisation_rate_1x))
-    fig, axes = plt.subplots(1, n_s, figsize=(4.6 * n_s, 3.6), squeeze=False, sharey=True)
+    fig = figures["rates_depth"] = _figure(figsize=(4.6 * n_s, 3.6))
+    axes = fig.subplots(1, n_s, squeeze=False, sharey=True)
     for s in range(n_s):
         ax = axes[0, s]
         for k, (name, arr) in enumerate(rates):
@@ -228,9 +244,9 @@ def plot_montecarlo(res, folder: str | os.PathLike, *,
         ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("rate over realisations")
     axes[0, 0].legend(fontsize=7)
-    paths.append(_save(fig, folder / f"{prefix}rates_depth.png"))
     if locs.size > 1:
-        fig, axes = plt.subplots(1, n_s, figsize=(4.6 * n_s, 3.6), squeeze=False, sharey=True)
+        fig = figures["rates_location"] = _figure(figsize=(4.6 * n_s, 3.6))
+        axes = fig.subplots(1, n_s, squeeze=False, sharey=True)
         for s in range(n_s):
             ax = axes[0, s]
             for k, (name, arr) in enumerate(rates):
@@ -244,12 +260,12 @@ def plot_montecarlo(res, folder: str | os.PathLike, *,
             ax.grid(alpha=0.3)
         axes[0, 0].set_ylabel("rate over realisations")
         axes[0, 0].legend(fontsize=7)
-        paths.append(_save(fig, folder / f"{prefix}rates_location.png"))
 
     # ROC
     roc = res.roc()
-    fig, axes = plt.subplots(1, n_s, figsize=(4.0 * n_s, 3.8), squeeze=False)
-    cmap = plt.get_cmap("viridis")
+    fig = figures["roc"] = _figure(figsize=(4.0 * n_s, 3.8))
+    axes = fig.subplots(1, n_s, squeeze=False)
+    cmap = colormaps["viridis"]
     for s in range(n_s):
         ax = axes[0, s]
         for j in range(locs.size):
@@ -267,5 +283,4 @@ def plot_montecarlo(res, folder: str | os.PathLike, *,
         ax.set_title(f"ROC of the 2x indicator, {res.sensor_labels[s]}", fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6, loc="lower right")
-    paths.append(_save(fig, folder / f"{prefix}roc.png"))
-    return paths
+    return figures

@@ -21,7 +21,7 @@ from ._netcdf import (
     open_dataset,
     save_dataset,
 )
-from ._plots import plot_montecarlo
+from ._plots import montecarlo_figures, plot_montecarlo, sweep_figures
 from ._pod import AbstractPODLink, LogLogisticLink
 from ._sensors import sensor_from_dict, sensor_to_dict
 from ._solve import SolveOptions
@@ -128,6 +128,11 @@ class SweepResult(eqx.Module):
     def summary(self) -> str:
         """A plain-text table: per case, crack detected? blade located (amplitude, 1x)?"""
         return sweep_summary(self)
+
+    def figures(self) -> dict:
+        """The standard figures (`matplotlib.figure.Figure`, by name: "spectra", "amplitudes",
+        feature curves along each swept axis); made without pyplot, the backend untouched."""
+        return sweep_figures(self)
 
 
 
@@ -280,8 +285,14 @@ class MonteCarloResult(eqx.Module):
         """A plain-text table: rates per sensor, location and depth; false alarms; POD."""
         return montecarlo_summary(self)
 
+    def figures(self) -> dict:
+        """POD curves, rates vs depth (and location), ROC curves: `matplotlib.figure.Figure`s by
+        name ("pod", "rates_depth", "rates_location", "roc"), made without pyplot, so the
+        backend (a notebook's, say) is left alone."""
+        return montecarlo_figures(self)
+
     def plot(self, folder: str | os.PathLike) -> list[Path]:
-        """POD curves, rates vs depth (and location), ROC curves as PNG files in `folder`."""
+        """The `figures` as PNG files `montecarlo_<name>.png` in `folder`."""
         return plot_montecarlo(self, folder)
 
 
