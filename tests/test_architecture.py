@@ -121,6 +121,30 @@ def test_every_module_imports_in_a_fresh_interpreter(name):
     assert proc.returncode == 0, proc.stderr
 
 
+def _private_imports(name: str) -> list[str]:
+    """The private modules of jax, equinox or diffrax (a dotted part starting with "_") that
+    module `name` imports anywhere in its body."""
+    found = []
+    for node in ast.walk(ast.parse((PACKAGE / f"{name}.py").read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level == 0:
+            paths = [f"{node.module}.{a.name}" for a in node.names]
+        elif isinstance(node, ast.Import):
+            paths = [a.name for a in node.names]
+        else:
+            continue
+        found += [p for p in paths if p.split(".")[0] in ("jax", "jaxlib", "equinox", "diffrax")
+                  and any(part.startswith("_") for part in p.split(".")[1:])]
+    return found
+
+
+def test_no_private_jax_or_equinox_internals():
+    """Public configuration only (issue 23): the one exception is equinox's runtime-check mode
+    while a chunk program is traced for export, which has no public switch
+    (`_exported._runtime_checks_as_nan` says why)."""
+    found = {name: p for name in MODULES if (p := _private_imports(name))}
+    assert found == {"_exported": ["equinox._errors"]}, found
+
+
 def _magic_status_codes(name: str, source: str | None = None) -> list[str]:
     """Places in module `name` (or in `source`) where a status is compared with, or chosen among, integer
     literals instead of `Status` members: `status == 0`, `status = jnp.where(c, 0, 2)`."""

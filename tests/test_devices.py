@@ -62,7 +62,8 @@ def test_import_gives_one_device_per_core_unless_the_user_chose():
     script = "import jax, bladejax; print(len(jax.local_devices()))"
     environ = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     for env, expected in (({}, CORES),
-                          ({"XLA_FLAGS": "--xla_force_host_platform_device_count=3"}, 3)):
+                          ({"XLA_FLAGS": "--xla_force_host_platform_device_count=3"}, 3),
+                          ({"BLADEJAX_NO_HOST_DEVICES": "1"}, 1)):  # the documented opt-out
         proc = subprocess.run([sys.executable, "-c", script], env={**environ, **env},
                               capture_output=True, text=True, timeout=300)
         assert proc.returncode == 0, proc.stderr

@@ -4,7 +4,9 @@ float64 is recommended for the physics (`jax.config.update("jax_enable_x64", Tru
 computation); the CLI and the tests turn it on, the library does not force it on importers.
 
 Importing bladejax exposes every local CPU core as a jax device and turns on a per-user
-persistent compilation cache, unless the user chose otherwise (`_devices.py`).
+persistent compilation cache, through jax's public configuration, unless the user chose
+otherwise: their own device count or cache folder is kept, and `BLADEJAX_NO_HOST_DEVICES=1` /
+`BLADEJAX_NO_COMPILE_CACHE=1` (or `compilation_cache(False)`) turn each off (`_devices.py`).
 """
 
 # --- scale hook: before anything can start jax's backend (_devices.py) ---

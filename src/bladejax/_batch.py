@@ -253,10 +253,14 @@ def _save_chunk(path: Path, piece: Features) -> None:
 
 def _chunk_task(disk, chunk, options, measurement, measurement_seed, n_devices, x64, path):
     """One chunk on a Dask worker: the same solve as in process, on `n_devices` of its local
-    devices; writes the chunk's checkpoint (if `path`) before returning it."""
-    jax.config.update("jax_enable_x64", x64)  # a worker process starts with jax's default
-    piece = solve_chunk(disk, chunk, options, measurement, measurement_seed,
-                        resolve_devices(n_devices))
+    devices; writes the chunk's checkpoint (if `path`) before returning it.
+
+    `x64` is the client's `jax_enable_x64` (a worker process starts with jax's default,
+    float32): the chunk is solved inside `jax.enable_x64(x64)`, jax's public scoped setting,
+    so the worker's own global configuration is left as it was, for this and any other task."""
+    with jax.enable_x64(x64):
+        piece = solve_chunk(disk, chunk, options, measurement, measurement_seed,
+                            resolve_devices(n_devices))
     if path is not None:
         _save_chunk(Path(path), piece)
     return piece

@@ -1,16 +1,21 @@
 """Where a study runs: the local devices its chunks are split over, and the compiled-program
 cache that lets a new process skip compiling.
 
-Both defaults are set once, when `bladejax` is imported (`configure_on_import`):
+Both defaults are set once, when `bladejax` is imported (`configure_on_import`, the one place
+that changes jax's configuration on import), through jax's public configuration only, and
+each can be turned off:
 
 - **Every core.** XLA's CPU backend is one device by default, and a vmapped batch on one device
-  runs on one core. If jax's backend has not started yet and the user has not chosen a count
-  (`--xla_force_host_platform_device_count` in XLA_FLAGS, or `jax_num_cpu_devices`), the CPU
-  backend is given one device per core this process may use (`os.sched_getaffinity`), and
-  `run_cases` splits every chunk over them. If the backend had already started, the device
-  count cannot change any more; the first study that uses the default then warns, once, with
-  how many devices it runs on and how to get more. `devices=` on `run_cases`, `sweep`,
-  `montecarlo` overrides (a count of local devices, or the devices themselves).
+  runs on one core. If the user has not chosen a count (`--xla_force_host_platform_device_count`
+  in XLA_FLAGS, or `jax.config.update("jax_num_cpu_devices", n)` before importing bladejax)
+  and has not turned this off (`BLADEJAX_NO_HOST_DEVICES=1`), the CPU backend is given one
+  device per core this process may use (`os.sched_getaffinity`) by
+  `jax.config.update("jax_num_cpu_devices", cores)`, and `run_cases` splits every chunk over
+  them. jax refuses that update once its backend has started (the count cannot change any
+  more); bladejax then leaves the count as it is, and the first study that uses the default
+  warns, once, with how many devices it runs on and how to get more. `devices=` on
+  `run_cases`, `sweep`, `montecarlo` overrides (a count of local devices, or the devices
+  themselves).
 - **Compile once per machine.** jax's persistent compilation cache, in a per-user folder
   (`platformdirs.user_cache_dir("bladejax")/jax`). A user's own `JAX_COMPILATION_CACHE_DIR`
   (or `jax_compilation_cache_dir`) is left alone; `BLADEJAX_NO_COMPILE_CACHE=1` or
@@ -30,6 +35,7 @@ import jax
 
 
 NO_CACHE_ENV = "BLADEJAX_NO_COMPILE_CACHE"
+NO_HOST_DEVICES_ENV = "BLADEJAX_NO_HOST_DEVICES"
 _COUNT_FLAG = "xla_force_host_platform_device_count"
 
 # Set by configure_on_import: did bladejax choose the CPU device count of this process?
@@ -43,10 +49,9 @@ def local_cores() -> int:
     return os.cpu_count() or 1
 
 
-def _backend_started() -> bool:
-    from jax._src import xla_bridge  # no public query; jax's own config validators use it
-
-    return xla_bridge.backends_are_initialized()
+def env_flag(name: str) -> bool:
+    """Whether the environment variable `name` is set to something other than "", 0, false, no."""
+    return os.environ.get(name, "").strip().lower() not in ("", "0", "false", "no")
 
 
 def _user_chose_count() -> bool:
@@ -54,21 +59,32 @@ def _user_chose_count() -> bool:
             or jax.config.jax_num_cpu_devices >= 0)
 
 
+def set_cpu_device_count(n: int) -> bool:
+    """`jax.config.update("jax_num_cpu_devices", n)` if jax's backend has not started; False
+    (nothing changed) if it has. jax has no public query of whether it started, but it
+    refuses this update once it has (RuntimeError), before changing anything."""
+    try:
+        jax.config.update("jax_num_cpu_devices", int(n))
+    except RuntimeError:
+        return False
+    return True
+
+
 def expose_host_cores() -> bool:
-    """Give jax's CPU backend one device per local core, if it has not started and the user has
-    not chosen a count. Returns whether it did."""
+    """Give jax's CPU backend one device per local core, if it has not started, the user has
+    not chosen a count and `BLADEJAX_NO_HOST_DEVICES` is not set. Returns whether it did."""
     cores = local_cores()
-    if cores > 1 and not _user_chose_count() and not _backend_started():
+    if cores > 1 and not env_flag(NO_HOST_DEVICES_ENV) and not _user_chose_count():
         # The config, not XLA_FLAGS: it does not leak into child processes (Dask workers set
         # their own count) and jax rejects it once the backend runs, so it never half-applies.
-        jax.config.update("jax_num_cpu_devices", cores)
-        _state["exposed"] = True
+        _state["exposed"] = set_cpu_device_count(cores)
     return _state["exposed"]
 
 
 def _warn_if_cores_unused(n_devices: int) -> None:
     """Once per process: the default runs on fewer CPU devices than cores, and why."""
-    if _state["warned"] or _state["exposed"] or _user_chose_count():
+    if (_state["warned"] or _state["exposed"] or _user_chose_count()
+            or env_flag(NO_HOST_DEVICES_ENV)):
         return
     cores = local_cores()
     if jax.default_backend() != "cpu" or n_devices >= cores:
@@ -151,7 +167,7 @@ def compilation_cache(enabled: bool = True, path: str | os.PathLike | None = Non
 
 
 def _default_compilation_cache() -> None:
-    if os.environ.get(NO_CACHE_ENV, "").strip().lower() not in ("", "0", "false", "no"):
+    if env_flag(NO_CACHE_ENV):
         return
     if jax.config.jax_compilation_cache_dir:  # the user's own cache (env or config)
         return

@@ -48,14 +48,11 @@ class WorkerDevices(_WorkerPlugin):
         self.pin = bool(pin)
 
     def setup(self, worker):
-        import jax
-
-        from ._devices import _backend_started
+        from ._devices import set_cpu_device_count
 
         if self.pin and hasattr(os, "sched_setaffinity"):
             pin_process(worker_cores(int(worker.name), self.n))
-        if not _backend_started():
-            jax.config.update("jax_num_cpu_devices", self.n)
+        set_cpu_device_count(self.n)  # a restarted worker whose backend runs keeps its count
 
 
 def worker_cores(index: int, n: int) -> list[int]:

@@ -28,7 +28,7 @@ calls it instead of tracing.
 import contextlib
 import hashlib
 import json
-import os
+import threading
 import warnings
 from pathlib import Path
 
@@ -38,7 +38,7 @@ import numpy as np
 
 from . import _version
 from ._checkpoint import _source_hash
-from ._devices import NO_CACHE_ENV
+from ._devices import NO_CACHE_ENV, env_flag
 from ._files import atomic_write_bytes
 
 FORMAT = 1
@@ -53,7 +53,7 @@ _state = {"warned": False}
 def enabled() -> bool:
     """Whether programs are kept and loaded: with jax's persistent compilation cache on (the
     default since `import bladejax`), not with `BLADEJAX_NO_COMPILE_CACHE` set."""
-    if os.environ.get(NO_CACHE_ENV, "").strip().lower() not in ("", "0", "false", "no"):
+    if env_flag(NO_CACHE_ENV):
         return False
     return bool(jax.config.jax_compilation_cache_dir)
 
@@ -126,22 +126,50 @@ def _load(path: Path, devices: tuple):
     return _caller(exported, devices)
 
 
+_nan_mode = {"depth": 0, "before": None}  # nesting count of _runtime_checks_as_nan, all threads
+_nan_lock = threading.Lock()
+
+
 @contextlib.contextmanager
 def _runtime_checks_as_nan():
     """Trace with equinox's runtime checks (`eqx.error_if`: diffrax's checks of the save times,
     the white-noise sensor's std ≥ 0) in their "nan" mode: a failed check makes that case's
     numbers NaN (reported per case as `Status.NON_FINITE`) instead of a host callback that
     raises for the whole batch, which jax.export could not serialise either. Every value
-    they guard is also checked on the host before any solve (`_validate.py`). equinox reads
-    its mode (`EQX_ON_ERROR`) from this module global at trace time."""
-    from equinox import _errors
+    they guard is also checked on the host before any solve (`_validate.py`).
 
-    before = _errors.EQX_ON_ERROR
-    _errors.EQX_ON_ERROR = "nan"
+    The one place bladejax touches a private name of another library, and why: equinox has
+    no public way to choose this mode for one trace. Its `EQX_ON_ERROR` environment variable
+    is read once, when equinox is imported (too late here, and for the whole process);
+    `error_if`'s `on_error` argument is hidden from its public API and would not reach
+    diffrax's own checks anyway. equinox reads the mode from the module global
+    `equinox._errors.EQX_ON_ERROR` at trace time, so it is set there, only while bladejax
+    traces (and runs) its chunk programs, and restored when the last such trace in the
+    process ends (a count, so that Dask worker threads tracing at once cannot restore it under
+    each other). Should equinox drop the name, the checks keep the user's mode: then the
+    programs with a check cannot be exported and are traced in every process
+    (`tests/test_architecture.py` keeps this the only private import).
+    """
+    try:
+        from equinox import _errors
+    except ImportError:  # pragma: no cover - a future equinox
+        yield
+        return
+    if not hasattr(_errors, "EQX_ON_ERROR"):  # pragma: no cover - a future equinox
+        yield
+        return
+    with _nan_lock:
+        if _nan_mode["depth"] == 0:
+            _nan_mode["before"] = _errors.EQX_ON_ERROR
+            _errors.EQX_ON_ERROR = "nan"
+        _nan_mode["depth"] += 1
     try:
         yield
     finally:
-        _errors.EQX_ON_ERROR = before
+        with _nan_lock:
+            _nan_mode["depth"] -= 1
+            if _nan_mode["depth"] == 0:
+                _errors.EQX_ON_ERROR = _nan_mode["before"]
 
 
 def _export(path: Path, jitted, args, devices: tuple):
