@@ -66,7 +66,7 @@ WINDOW_RTOL, WINDOW_ATOL = 3e-4, 3e-7  # bladejax.SolveOptions() defaults for IM
 def _rhs_explicit(t, y, n, c, ki, dk, cph, sph, iex, out, gap_force, shroud):
     """f_E: `_numpy_model._rhs` without the tenon friction (the one stiff term). A copy rather
     than a call of `_rhs` with μN = 0, which would still pay the tanh (the costliest part of a
-    right-hand side); check_numba_imex.py checks f_E + f_I against `_rhs`."""
+    right-hand side); archive/check_numba_imex.py checks f_E + f_I against `_rhs`."""
     kgs, gap, ism, ks = c[C_KGS], c[C_GAP], c[C_ISM], c[C_KS]
     wt = c[C_OM] * t
     cw = math.cos(wt)

@@ -143,7 +143,7 @@ def solve_scipy(row, save_ts, method="RK45", rtol=1e-6, atol=1e-9):
 # ----------------------------------------------------------------------------------------------
 # numba: Dormand–Prince 5(4) with PI step-size control and 4th-order dense output
 #
-# Written for speed as a user would (profile in benchmarks/profile_numba.py, RESULTS.md): the
+# Written for speed as a user would (profile in benchmarks/archive/profile_numba.py, RESULTS.md): the
 # right-hand side computes each gap force F_L,i (= F_R,i−1) and each shroud force P_i once, not
 # from both sides; tanh is one exp (`_tanh`; libm's tanh spends an expm1, and tanh was 3/4 of the
 # right-hand side's time); the Jenkins power |P/μN|^n is a product chain when n is an integer
@@ -183,7 +183,7 @@ def _constants(p, n):
 @numba.njit(fastmath=FASTMATH, cache=True, inline="always")
 def _tanh(x):
     """tanh x = sgn x·(1 − 2/(exp 2|x| + 1)), within 2.3e-16 of math.tanh (absolute; checked by
-    profile_numba.py): one exp, where libm's tanh spends an expm1 (2× the time here)."""
+    archive/profile_numba.py): one exp, where libm's tanh spends an expm1 (2× the time here)."""
     a = abs(x)
     r = 1.0 if a > 19.1 else 1.0 - 2.0 / (math.exp(2.0 * a) + 1.0)  # tanh(19.1) = 1 in float64
     return r if x >= 0.0 else -r

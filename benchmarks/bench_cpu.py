@@ -17,8 +17,6 @@ Methods (rows); the library only through its public API (`import bladejax`):
              cases on bladejax.equations_of_motion, one device (_solvers.diffrax_solve)
   numba      numba njit(parallel) Dormand–Prince 5(4) loop, one case per prange iteration
   numba-1t   the same on one thread
-  numba-old  the numba loop before it was tightened (commit ef6281b, read from git;
-             profile_numba.py), all threads: the old baseline beside the new in one run
   numba-imex numba njit(parallel) port of the library's KenCarp4 IMEX loop (_numba_imex.py:
              tenon friction implicit, the library's tolerances, transient switch and
              controller), one case per prange iteration: the strongest baseline for the
@@ -91,9 +89,8 @@ import _reference  # noqa: E402
 import _solvers  # noqa: E402
 from _table import print_table  # noqa: E402
 
-NUMBA_RTOL = 1e-3  # loosest passing (scan_tolerances.py); atol = 1e-3·rtol
-OLD_NUMBA_COMMIT = "ef6281b"  # the numba loop before profile_numba.py's tightening
-SCIPY_RTOL = {"RK45": 1e-3, "DOP853": 1e-2}  # loosest passing (scan_tolerances.py)
+NUMBA_RTOL = 1e-3  # loosest passing (archive/scan_tolerances.py); atol = 1e-3·rtol
+SCIPY_RTOL = {"RK45": 1e-3, "DOP853": 1e-2}  # loosest passing (archive/scan_tolerances.py)
 SCIPY_STAGES = {"RK45": 6, "DOP853": 12}
 
 
@@ -191,10 +188,6 @@ def main():
     kernels = {}
     if "numba" in methods or "numba-1t" in methods:
         kernels["numba"] = nm
-    if "numba-old" in methods:
-        from profile_numba import old_kernel
-
-        kernels["numba-old"] = old_kernel(OLD_NUMBA_COMMIT)
     n = disk.n_blades
     all_threads = numba.config.NUMBA_NUM_THREADS
     for key, module in kernels.items():
@@ -203,12 +196,9 @@ def main():
         numba_compile = time.perf_counter() - start
         for b in batch_sizes:
             rb = rows_all[:b]
-            if key == "numba-old":
-                variants = [("numba-old", all_threads)]
-            else:
-                variants = [("numba", all_threads)] if "numba" in methods else []
-                if "numba-1t" in methods and b <= args.numba_1t_max_batch:
-                    variants.append(("numba-1t", 1))
+            variants = [("numba", all_threads)] if "numba" in methods else []
+            if "numba-1t" in methods and b <= args.numba_1t_max_batch:
+                variants.append(("numba-1t", 1))
             for name, threads in variants:
                 numba.set_num_threads(threads)
                 best, out, runs = timed(
@@ -230,7 +220,7 @@ def main():
     # ---------------------------------------------------------------- numba IMEX
     # At the library's own tolerances and IMEX settings (library_options: in --quick one
     # tolerance throughout, as the library row): the same algorithm, so nearly the same steps
-    # (within 0.03 % on the standard case: rounding differs, check_numba_imex.py).
+    # (within 0.03 % on the standard case: rounding differs, archive/check_numba_imex.py).
     imex_variants = [(name, threads) for name, threads in
                      (("numba-imex", all_threads), ("numba-imex-1t", 1)) if name in methods]
     if imex_variants:

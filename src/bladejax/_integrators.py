@@ -20,7 +20,7 @@ drives it: diffrax's `PIDController` (here with a fixed-order RMS norm, so each 
 batch steps as when solved alone), `SaveAt` with the solver's cubic Hermite dense output,
 diffrax's result codes and adjoints. Until 2026-12-17 this module held its own loop (PI control,
 Hermite output, equinox's buffered while loop); the two were measured against each other in one
-run (benchmarks/bench_diffrax_imex.py, RESULTS.md): at batch 256 the diffrax-driven solve took
+run (benchmarks/archive/bench_diffrax_imex.py, RESULTS.md): at batch 256 the diffrax-driven solve took
 0.97× the loop's time per case, both within the accuracy criterion (0.41 and 0.46 of it), so it
 stayed and the loop was deleted (readable at git commit 796a14c).
 

@@ -153,7 +153,7 @@ def handwritten_imex():
 
     import bladejax
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     source = subprocess.run(
         ["git", "-C", str(root), "show", f"{HANDWRITTEN_COMMIT}:src/bladejax/_integrators.py"],
         check=True, capture_output=True, text=True).stdout

@@ -13,7 +13,7 @@ import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.dirname(HERE))  # benchmarks/: the shared _*.py modules
 
 import bladejax  # noqa: E402  (first: it exposes every core as a jax device)
 import jax  # noqa: E402

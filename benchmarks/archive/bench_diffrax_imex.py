@@ -32,7 +32,8 @@ import numpy as np  # noqa: E402
 
 import bladejax as bj  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parent))  # archive/: _diffrax_kencarp.py
+sys.path.insert(0, str(Path(__file__).parents[1]))  # benchmarks/
 from _diffrax_kencarp import HANDWRITTEN_COMMIT, DiffraxIMEX, handwritten_imex  # noqa: E402
 
 METHODS = {
