@@ -194,3 +194,38 @@ def test_the_status_codes_keep_their_values():
     # Only _status.py holds the table: no module imports _solve (or any other) to get it.
     assert [name for name in MODULES if "STATUS_MESSAGES = " in
             (PACKAGE / f"{name}.py").read_text()] == ["_status"]
+
+
+def _solver_type_lookups(source: str) -> list[int]:
+    """Lines where `type(<...solver...>)` is used other than for its `__name__` (a message or
+    a file attribute): a lookup of a solver's kind by its class."""
+    tree = ast.parse(source)
+    parents = {child: node for node in ast.walk(tree) for child in ast.iter_child_nodes(node)}
+    return [node.lineno for node in ast.walk(tree)
+            if isinstance(node, ast.Call) and getattr(node.func, "id", "") == "type"
+            and node.args and "solver" in ast.unparse(node.args[0]).lower()
+            and not (isinstance(parents.get(node), ast.Attribute)
+                     and parents[node].attr == "__name__")]
+
+
+def test_solvers_implement_one_interface_themselves():
+    """No adapter table and no `type()` lookup (issue 23, item 3): IMEX, HarmonicBalance and
+    the carrier of diffrax solvers implement `AbstractSteadyStateSolver`; only the time
+    integrations have an end state (no method that only raises)."""
+    import diffrax
+
+    import bladejax
+    from bladejax._solvers import DiffraxSolver
+
+    assert _solver_type_lookups("k = _METHODS.get(type(solver), D)\nn = type(solver).__name__\n") \
+        == [1]
+    found = {name: lines for name in MODULES
+             if (lines := _solver_type_lookups((PACKAGE / f"{name}.py").read_text()))}
+    assert not found, found
+    carried = bladejax.SolveOptions(solver=diffrax.Tsit5()).solver
+    assert carried == DiffraxSolver(diffrax.Tsit5())
+    for solver in (bladejax.IMEX(), carried):
+        assert isinstance(solver, bladejax.AbstractTimeIntegrator)
+    hb = bladejax.HarmonicBalance()
+    assert isinstance(hb, bladejax.AbstractSteadyStateSolver)
+    assert not isinstance(hb, bladejax.AbstractTimeIntegrator) and not hasattr(hb, "end_state")

@@ -17,6 +17,16 @@ def test_warm_start_is_checked():
                      **SMALL)
 
 
+def test_warm_start_with_the_harmonic_balance_is_refused_before_any_solve(monkeypatch):
+    from bladejax import _batch
+
+    monkeypatch.setattr(_batch, "run_cases", lambda *a, **k: pytest.fail("a case was solved"))
+    with pytest.raises(ValueError, match="warm_start needs a time integration .*"
+                                         "HarmonicBalance has no transient"):
+        bj.sweep(DISK, depths=[1e-3], locations=[0.05], progress=False, warm_start=2,
+                 solver=bj.HarmonicBalance(), **SMALL)
+
+
 @pytest.mark.slow  # three programs of its own to compile (~40 s on 2 cores)
 def test_warm_cracked_case_is_simulate_from_the_reference_end_state(tmp_path):
     kw = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3], chunk_size=4,

@@ -73,6 +73,10 @@ from ._features import (
     spectrum as spectrum,
     steadiness as steadiness,
 )
+from ._steady import (
+    AbstractSteadyStateSolver as AbstractSteadyStateSolver,
+    AbstractTimeIntegrator as AbstractTimeIntegrator,
+)
 from ._integrators import IMEX as IMEX
 from ._harmonic import (
     HarmonicBalance as HarmonicBalance,

@@ -40,6 +40,7 @@ from ._cyclic import cyclic_block_solve
 from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
 from ._status import Status
+from ._steady import AbstractSteadyStateSolver, flat_fields
 from ._validate import boolean, instance, integer, real
 from ._fourier import (amplitudes, derivative, derivative_matrix, n_coefficients, product_block,
                        project, synthesize)
@@ -48,7 +49,7 @@ CHECKED_HARMONICS = 5  # the features the truncation check covers: 1x … 5x of 
 CONTINUATION_TOLERANCE = 1e-6  # max|R|/f0 of the smoothed solves that start the next one
 
 
-class HarmonicBalance(eqx.Module):
+class HarmonicBalance(AbstractSteadyStateSolver):
     """The harmonic balance method with AFT: a solver for the T-periodic steady state.
 
     Pass it as `solver=` to `simulate`, `sweep`, `montecarlo` (or `--solver HarmonicBalance`).
@@ -115,6 +116,28 @@ class HarmonicBalance(eqx.Module):
         if list(steps) != sorted(steps, reverse=True) or len(set(steps)) != len(steps):
             raise ValueError(f"HarmonicBalance.continuation = {steps!r} is out of range: "
                              "allowed factors > 1, strictly decreasing.")
+
+    def default_tolerances(self):
+        # Not used by the solve (Newton has its own `tolerance`): what SolveOptions records.
+        return 1e-6, 1e-9
+
+    def attributes(self):
+        return {"solver": "HarmonicBalance", **flat_fields(self)}
+
+    def window(self, system, y0, ts, period, options):
+        """The window synthesised from the harmonic balance solution, at the window's times
+        (`y0` and `ts` unused). The window starts after whole periods, so sample j has the
+        phase 2π·(j mod spp)/spp; its FFT harmonics are the solution's own as long as the
+        window resolves them (spp > 2H)."""
+        if options.samples_per_period <= 2 * self.harmonics:
+            raise ValueError(f"samples_per_period = {options.samples_per_period} cannot hold "
+                             f"the {self.harmonics} harmonics of the harmonic balance: allowed "
+                             f"> {2 * self.harmonics}.")
+        spp = options.samples_per_period
+        j = np.arange(options.window_periods * spp) % spp
+        phases = jnp.asarray(2.0 * np.pi * j / spp, dtype=system.blade_stiffness.dtype)
+        solution = solve_periodic(system, self)
+        return periodic_window(solution, phases), solution.status, solution.iterations
 
 
 class PeriodicSolution(eqx.Module):

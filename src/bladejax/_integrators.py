@@ -44,6 +44,7 @@ from jaxtyping import Array, ArrayLike, Float, Int
 
 from ._dynamics import BladedDiskSystem, explicit_rhs, implicit_rhs, shroud_kinematics
 from ._status import Status
+from ._steady import AbstractTimeIntegrator, flat_fields
 from ._validate import boolean, host_bool, host_float, host_int, integer, real
 
 XT, XB, VT, VB, W = range(5)  # rows of the state (see _dynamics.STATE_ROWS)
@@ -433,7 +434,7 @@ class SteadyWindow(NamedTuple):
     num_steps: Array
 
 
-class IMEX(eqx.Module):
+class IMEX(AbstractTimeIntegrator):
     """The KenCarp4 IMEX integrator of this module as a `SolveOptions.solver` (the default).
 
     A steady-state solve is one adaptive integration whose tolerance changes at the start of
@@ -481,3 +482,25 @@ class IMEX(eqx.Module):
             save_rows=save_rows, transient_end=save_ts[0], transient_rtol=self.transient_rtol,
             transient_atol=atol * (self.transient_rtol / rtol))
         return SteadyWindow(sol.ys, sol.status, sol.num_accepted, sol.num_steps)
+
+    def default_tolerances(self):
+        # Window tolerances of the default laws (slip velocity 2e-5 m/s): at 1e-3 the 1.3 mm
+        # crack's small harmonics missed the accuracy criterion 3.6x; 3e-4 (with the transient
+        # at 1e-3) meets it at 0.36 of the allowance (5e-4: 0.83; docs/regularisation.md).
+        return 3e-4, 3e-7
+
+    def attributes(self):
+        return {"solver": "IMEX", **flat_fields(self)}
+
+    def window(self, system, y0, ts, period, options):
+        out = self.steady_window(system, y0, ts, rtol=options.rtol, atol=options.atol,
+                                 max_steps=options.max_steps)
+        return out.ys, out.status, out.num_accepted
+
+    def end_state(self, system, y0, period, options):
+        t_window = options.transient_periods * period
+        t_end = (options.transient_periods + options.window_periods) * period
+        out = self.steady_window(
+            system, y0, jnp.asarray([t_window, t_end], y0.dtype), rtol=options.rtol,
+            atol=options.atol, max_steps=options.max_steps, save_rows=(0, 1, 2, 3, 4))
+        return out.ys[-1], out.status

@@ -20,8 +20,9 @@ from ._dynamics import BladedDiskSystem, _assemble
 from ._features import Features, window_features
 from ._harmonic import HarmonicBalance
 from ._integrators import IMEX
-from ._solvers import method_of
+from ._solvers import DiffraxSolver
 from ._status import Status
+from ._steady import AbstractSteadyStateSolver
 from ._validate import host_float, host_int, instance, integer, real
 
 
@@ -36,7 +37,7 @@ class SolveOptions(eqx.Module):
     - `solver`: `bladejax.IMEX()` (None: the default; the stiff tenon friction implicit, the
       shroud slider explicit unless `IMEX(implicit_slider=True)`; ≈ 4× fewer steps than an
       explicit method), or any diffrax solver (e.g. `diffrax.Dopri8()` for a reference solve;
-      PID step control over the whole run).
+      PID step control over the whole run; kept as `DiffraxSolver(solver)`).
       Or `bladejax.HarmonicBalance()`: the periodic steady state directly (issue 13;
       `transient_periods`, `rtol`, `atol`, `max_steps` and `y0` are then unused, the window is
       synthesised from the Fourier coefficients; `Status.NOT_CONVERGED` if Newton did not
@@ -53,7 +54,7 @@ class SolveOptions(eqx.Module):
     transient_periods: int = eqx.field(static=True)
     window_periods: int = eqx.field(static=True)
     samples_per_period: int = eqx.field(static=True)
-    solver: IMEX | HarmonicBalance | dfx.AbstractSolver = eqx.field(static=True)
+    solver: AbstractSteadyStateSolver = eqx.field(static=True)
     rtol: float = eqx.field(static=True)
     atol: float = eqx.field(static=True)
     max_steps: int = eqx.field(static=True)
@@ -64,10 +65,12 @@ class SolveOptions(eqx.Module):
                  rtol: float | None = None, atol: float | None = None,
                  max_steps: int = 2_000_000):
         solver = IMEX() if solver is None else solver
-        instance("solver", solver, (IMEX, HarmonicBalance, dfx.AbstractSolver),
+        # A diffrax solver cannot implement bladejax's interface itself: it is carried in one.
+        solver = DiffraxSolver(solver) if isinstance(solver, dfx.AbstractSolver) else solver
+        instance("solver", solver, AbstractSteadyStateSolver,
                  "None, bladejax.IMEX(), bladejax.HarmonicBalance() or a diffrax solver "
                  "(e.g. diffrax.Tsit5())")
-        default_rtol, default_atol = method_of(solver).default_tolerances()
+        default_rtol, default_atol = solver.default_tolerances()
         # Static fields hold Python numbers (hashable, one repr in a checkpoint fingerprint);
         # values of other types are kept as given for __check_init__ to refuse by name.
         self.transient_periods = host_int(transient_periods)
@@ -84,16 +87,16 @@ class SolveOptions(eqx.Module):
             integer(name, getattr(self, name), low=low)
         for name in ("rtol", "atol"):
             real(name, getattr(self, name), low=0.0, low_open=True)
-        method_of(self.solver).check()
 
     def attributes(self) -> dict:
         """The options as flat attributes (numbers and strings) for a results file."""
+        solver = self.solver.attributes()
         attrs = {"transient_periods": self.transient_periods,
                  "window_periods": self.window_periods,
                  "samples_per_period": self.samples_per_period,
-                 "solver": type(self.solver).__name__, "rtol": self.rtol, "atol": self.atol,
+                 "solver": solver["solver"], "rtol": self.rtol, "atol": self.atol,
                  "max_steps": self.max_steps}
-        attrs.update(method_of(self.solver).settings())
+        attrs.update(solver)
         return attrs
 
     @classmethod
@@ -158,7 +161,7 @@ def solve_window(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period:
     Pure and vmappable over `system` and `y0`; `period` (s) and `options` are static.
     """
     ts = jnp.asarray(options.window_times(period), dtype=y0.dtype)
-    return method_of(options.solver).window(system, y0, ts, period, options)
+    return options.solver.window(system, y0, ts, period, options)
 
 
 def solve_features(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period: float,

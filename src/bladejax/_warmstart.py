@@ -18,19 +18,15 @@ import numpy as np
 
 from ._disk import Disk
 from ._dynamics import assemble
-from ._solvers import method_of
 from ._solve import SolveOptions, zero_state
 from ._status import Status
-
-
-def _end_state(system, y0, period, options: SolveOptions):
-    return method_of(options.solver).end_state(system, y0, period, options)
+from ._steady import AbstractTimeIntegrator
 
 
 @eqx.filter_jit
 def _end_states(disk, seeds, y0, period, options):
     def one(seed):
-        return _end_state(assemble(disk, None, seed), y0, period, options)
+        return options.solver.end_state(assemble(disk, None, seed), y0, period, options)
 
     return jax.vmap(one)(seeds)
 
@@ -71,6 +67,11 @@ def run_warm(disk: Disk, *, n_ref: int, depths, locations, seeds, blades,
 
     from ._batch import run_cases
 
+    # Before any solve: only a time integration has a transient to shorten.
+    if not isinstance(options.solver, AbstractTimeIntegrator):
+        raise ValueError(f"warm_start needs a time integration (IMEX or a diffrax solver): "
+                         f"{type(options.solver).__name__} has no transient; allowed "
+                         f"warm_start=None with it.")
     seeds = np.asarray(seeds, dtype=np.int64)
     folder = (lambda name: None) if checkpoint_dir is None else (
         lambda name: Path(checkpoint_dir) / name)
