@@ -1,4 +1,4 @@
-"""Time-integration accuracy at the standard size: the default solve (IMEX, rtol 1e-3) and a
+"""Time-integration accuracy at the standard size: the default solve (IMEX, rtol 3e-4) and a
 diffrax solver at its default tolerance give features within the documented tolerance of a tight
 8th-order solve — each harmonic within 0.1 % of itself or 1e-5 of the blade's 1x amplitude,
 whichever is larger (the accuracy of benchmarks/ and issue 5). The default run checks every

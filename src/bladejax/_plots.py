@@ -6,7 +6,8 @@ is chosen or switched (a notebook keeps its own), no figure is registered in pyp
 list (nothing to close), and PNG files are written by the Agg canvas that `savefig` picks for
 the format, on servers and in CI alike.
 
-Blades are labelled 1 … N on the figures, as in the paper; in code they are 0 … N−1.
+Blades are labelled 1 … N on the figures, as in the paper; in code they are 0 … N−1. Every
+blade has a colour of its own (`blade_colors`), the same on every figure.
 """
 
 import os
@@ -26,6 +27,19 @@ def _figure(**kwargs) -> "Figure":
     from matplotlib.figure import Figure
 
     return Figure(**kwargs)
+
+
+def blade_colors(n: int) -> list:
+    """One RGBA colour per blade, no two alike: matplotlib's default cycle repeats after 10, so
+    with 12 blades blades 2 and 12 were drawn in the same blue. Up to 20 blades: the 10 tab10
+    hues, then their light tab20 partners (neighbouring blades differ in hue); more: a cyclic
+    colormap sampled `n` times."""
+    from matplotlib import colormaps
+
+    if n <= 20:
+        tab20 = colormaps["tab20"].colors
+        return [(*tab20[i], 1.0) for i in [*range(0, 20, 2), *range(1, 20, 2)][:n]]
+    return [colormaps["hsv"](k / n) for k in range(n)]
 
 
 def _save(figures: dict, folder, prefix: str = "") -> list[Path]:
@@ -92,9 +106,13 @@ def amplitudes_figure(result, *, depth_index: int = -1, location_index: int = -1
         ax1.set_ylim(0.9 * shown.min(), 1.05 * shown.max())
     ax1.set_ylabel("amplitude (mm)")
     ax1.legend(fontsize=8)
-    colors = ["C3" if b == result.crack_blade else "C0" for b in range(n)]
-    ax2.bar(blades - 0.2, delta, 0.4, color=colors, label="Δ amplitude")
-    ax2.bar(blades + 0.2, d1x, 0.4, color=colors, alpha=0.5, label="Δ 1x peak")
+    colors = blade_colors(n)
+    # each blade in its own colour; the cracked blade's bars outlined in black
+    edges = [1.5 if b == result.crack_blade else 0.0 for b in range(n)]
+    ax2.bar(blades - 0.2, delta, 0.4, color=colors, edgecolor="k", linewidth=edges,
+            label="Δ amplitude")
+    ax2.bar(blades + 0.2, d1x, 0.4, color=[(*c[:3], 0.5) for c in colors], edgecolor="k",
+            linewidth=edges, label="Δ 1x peak (light)")
     ax2.axhline(0, color="k", lw=0.6)
     ax2.set_ylabel("change (mm)")
     ax2.legend(fontsize=8)
@@ -105,7 +123,7 @@ def amplitudes_figure(result, *, depth_index: int = -1, location_index: int = -1
     d = result.depths[idx[0]] * 1e3
     loc = result.locations[idx[1]] * 1e3
     fig.suptitle(f"Crack in blade {result.crack_blade + 1}: a = {d:.2f} mm, l_c = {loc:.0f} mm, "
-                 f"seed {int(result.seeds[seed_index])} (red: cracked blade)")
+                 f"seed {int(result.seeds[seed_index])} (black outline: cracked blade)")
     return fig
 
 
@@ -128,10 +146,11 @@ def feature_curves_figure(result, *, along: str = "depth", index: int = -1,
         xlabel = f"crack distance from tip l_c (mm), a = {result.depths[index] * 1e3:.2f} mm"
     fig = _figure(figsize=(6.5, 4))
     ax = fig.subplots()
+    colors = blade_colors(result.disk.n_blades)
     for b in range(result.disk.n_blades):
         cracked = b == result.crack_blade
         ax.plot(x, y[:, b] * 1e3, "o-" if cracked else ".-", lw=2.2 if cracked else 0.8,
-                color="C3" if cracked else None, label=f"blade {b + 1}" + (" (cracked)" if cracked else ""))
+                color=colors[b], label=f"blade {b + 1}" + (" (cracked)" if cracked else ""))
     ax.set_xlabel(xlabel)
     ax.set_ylabel(label + " (mm)")
     ax.grid(alpha=0.3)
