@@ -144,4 +144,5 @@ def test_in_a_notebook(notebook_cells):
 @pytest.mark.slow
 def test_figures_leave_the_notebook_backend_alone(notebook_cells):
     before, after = notebook_cells[3].outputs[0]["text"].strip().split(" -> ")
-    assert before == after == "module://matplotlib_inline.backend_inline"
+    # matplotlib names it "inline" or "module://matplotlib_inline.backend_inline" by version
+    assert before == after and "inline" in before, (before, after)
