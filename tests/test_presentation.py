@@ -67,23 +67,16 @@ def test_blade_colours_are_all_different():
     assert twelve[1] != twelve[11] and twelve[0] != twelve[10]
 
 
-def test_feature_curves_label_and_colour_each_blade(tmp_path, monkeypatch):
+def test_feature_curves_label_and_colour_each_blade():
     """Every blade's curve: label 'blade k' with k = index + 1, the cracked one marked, and no
     two curves in one colour."""
     result = _sweep_result(crack_blade=4)
-    seen = {}
-    real_save = _plots._save
-
-    def keep(fig, path):
-        seen["lines"] = [(ln.get_label(), matplotlib.colors.to_rgba(ln.get_color()))
-                         for ln in fig.axes[0].get_lines()]
-        return real_save(fig, path)
-
-    monkeypatch.setattr(_plots, "_save", keep)
-    _plots.plot_feature_curves(result, tmp_path / "c.png", along="location")
-    labels = [label for label, _ in seen["lines"]]
+    fig = _plots.feature_curves_figure(result, along="location")
+    lines = [(ln.get_label(), matplotlib.colors.to_rgba(ln.get_color()))
+             for ln in fig.axes[0].get_lines()]
+    labels = [label for label, _ in lines]
     assert labels == [f"blade {k}" + (" (cracked)" if k == 5 else "") for k in range(1, N + 1)]
-    assert len({colour for _, colour in seen["lines"]}) == N
+    assert len({colour for _, colour in lines}) == N
 
 
 def test_results_display_as_html_in_a_notebook():
@@ -113,7 +106,8 @@ _NOTEBOOK_CELLS = [
     "bar.close()",
     # 4: a figure leaves the notebook's backend alone
     "from bladejax import _plots\nbefore = matplotlib.get_backend()\n"
-    "_plots.plot_amplitudes(result, {png!r})\nprint(before, '->', matplotlib.get_backend())",
+    "_plots.amplitudes_figure(result).savefig({png!r})\n"
+    "print(before, '->', matplotlib.get_backend())",
 ]
 
 
@@ -148,9 +142,7 @@ def test_in_a_notebook(notebook_cells):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="_plots._pyplot switches any interactive backend to Agg (seen "
-                   "2026-12-19: module://matplotlib_inline.backend_inline -> Agg); its backend "
-                   "handling is another engineer's change", strict=False)
 def test_figures_leave_the_notebook_backend_alone(notebook_cells):
     before, after = notebook_cells[3].outputs[0]["text"].strip().split(" -> ")
-    assert before == after == "module://matplotlib_inline.backend_inline"
+    # matplotlib names it "inline" or "module://matplotlib_inline.backend_inline" by version
+    assert before == after and "inline" in before, (before, after)

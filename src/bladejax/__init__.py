@@ -7,7 +7,9 @@ is compiled (in float32 the standard crack's 1x is 1.3 % off, 13x the accuracy c
 The library never changes the setting itself; the CLI and the tests turn it on.
 
 Importing bladejax exposes every local CPU core as a jax device and turns on a per-user
-persistent compilation cache, unless the user chose otherwise (`_devices.py`).
+persistent compilation cache, through jax's public configuration, unless the user chose
+otherwise: their own device count or cache folder is kept, and `BLADEJAX_NO_HOST_DEVICES=1` /
+`BLADEJAX_NO_COMPILE_CACHE=1` (or `compilation_cache(False)`) turn each off (`_devices.py`).
 """
 
 # --- scale hook: before anything can start jax's backend (_devices.py) ---
@@ -74,6 +76,10 @@ from ._features import (
     spectrum as spectrum,
     steadiness as steadiness,
 )
+from ._steady import (
+    AbstractSteadyStateSolver as AbstractSteadyStateSolver,
+    AbstractTimeIntegrator as AbstractTimeIntegrator,
+)
 from ._integrators import IMEX as IMEX
 from ._harmonic import (
     HarmonicBalance as HarmonicBalance,
@@ -82,11 +88,8 @@ from ._harmonic import (
     periodic_sensitivities as periodic_sensitivities,
     solve_periodic as solve_periodic,
 )
-from ._solve import (
-    STATUS_MESSAGES as STATUS_MESSAGES,
-    Result as Result,
-    SolveOptions as SolveOptions,
-)
+from ._solve import Result as Result, SolveOptions as SolveOptions
+from ._status import STATUS_MESSAGES as STATUS_MESSAGES, Status as Status
 from ._batch import AbstractMeasurement as AbstractMeasurement, run_cases as run_cases
 from ._simulate import simulate as simulate
 from ._sensors import (

@@ -88,7 +88,7 @@ class ExactMeasurement(_AbstractReading):
         return Features(*kept)
 
     def fingerprint_text(self, measurement_seed):
-        return ""  # the same hash as before measurements existed: old checkpoints resume
+        return "measurement=exact"  # no noise: the measurement seed changes nothing
 
 
 class WindowReading(ExactMeasurement):
@@ -223,13 +223,13 @@ def _chunk_outputs(disk, depths, locations, seeds, blades, y0, index, seed, peri
 
 def _fingerprint(disk: Disk, cases: dict, options: SolveOptions, measurement=None,
                  measurement_seed: int = 0, n_devices: int = 1) -> str:
-    """A hash of everything that determines the numbers (not of the chunk size)."""
+    """A hash of everything that determines the numbers (not of the chunk size). Nothing is
+    kept for older folders' sake: a checkpoint of other code is refused by its source hash
+    (`_checkpoint.code_identity`) before its fingerprint is compared."""
     h = hashlib.sha256()
-    if n_devices > 1:  # one device: the same hash as before multi-device runs existed
-        h.update(f"devices={n_devices}".encode())
+    h.update(f"devices={n_devices}".encode())
     h.update(repr(disk).encode())
     h.update(repr(options).encode())
-    # measurement None (ExactMeasurement): nothing, the same hash as before measurements existed
     h.update(_reading(measurement).fingerprint_text(measurement_seed).encode())
     h.update(str(jnp.result_type(float)).encode())
     for name in sorted(cases):
@@ -303,10 +303,14 @@ def _save_chunk(path: Path, piece: Features) -> None:
 
 def _chunk_task(disk, chunk, options, measurement, measurement_seed, n_devices, x64, path):
     """One chunk on a Dask worker: the same solve as in process, on `n_devices` of its local
-    devices; writes the chunk's checkpoint (if `path`) before returning it."""
-    jax.config.update("jax_enable_x64", x64)  # a worker process starts with jax's default
-    piece = solve_chunk(disk, chunk, options, measurement, measurement_seed,
-                        resolve_devices(n_devices))
+    devices; writes the chunk's checkpoint (if `path`) before returning it.
+
+    `x64` is the client's `jax_enable_x64` (a worker process starts with jax's default,
+    float32): the chunk is solved inside `jax.enable_x64(x64)`, jax's public scoped setting,
+    so the worker's own global configuration is left as it was, for this and any other task."""
+    with jax.enable_x64(x64):
+        piece = solve_chunk(disk, chunk, options, measurement, measurement_seed,
+                            resolve_devices(n_devices))
     if path is not None:
         _save_chunk(Path(path), piece)
     return piece

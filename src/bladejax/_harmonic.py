@@ -22,7 +22,7 @@ slider's memory enters through the jvp of the march (K directions); the result i
 block-tridiagonal matrix with blocks of 2K (`_cyclic.py`). Newton with a backtracking line
 search starts from c = 0, so its first step is the linear (stuck, gaps open) solution.
 
-Every converged case is checked against a second solve with fewer harmonics (status 6 where
+Every converged case is checked against a second solve with fewer harmonics (`Status.TRUNCATED` where
 they differ by more than the accuracy criterion), and the solution is differentiable with
 respect to the system's arrays by the implicit function theorem (`_implicit`,
 `periodic_sensitivities`), with the same structured Jacobian and block solve.
@@ -39,12 +39,13 @@ from jaxtyping import Array, Float, Int
 from ._cyclic import cyclic_block_solve
 from ._disk import Crack, Disk, one_disk
 from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
-from ._validate import fits_in_memory, float64_solve, instance, is_traced, seed as check_seed
+from ._status import Status
+from ._steady import AbstractSteadyStateSolver, flat_fields
+from ._validate import (boolean, fits_in_memory, float64_solve, instance, integer, is_traced,
+                        real, seed as check_seed)
 from ._fourier import (amplitudes, derivative, derivative_matrix, n_coefficients, product_block,
-                       project, resize, synthesize)
+                       project, synthesize)
 
-NOT_CONVERGED = 5  # status code of a case whose Newton iteration did not converge
-TRUNCATED = 6  # status code of a converged case whose truncation check exceeds the criterion
 CHECKED_HARMONICS = 5  # the features the truncation check covers: 1x … 5x of every trunk
 CONTINUATION_TOLERANCE = 1e-6  # max|R|/f0 of the smoothed solves that start the next one
 MAX_TOLERANCE = 1e-3  # Newton's stopping residual max|R|/f0: above, it exceeds the criterion
@@ -52,13 +53,13 @@ MAX_SLIDER_PERIODS = 100  # the slider march's periods (default 2): a Python loo
 MAX_CONTINUATION = 20  # continuation factors (default 6): one traced Newton solve each
 
 
-class HarmonicBalance(eqx.Module):
+class HarmonicBalance(AbstractSteadyStateSolver):
     """The harmonic balance method with AFT: a solver for the T-periodic steady state.
 
     Pass it as `solver=` to `simulate`, `sweep`, `montecarlo` (or `--solver HarmonicBalance`).
     The steady window is then synthesised from the Fourier coefficients at the window's sample
     times, so its 1x…Hx harmonics are exactly those of the solution; `num_steps` reports Newton
-    iterations (residual evaluations) and status 5 (NOT_CONVERGED) a case that did not converge.
+    iterations (residual evaluations) and `Status.NOT_CONVERGED` a case that did not converge.
 
     **Arguments:**
 
@@ -76,7 +77,7 @@ class HarmonicBalance(eqx.Module):
     - `slider_substeps`: RK4 steps of the shroud slider march per AFT interval, ≥ 1.
     - `slider_periods`: periods the slider is marched (the last one is used), in [2, 100].
     - `truncation_check`: solve the case a second time with H_c = ⌊`check_fraction`·H⌋
-      harmonics (same continuation) and give it status 6 (TRUNCATED) where the two solutions'
+      harmonics (same continuation) and give it `Status.TRUNCATED` where the two solutions'
       trunk 1x…5x differ by more than the accuracy criterion max(0.1 % of itself, 1e-5 of the
       trunk's 1x) (`solve_periodic`); bool.
     - `check_fraction`: H_c / H of that check, in (0, 1).
@@ -104,57 +105,42 @@ class HarmonicBalance(eqx.Module):
         # and the continuation levels are Python loops, each one more copy of a march or of a
         # Newton solve in the traced program (the program grows with the count). The sizes
         # (harmonics, samples) are bounded by the memory check of every solve instead.
-        for name, low, high in (("harmonics", 1, "inf"), ("max_iterations", 1, 2**31 - 1),
-                                ("slider_substeps", 1, "inf"),
-                                ("slider_periods", 2, MAX_SLIDER_PERIODS),
-                                ("samples_per_period", 1, "inf")):
-            value = getattr(self, name)
-            allowed = f"[{low}, {high}{')' if high == 'inf' else ']'}"
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                raise TypeError(f"HarmonicBalance.{name} = {value!r} must be an integer "
-                                f"(allowed {allowed}).")
-            if value < low or high != "inf" and value > high:
-                raise ValueError(f"HarmonicBalance.{name} = {value!r} is out of range: allowed "
-                                 f"{allowed}.")
-        if not isinstance(self.truncation_check, (bool, np.bool_)):
-            raise TypeError(f"HarmonicBalance.truncation_check = {self.truncation_check!r} must "
-                            "be a bool (allowed True, False).")
-        fraction = self.check_fraction
-        if isinstance(fraction, bool) or not isinstance(fraction, (float, int, np.floating,
-                                                                   np.integer)):
-            raise TypeError(f"HarmonicBalance.check_fraction = {fraction!r} must be a number "
-                            "(allowed (0, 1)).")
-        if not (np.isfinite(fraction) and 0 < fraction < 1):
-            raise ValueError(f"HarmonicBalance.check_fraction = {fraction!r} is out of range: "
-                             "allowed (0, 1).")
+        for name, low in (("harmonics", 1), ("slider_substeps", 1), ("samples_per_period", 1)):
+            integer(f"HarmonicBalance.{name}", getattr(self, name), low=low)
+        integer("HarmonicBalance.max_iterations", self.max_iterations, low=1, high=2**31 - 1,
+                why="Newton counts its iterations in int32")
+        integer("HarmonicBalance.slider_periods", self.slider_periods, low=2,
+                high=MAX_SLIDER_PERIODS, why="each period is one more march in the program")
+        boolean("HarmonicBalance.truncation_check", self.truncation_check)
+        real("HarmonicBalance.check_fraction", self.check_fraction, low=0.0, high=1.0,
+             low_open=True, high_open=True)
+        real("HarmonicBalance.tolerance", self.tolerance, low=0.0, high=MAX_TOLERANCE,
+             low_open=True, why="a residual above 0.1 % of the force is above the accuracy "
+             "criterion of the features")
         m, h = self.samples_per_period, self.harmonics
         if m <= 4 * h or m % 2:
             raise ValueError(f"HarmonicBalance.samples_per_period = {m!r} is out of range: "
                              f"allowed even integers > 4·harmonics = {4 * h}.")
-        steps = self.continuation
-        if not isinstance(steps, tuple) or not all(
-                isinstance(f, (float, int, np.floating, np.integer)) and not isinstance(f, bool)
-                for f in steps):
-            raise TypeError(f"HarmonicBalance.continuation = {steps!r} must be a tuple of "
-                            "numbers (allowed: each > 1, decreasing).")
-        if any(not (np.isfinite(f) and f > 1) for f in steps) or list(steps) != sorted(
-                steps, reverse=True) or len(set(steps)) != len(steps):
+        steps = instance("HarmonicBalance.continuation", self.continuation, tuple,
+                         "a tuple of numbers, each > 1, strictly decreasing")
+        for i, factor in enumerate(steps):
+            real(f"HarmonicBalance.continuation[{i}]", factor, low=1.0, low_open=True)
+        if list(steps) != sorted(steps, reverse=True) or len(set(steps)) != len(steps):
             raise ValueError(f"HarmonicBalance.continuation = {steps!r} is out of range: "
                              "allowed factors > 1, strictly decreasing.")
         if len(steps) > MAX_CONTINUATION:
             raise ValueError(f"HarmonicBalance.continuation = {steps!r} has {len(steps)} "
                              f"factors: allowed at most {MAX_CONTINUATION} (each is a Newton "
                              "solve of its own in the traced program).")
-        tol = self.tolerance
-        if isinstance(tol, bool) or not isinstance(tol, (float, int, np.floating, np.integer)):
-            raise TypeError(f"HarmonicBalance.tolerance = {tol!r} must be a number "
-                            f"(allowed (0, {MAX_TOLERANCE:g}]).")
-        if not (np.isfinite(tol) and 0 < tol <= MAX_TOLERANCE):
-            raise ValueError(f"HarmonicBalance.tolerance = {tol!r} is out of range: "
-                             f"allowed (0, {MAX_TOLERANCE:g}] (a residual above 0.1 % of the "
-                             "force is above the accuracy criterion of the features).")
 
-    def working_bytes(self, n_blades: int) -> int:
+    def check_options(self, options):
+        # Before any solve (SolveOptions.__check_init__; the window checks again).
+        if options.samples_per_period <= 2 * self.harmonics:
+            raise ValueError(f"samples_per_period = {options.samples_per_period} cannot hold "
+                             f"the solver's HarmonicBalance.harmonics = {self.harmonics}: "
+                             f"allowed > 2 x harmonics = {2 * self.harmonics}.")
+
+    def working_bytes(self, n_blades: int, options=None) -> int:
         """A lower bound of the bytes one Newton step of one case holds (float64; the memory
         check of every solve, before anything is allocated): at the M AFT samples the pointwise
         derivatives (M, 5 rows × at least 2 colours, 2, N), the slider march's derivatives
@@ -162,6 +148,25 @@ class HarmonicBalance(eqx.Module):
         substeps), and the Jacobian's cyclic blocks (N, 3, 2K, 2K) (`_residual_and_jacobian`)."""
         m, k = self.samples_per_period, n_coefficients(self.harmonics)
         return 8 * n_blades * ((20 + k + 10 * self.slider_substeps) * m + 12 * k * k)
+
+    def default_tolerances(self):
+        # Not used by the solve (Newton has its own `tolerance`): what SolveOptions records.
+        return 1e-6, 1e-9
+
+    def attributes(self):
+        return {"solver": "HarmonicBalance", **flat_fields(self)}
+
+    def window(self, system, y0, ts, period, options):
+        """The window synthesised from the harmonic balance solution, at the window's times
+        (`y0` and `ts` unused). The window starts after whole periods, so sample j has the
+        phase 2π·(j mod spp)/spp; its FFT harmonics are the solution's own as long as the
+        window resolves them (spp > 2H)."""
+        self.check_options(options)  # SolveOptions checked it already; options built otherwise
+        spp = options.samples_per_period
+        j = np.arange(options.window_periods * spp) % spp
+        phases = jnp.asarray(2.0 * np.pi * j / spp, dtype=system.blade_stiffness.dtype)
+        solution = solve_periodic(system, self)
+        return periodic_window(solution, phases), solution.status, solution.iterations
 
 
 class PeriodicSolution(eqx.Module):
@@ -172,8 +177,8 @@ class PeriodicSolution(eqx.Module):
     `iterations` residual evaluations (the truncation check's included); `truncation` the
     truncation check's estimate (`solve_periodic`), the worst over trunks and 1x…5x of
     |A_k(H) − A_k(H_c)| / max(10⁻³·A_k(H), 10⁻⁵·A_1(H)) (dimensionless; > 1 fails; inf if
-    the check's solve did not converge; 0 without a check); `status` 0 ok, 2 non-finite,
-    5 not converged, 6 truncation above the accuracy criterion.
+    the check's solve did not converge; 0 without a check); `status` a `Status` code: OK,
+    NON_FINITE, NOT_CONVERGED, or TRUNCATED (truncation above the accuracy criterion).
     """
 
     coefficients: Float[Array, "... 2 blades K"]
@@ -364,21 +369,15 @@ def _newton(system, c0, hb, tolerance, max_iterations):
     1/64 (to leave a plateau); on acceptance Δ is the new Newton step and α = 1, otherwise α is
     halved. It stops when max|R| ≤ tolerance·f0 or after `max_iterations` evaluations.
     """
-    n, k = c0.shape[1], c0.shape[2]
     dtype = c0.dtype
     scale = jnp.where(system.force_amplitude > 0, system.force_amplitude, 1.0)
-
-    def newton_step(res, jac):
-        rhs = -jnp.transpose(res, (1, 0, 2)).reshape(n, 2 * k)
-        step = cyclic_block_solve(jac[:, 0], jac[:, 1], jac[:, 2], rhs)
-        return jnp.transpose(step.reshape(n, 2, k), (1, 0, 2))
 
     def norms(res):
         return jnp.max(jnp.abs(res)) / scale, jnp.sqrt(jnp.mean(res**2)) / scale
 
     res0, jac0 = _residual_and_jacobian(system, c0, hb)
     top0, rms0 = norms(res0)
-    init = dict(c=c0, top=top0, rms=rms0, step=newton_step(res0, jac0),
+    init = dict(c=c0, top=top0, rms=rms0, step=_block_solve(jac0, -res0),
                 alpha=jnp.ones((), dtype), it=jnp.ones((), jnp.int32), done=top0 <= tolerance)
 
     def cond(s):
@@ -390,7 +389,7 @@ def _newton(system, c0, hb, tolerance, max_iterations):
         top, rms = norms(res)
         accept = (rms < (1.0 - 1e-4 * s["alpha"]) * s["rms"]) | (s["alpha"] <= 1.0 / 64)
         accept = accept & jnp.isfinite(rms)
-        new_step = newton_step(res, jac)
+        new_step = _block_solve(jac, -res)
         pick = lambda a, b: jnp.where(accept, a, b)  # noqa: E731
         return dict(c=pick(trial, s["c"]), top=pick(top, s["top"]), rms=pick(rms, s["rms"]),
                     step=pick(new_step, s["step"]),
@@ -480,7 +479,7 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
     1x…5x over the accuracy criterion's allowance (`truncation_estimate`) estimates the
     truncation error of the H solution (from above while the error falls with H; validated
     against the true error in docs/harmonic_balance.md). Above 1, or if the check's solve does
-    not converge, the case gets status 6 (TRUNCATED): its numbers are not within the
+    not converge, the case gets `Status.TRUNCATED`: its numbers are not within the
     criterion, and a sweep reports it as a failed case. Its evaluations are counted in
     `iterations`; the returned coefficients are the H solution's.
 
@@ -506,7 +505,8 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
     c, top, total = _continued(fixed, c, hb, warm)
     finite = jnp.all(jnp.isfinite(c)) & jnp.isfinite(top)
     converged = top <= hb.tolerance
-    status = jnp.where(finite, jnp.where(converged, 0, NOT_CONVERGED), 2)
+    status = jnp.where(finite, jnp.where(converged, Status.OK, Status.NOT_CONVERGED),
+                       Status.NON_FINITE)
     estimate = jnp.zeros((), c.dtype)
     if hb.truncation_check:
         low = dataclasses.replace(hb, harmonics=check_harmonics(hb), truncation_check=False)
@@ -515,7 +515,7 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
         total = total + it
         estimate = jnp.where(top_low <= hb.tolerance, truncation_estimate(c, c_low), jnp.inf)
         estimate = jnp.where(jnp.isnan(estimate), jnp.inf, estimate)
-        status = jnp.where((status == 0) & ~(estimate <= 1.0), TRUNCATED, status)
+        status = jnp.where((status == Status.OK) & ~(estimate <= 1.0), Status.TRUNCATED, status)
     c = _implicit(hb)(system, c)
     return PeriodicSolution(coefficients=c, residual=top, iterations=total,
                             status=status.astype(jnp.int32), truncation=estimate)
@@ -572,7 +572,7 @@ def periodic_sensitivities(disk: Disk, crack: Crack, seed: int = 0,
     One harmonic balance solve (`solver`, default `HarmonicBalance()`) and one tangent solve
     per parameter (N + 2 of them, sharing the structured Jacobian at the root): forward-mode
     implicit differentiation of `solve_periodic`, never through the Newton loop. Check
-    `result.solution.status` (0 ok) before using any number.
+    `result.solution.status` (`Status.OK`) before using any number.
 
     **Arguments:** `disk` a Disk; `crack` a Crack (depth in [0, H) m, location in [0, L] m);
     `seed` the mistuning seed (integer in [0, 2**63)); `solver` a HarmonicBalance or None.

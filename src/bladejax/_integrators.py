@@ -20,7 +20,7 @@ drives it: diffrax's `PIDController` (here with a fixed-order RMS norm, so each 
 batch steps as when solved alone), `SaveAt` with the solver's cubic Hermite dense output,
 diffrax's result codes and adjoints. Until 2026-12-17 this module held its own loop (PI control,
 Hermite output, equinox's buffered while loop); the two were measured against each other in one
-run (benchmarks/bench_diffrax_imex.py, RESULTS.md): at batch 256 the diffrax-driven solve took
+run (benchmarks/archive/bench_diffrax_imex.py, RESULTS.md): at batch 256 the diffrax-driven solve took
 0.97× the loop's time per case, both within the accuracy criterion (0.41 and 0.46 of it), so it
 stayed and the loop was deleted (readable at git commit 796a14c).
 
@@ -43,6 +43,8 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
 from ._dynamics import BladedDiskSystem, explicit_rhs, implicit_rhs, shroud_kinematics
+from ._status import Status
+from ._steady import AbstractTimeIntegrator, flat_fields, stepper_bytes
 from ._validate import boolean, host_bool, host_float, host_int, integer, real
 
 XT, XB, VT, VB, W = range(5)  # rows of the state (see _dynamics.STATE_ROWS)
@@ -301,9 +303,14 @@ class _TwoTolerances(dfx.AbstractAdaptiveStepSizeController):
                                             error_order, controller_state)
 
 
+# The defaults of `IMEX` and of the functions below, in one place, so they cannot drift apart.
+NEWTON_ITERATIONS = 3
+IMPLICIT_SLIDER = False
+
+
 def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, atol,
-                    max_steps, dt0=None, dtmax=None, implicit_slider: bool = True,
-                    newton_iterations: int = 4, save_rows=None, saves_per_step: int = 2,
+                    max_steps, dt0=None, dtmax=None, implicit_slider: bool = IMPLICIT_SLIDER,
+                    newton_iterations: int = NEWTON_ITERATIONS, save_rows=None, saves_per_step: int = 2,
                     pcoeff: float = 0.4,
                     icoeff: float = 0.3, safety: float = 0.9, factormin: float = 0.2,
                     factormax: float = 10.0, transient_end=None, transient_rtol=None,
@@ -329,7 +336,7 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
                else jnp.asarray(jnp.inf, dtype))
     window_dtmax = jnp.minimum(largest, saves_per_step * spacing)
     # A step size collapsing to round-off means a non-finite right-hand side (every trial step
-    # is rejected): stop there (status 2) instead of rejecting until max_steps.
+    # is rejected): stop there (Status.NON_FINITE) instead of rejecting until max_steps.
     dtmin = 1e-14 * jnp.maximum(jnp.abs(t_end), 1.0)
     pid = dfx.PIDController(
         rtol=rtol_w, atol=atol_w, pcoeff=pcoeff, icoeff=icoeff, safety=safety,
@@ -363,11 +370,13 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
     finite = jnp.all(jnp.isfinite(y_final)) & jnp.all(jnp.isfinite(jnp.where(
         written[:, None, None], ys, 0.0)))
     status = jnp.where(
-        ~finite | (sol.result == dfx.RESULTS.dt_min_reached), 2,
-        jnp.where(sol.result == dfx.RESULTS.successful, 0,
-                  jnp.where(sol.result == dfx.RESULTS.max_steps_reached, 1, 3)))
+        ~finite | (sol.result == dfx.RESULTS.dt_min_reached), Status.NON_FINITE,
+        jnp.where(sol.result == dfx.RESULTS.successful, Status.OK,
+                  jnp.where(sol.result == dfx.RESULTS.max_steps_reached, Status.MAX_STEPS,
+                            Status.SOLVER_FAILED)))
     # Reaching t_end with a save point unwritten is a defect, never a result.
-    status = jnp.where((status == 0) & ~jnp.all(written), 4, status)
+    status = jnp.where((status == Status.OK) & ~jnp.all(written), Status.UNWRITTEN_SAMPLE,
+                       status)
     n_steps = sol.stats["num_steps"]
     n_acc = sol.stats["num_accepted_steps"]
     return Solution(ys, y_final, n_steps, status.astype(jnp.int32), n_acc, n_steps - n_acc)
@@ -394,9 +403,9 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
     - `rtol`, `atol`: tolerances of the error test, RMS over all 5N components of
       err/(atol + rtol·max(|y_n|, |y_n+1|)); `atol` may be an array broadcasting to (5, N).
     - `max_steps`: most steps (accepted plus rejected) before giving up.
-    - `**options`: `implicit_slider` (True), `newton_iterations` (4), `save_rows` (rows of
-      the state to save; default all five, e.g. `(1,)` for x_b alone, which makes `ys`
-      (M, 1, N)), `saves_per_step` (2: where save points are due, a step is at most this
+    - `**options`: `implicit_slider` (False), `newton_iterations` (3) (both as `IMEX`'s),
+      `save_rows` (rows of the state to save; default all five, e.g. `(1,)` for x_b alone,
+      which makes `ys` (M, 1, N)), `saves_per_step` (2: where save points are due, a step is at most this
       many of their intervals long), `dt0` (default: diffrax's starting step), `dtmax`, and
       the PI controller's
       `pcoeff` (0.4), `icoeff` (0.3), `safety` (0.9),
@@ -406,8 +415,8 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
 
     **Returns:** `(ys, y_final, num_steps, status)`: the state at `save_ts` (M, 5, N); the state
     at the end (5, N); the number of steps taken (accepted plus rejected, as diffrax's
-    `num_steps`); a status code, 0 success, 1 `max_steps` reached, 2 non-finite values,
-    3 another diffrax failure, 4 a save point left unwritten (a defect; those samples are NaN).
+    `num_steps`); a `Status` code: OK, MAX_STEPS, NON_FINITE, SOLVER_FAILED (another diffrax
+    failure) or UNWRITTEN_SAMPLE (a save point left unwritten, a defect; those samples are NaN).
     Save points the solve did not reach are NaN.
     """
     sol = integrate_stats(system, y0, t0, t_end, save_ts, rtol=rtol, atol=atol,
@@ -416,8 +425,8 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
 
 
 class SteadyWindow(NamedTuple):
-    """Output of `IMEX.steady_window`: states at the save times (M, rows, N), status (0 ok,
-    1 max_steps, 2 non-finite), accepted steps, attempted steps (accepted + rejected)."""
+    """Output of `IMEX.steady_window`: states at the save times (M, rows, N), `Status` code,
+    accepted steps, attempted steps (accepted + rejected)."""
 
     ys: Array
     status: Array
@@ -425,7 +434,7 @@ class SteadyWindow(NamedTuple):
     num_steps: Array
 
 
-class IMEX(eqx.Module):
+class IMEX(AbstractTimeIntegrator):
     """The KenCarp4 IMEX integrator of this module as a `SolveOptions.solver` (the default).
 
     A steady-state solve is one adaptive integration whose tolerance changes at the start of
@@ -452,8 +461,10 @@ class IMEX(eqx.Module):
     # Converters: numpy scalars become Python numbers (hashable static fields, one repr in
     # every checkpoint fingerprint); other types are left for __check_init__ to refuse.
     transient_rtol: float = eqx.field(default=1e-3, static=True, converter=host_float)
-    newton_iterations: int = eqx.field(default=3, static=True, converter=host_int)
-    implicit_slider: bool = eqx.field(default=False, static=True, converter=host_bool)
+    newton_iterations: int = eqx.field(default=NEWTON_ITERATIONS, static=True,
+                                       converter=host_int)
+    implicit_slider: bool = eqx.field(default=IMPLICIT_SLIDER, static=True,
+                                      converter=host_bool)
 
     def __check_init__(self):
         # The bound of every relative tolerance (_solve.MAX_RTOL, issue 22): the transient's
@@ -477,3 +488,28 @@ class IMEX(eqx.Module):
             save_rows=save_rows, transient_end=save_ts[0], transient_rtol=self.transient_rtol,
             transient_atol=atol * (self.transient_rtol / rtol))
         return SteadyWindow(sol.ys, sol.status, sol.num_accepted, sol.num_steps)
+
+    def working_bytes(self, n_blades, options):
+        return stepper_bytes(n_blades)
+
+    def default_tolerances(self):
+        # Window tolerances of the default laws (slip velocity 2e-5 m/s): at 1e-3 the 1.3 mm
+        # crack's small harmonics missed the accuracy criterion 3.6x; 3e-4 (with the transient
+        # at 1e-3) meets it at 0.36 of the allowance (5e-4: 0.83; docs/regularisation.md).
+        return 3e-4, 3e-7
+
+    def attributes(self):
+        return {"solver": "IMEX", **flat_fields(self)}
+
+    def window(self, system, y0, ts, period, options):
+        out = self.steady_window(system, y0, ts, rtol=options.rtol, atol=options.atol,
+                                 max_steps=options.max_steps)
+        return out.ys, out.status, out.num_accepted
+
+    def end_state(self, system, y0, period, options):
+        t_window = options.transient_periods * period
+        t_end = (options.transient_periods + options.window_periods) * period
+        out = self.steady_window(
+            system, y0, jnp.asarray([t_window, t_end], y0.dtype), rtol=options.rtol,
+            atol=options.atol, max_steps=options.max_steps, save_rows=(0, 1, 2, 3, 4))
+        return out.ys[-1], out.status

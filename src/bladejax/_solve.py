@@ -18,21 +18,12 @@ from jaxtyping import Array, Float, Int
 from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem
 from ._features import Features, window_features
-from ._harmonic import NOT_CONVERGED, TRUNCATED, HarmonicBalance
+from ._harmonic import HarmonicBalance
 from ._integrators import IMEX
-from ._solvers import method_of
-from ._validate import (fits_in_memory, float64_solve, host_float, host_int, instance, integer,
-                        real, seed as check_seed)
-
-STATUS_MESSAGES = {
-    0: "ok",
-    1: "solver reached max_steps",
-    2: "non-finite state (NaN or inf; or a step size collapsing on one)",
-    3: "solver failed (step size or other diffrax error)",
-    4: "solver left a window sample unwritten (NaN)",
-    NOT_CONVERGED: "harmonic balance: Newton did not converge",
-    TRUNCATED: "harmonic balance: truncation above the accuracy criterion",
-}
+from ._solvers import DiffraxSolver
+from ._status import Status
+from ._steady import AbstractSteadyStateSolver
+from ._validate import fits_in_memory, host_float, host_int, instance, integer, real
 
 
 #: Upper bounds of the step controller's tolerances. The accuracy criterion of the features is
@@ -61,11 +52,11 @@ class SolveOptions(eqx.Module):
     - `solver`: `bladejax.IMEX()` (None: the default; the stiff tenon friction implicit, the
       shroud slider explicit unless `IMEX(implicit_slider=True)`; ≈ 4× fewer steps than an
       explicit method), or any diffrax solver (e.g. `diffrax.Dopri8()` for a reference solve;
-      PID step control over the whole run).
+      PID step control over the whole run; kept as `DiffraxSolver(solver)`).
       Or `bladejax.HarmonicBalance()`: the periodic steady state directly (issue 13;
       `transient_periods`, `rtol`, `atol`, `max_steps` and `y0` are then unused, the window is
-      synthesised from the Fourier coefficients; status 5 if Newton did not converge, 6 if
-      its truncation check exceeds the accuracy criterion).
+      synthesised from the Fourier coefficients; `Status.NOT_CONVERGED` if Newton did not
+      converge, `Status.TRUNCATED` if its truncation check exceeds the accuracy criterion).
     - `rtol`, `atol`: tolerances of the adaptive step controller over the window (atol in the
       state's units, m and m/s), rtol in (0, 0.1] and atol in (0, 1e-3] (looser controls no
       accuracy: see `MAX_RTOL`). None: the solver's default, 3e-4 and 3e-7 for `IMEX` (with
@@ -73,14 +64,14 @@ class SolveOptions(eqx.Module):
       standard case within 0.1 % or 1e-5 of 1x of a tight solve; docs/regularisation.md),
       1e-6 and 1e-9 for a diffrax solver (whose step is limited by
       stability, not by the tolerance).
-    - `max_steps`: step budget per case (accepted and rejected) before status 1, in
+    - `max_steps`: step budget per case (accepted and rejected) before `Status.MAX_STEPS`, in
       [1, 2**63) (the step counters are int64).
     """
 
     transient_periods: int = eqx.field(static=True)
     window_periods: int = eqx.field(static=True)
     samples_per_period: int = eqx.field(static=True)
-    solver: IMEX | HarmonicBalance | dfx.AbstractSolver = eqx.field(static=True)
+    solver: AbstractSteadyStateSolver = eqx.field(static=True)
     rtol: float = eqx.field(static=True)
     atol: float = eqx.field(static=True)
     max_steps: int = eqx.field(static=True)
@@ -91,10 +82,12 @@ class SolveOptions(eqx.Module):
                  rtol: float | None = None, atol: float | None = None,
                  max_steps: int = 2_000_000):
         solver = IMEX() if solver is None else solver
-        instance("solver", solver, (IMEX, HarmonicBalance, dfx.AbstractSolver),
+        # A diffrax solver cannot implement bladejax's interface itself: it is carried in one.
+        solver = DiffraxSolver(solver) if isinstance(solver, dfx.AbstractSolver) else solver
+        instance("solver", solver, AbstractSteadyStateSolver,
                  "None, bladejax.IMEX(), bladejax.HarmonicBalance() or a diffrax solver "
                  "(e.g. diffrax.Tsit5())")
-        default_rtol, default_atol = method_of(solver).default_tolerances()
+        default_rtol, default_atol = solver.default_tolerances()
         # Static fields hold Python numbers (hashable, one repr in a checkpoint fingerprint);
         # values of other types are kept as given for __check_init__ to refuse by name.
         self.transient_periods = host_int(transient_periods)
@@ -113,7 +106,7 @@ class SolveOptions(eqx.Module):
                 why="the step counters are int64")
         real("rtol", self.rtol, low=0.0, low_open=True, high=MAX_RTOL, why=RTOL_WHY)
         real("atol", self.atol, "m, m/s", low=0.0, low_open=True, high=MAX_ATOL, why=ATOL_WHY)
-        method_of(self.solver).check(self)
+        self.solver.check_options(self)
         # A window that cannot fit even for the smallest disk (2 blades) is refused here,
         # with the numbers; each solve checks its own disk and batch again.
         check_memory("SolveOptions (one case of a 2-blade disk)", 2, self, width=1)
@@ -131,12 +124,13 @@ class SolveOptions(eqx.Module):
 
     def attributes(self) -> dict:
         """The options as flat attributes (numbers and strings) for a results file."""
+        solver = self.solver.attributes()
         attrs = {"transient_periods": self.transient_periods,
                  "window_periods": self.window_periods,
                  "samples_per_period": self.samples_per_period,
-                 "solver": type(self.solver).__name__, "rtol": self.rtol, "atol": self.atol,
+                 "solver": solver["solver"], "rtol": self.rtol, "atol": self.atol,
                  "max_steps": self.max_steps}
-        attrs.update(method_of(self.solver).settings())
+        attrs.update(solver)
         return attrs
 
     @classmethod
@@ -166,11 +160,10 @@ def case_bytes(n_blades: int, options: SolveOptions) -> int:
     """A lower bound of the bytes one case of a batch holds while it is solved (float64): its
     saved window (M, 2, N) and the window's times (M), M = window_periods × samples_per_period;
     one real FFT of the window for the features ((M/2 + 1) × N complex); the solver's own
-    arrays (`AbstractMethod.working_bytes`: the state and its stages, or the harmonic
-    balance's AFT arrays)."""
+    arrays (`working_bytes`: the state and its stages, or the harmonic balance's AFT arrays)."""
     m = options.window_periods * options.samples_per_period
     return (8 * (2 * m * n_blades + m) + 16 * (m // 2 + 1) * n_blades
-            + method_of(options.solver).working_bytes(n_blades, options))
+            + options.solver.working_bytes(n_blades, options))
 
 
 def features_bytes(n_blades: int, options: SolveOptions) -> int:
@@ -184,8 +177,8 @@ def check_memory(label: str, n_blades: int, options: SolveOptions, *, width: int
                  cases: str = "") -> int:
     """Refuse (ValueError, with the numbers) a job that cannot fit in this machine's memory,
     before anything of its size is allocated: `width` cases solved at once (a chunk, or the
-    pair of `simulate`), the Features of `n_cases` cases × `readings` (sensors × draws) on the
-    host, and `windows` more windows (M, 2, N) kept (a Result's, or a chunk's for the
+    copies `simulate` solves), the Features of `n_cases` cases × `readings` (sensors × draws)
+    on the host, and `windows` more windows (M, 2, N) kept (a Result's, or a chunk's for the
     sensors). `cases` says what sets `n_cases` (e.g. "n_seeds x (1 + depths x locations)").
     Returns the bytes (a lower bound)."""
     m = options.window_periods * options.samples_per_period
@@ -239,7 +232,7 @@ def solve_window(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period:
     Pure and vmappable over `system` and `y0`; `period` (s) and `options` are static.
     """
     ts = jnp.asarray(options.window_times(period), dtype=y0.dtype)
-    return method_of(options.solver).window(system, y0, ts, period, options)
+    return options.solver.window(system, y0, ts, period, options)
 
 
 def solve_features(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period: float,
@@ -254,7 +247,7 @@ class Result(eqx.Module):
 
     `time` (s), shape (M,); `blade_displacement`, `tenon_displacement` (m), shape (M, N);
     `amplitude`, `harmonics` (N, 5) for 1x…5x, `tenon_amplitude`, `tenon_harmonics`,
-    `spectrum` (N, bins) up to 6x, `steadiness` (-), `status` (0 ok), `num_steps`; and the
+    `spectrum` (N, bins) up to 6x, `steadiness` (-), `status` (a `Status` code), `num_steps`; and the
     `disk`, `crack` and mistuning `seed` that produced them.
     """
 
@@ -279,7 +272,7 @@ class Result(eqx.Module):
     @property
     def message(self) -> str:
         """The solver status in words."""
-        return STATUS_MESSAGES[int(self.status)]
+        return Status(int(self.status)).message
 
 
 def traced_disk(disk: Disk) -> Disk:
@@ -289,9 +282,9 @@ def traced_disk(disk: Disk) -> Disk:
     static parts of the assembled system (the Jenkins element's whole-number exponent selects
     a fast path when the program is traced), so a new regularisation compiles anew."""
     dtype = jnp.result_type(float)
-    # 0-d arrays too (a jnp.float32 scalar field becomes float64 like every other input).
     names = [f.name for f in dataclasses.fields(disk)
              if not f.metadata.get("static", False)
+             # 0-d arrays too (a jnp.float32 scalar field becomes float64 like every other input).
              and (isinstance(getattr(disk, f.name), (float, np.floating))
                   or isinstance(getattr(disk, f.name), (np.ndarray, jax.Array))
                   and np.ndim(getattr(disk, f.name)) == 0)]

@@ -18,19 +18,15 @@ import numpy as np
 
 from ._disk import Disk
 from ._dynamics import assemble
-from ._harmonic import HarmonicBalance
-from ._solvers import method_of
 from ._solve import SolveOptions, zero_state
-
-
-def _end_state(system, y0, period, options: SolveOptions):
-    return method_of(options.solver).end_state(system, y0, period, options)
+from ._status import Status
+from ._steady import AbstractTimeIntegrator
 
 
 @eqx.filter_jit
 def _end_states(disk, seeds, y0, period, options):
     def one(seed):
-        return _end_state(assemble(disk, None, seed), y0, period, options)
+        return options.solver.end_state(assemble(disk, None, seed), y0, period, options)
 
     return jax.vmap(one)(seeds)
 
@@ -48,7 +44,7 @@ def reference_end_states(disk: Disk, seeds, options: SolveOptions) -> np.ndarray
                                  jnp.asarray(zero_state(disk), dtype), float(disk.period),
                                  options)
     states, status = np.asarray(states)[: seeds.size], np.asarray(status)[: seeds.size]
-    ok = (status == 0) & np.all(np.isfinite(states), axis=(1, 2))
+    ok = (status == Status.OK) & np.all(np.isfinite(states), axis=(1, 2))
     return np.where(ok[:, None, None], states, zero_state(disk)[None])
 
 
@@ -66,10 +62,10 @@ def check_warm_start(value, options: SolveOptions) -> int | None:
         raise ValueError(f"warm_start = {value!r} is out of range: allowed None (every case "
                          "from rest) or an integer >= 0 (transient periods of a cracked case "
                          "started from its seed's uncracked steady state).")
-    if isinstance(options.solver, HarmonicBalance):
-        raise ValueError(f"warm_start = {value!r} needs a time integration: the harmonic "
-                         "balance has no transient; allowed warm_start=None with "
-                         "HarmonicBalance.")
+    if not isinstance(options.solver, AbstractTimeIntegrator):
+        raise ValueError(f"warm_start = {value!r} needs a time integration (IMEX or a diffrax "
+                         f"solver): {type(options.solver).__name__} has no transient; allowed "
+                         "warm_start=None with it.")
     return int(value)
 
 
