@@ -68,6 +68,8 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Model: model.md
+  - Solving, cores and speed: solving.md
+  - Command line: cli.md
   - How-to:
       - Sweeps: how-to/sweeps.md
       - Monte Carlo and POD: how-to/montecarlo.md
@@ -95,4 +97,5 @@ nav:
       - Studies and results: api/studies.md
       - Sensors and POD: api/sensors.md
       - Scale and caches: api/scale.md
+  - Architecture: architecture.md
   - Benchmark log (history): benchmarks-log.md

@@ -1,5 +1,5 @@
 """The package's layering: no import cycles, not even through imports inside functions; data
-flows one way, in the order README.md's Architecture section lists the modules; every module
+flows one way, in the order docs/architecture.md lists the modules; every module
 imports in a fresh interpreter."""
 
 import ast
@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "bladejax"
-README = Path(__file__).resolve().parents[1] / "README.md"
+ARCHITECTURE = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
 MODULES = sorted(p.stem for p in PACKAGE.glob("*.py") if p.stem != "__init__")
 
 
@@ -84,10 +84,8 @@ def test_no_import_cycles():
 
 
 def _architecture_order() -> list[str]:
-    """The modules in the order README.md's Architecture section lists them."""
-    text = README.read_text()
-    section = text.split("## Architecture", 1)[1].split("\n## ", 1)[0]
-    return re.findall(r"^- `(\w+)\.py`", section, flags=re.M)
+    """The modules in the order docs/architecture.md lists them."""
+    return re.findall(r"^- `(\w+)\.py`", ARCHITECTURE.read_text(), flags=re.M)
 
 
 def test_the_architecture_section_lists_every_module_once():

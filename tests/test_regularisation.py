@@ -1,5 +1,5 @@
-"""Convergence of the features in each numerical regularisation, through `simulate` with the
-default solver at a tight tolerance (issue 16; the full-size study is `sweeps/regularisation.py`,
+"""Convergence of the features in each numerical regularisation, through the batch engine with
+the default solver at a tight tolerance (issue 16; the full-size study is `sweeps/regularisation.py`,
 table and choice of the defaults in docs/regularisation.md).
 
 The solver runs at rtol 1e-5 (transient 1e-4), as in the study: at the default rtol 1e-3 the
@@ -26,13 +26,18 @@ CRACKED = bj.Crack()  # 1.3 mm at 65 mm from the tip
 
 @functools.lru_cache(maxsize=None)
 def _features(sizes, **laws):
+    """The healthy and the cracked disk of seed 0, one batch of two (the batch engine's chunk
+    of two cases is what `simulate` solves for each alone: its numbers, in half the work)."""
     disk = bj.Disk(**laws)
-    out = {}
-    for name, crack in (("healthy", HEALTHY), ("cracked", CRACKED)):
-        r = bj.simulate(disk, crack, seed=0, **TIGHT, **dict(sizes))
-        assert int(r.status) == 0
-        out[name] = np.asarray(r.harmonics), np.asarray(r.amplitude)
-    return out
+    cases = (("healthy", HEALTHY), ("cracked", CRACKED))
+    f = bj.run_cases(disk, depths=[c.depth for _, c in cases],
+                     locations=[c.location for _, c in cases], seeds=[0, 0],
+                     blades=[c.blade for _, c in cases],
+                     options=bj.SolveOptions(**TIGHT, **dict(sizes)), progress=False,
+                     devices=1)
+    assert np.all(np.asarray(f.status) == 0)
+    return {name: (np.asarray(f.harmonics)[i], np.asarray(f.amplitude)[i])
+            for i, (name, _) in enumerate(cases)}
 
 
 def _floor(f):
