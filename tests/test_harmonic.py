@@ -43,7 +43,7 @@ def test_validation_names_field_value_and_range():
         bladejax.HarmonicBalance(continuation=(3.0, 10.0))
     with pytest.raises(ValueError, match=r"continuation\[1\] = 0.5 .*\(1, inf\)"):
         bladejax.HarmonicBalance(continuation=(10.0, 0.5))
-    with pytest.raises(TypeError, match=r"max_iterations = True .*integer in \[1, inf\)"):
+    with pytest.raises(TypeError, match=r"max_iterations = True .*integer in \[1, 2147483647\]"):
         bladejax.HarmonicBalance(max_iterations=True)
     with pytest.raises(TypeError, match=r"continuation = \[10.0\]"):
         bladejax.HarmonicBalance(continuation=[10.0])
