@@ -146,13 +146,18 @@ def one_disk(entry: str, disk: Disk) -> Disk:
     """Check that `disk` is one disk (every float field a number, none an array of several):
     what a solve takes (`simulate`, `sweep`, `montecarlo`, `run_cases`). Arrays of values are
     for `jax.vmap` over the mechanics functions; a solve would fail deep in its trace."""
-    for name in [f for f, _, _ in _DISK_FIELDS] + ["poisson_ratio"]:
-        value = getattr(disk, name)
-        if not is_traced(value) and np.ndim(value) != 0:
-            raise ValueError(f"{entry}: Disk.{name} = {value!r} is an array of shape "
-                             f"{np.shape(value)}: allowed one real number (a solve takes one "
-                             "disk; solve one Disk per value).")
+    _one_value_each(entry, "Disk", disk, [f for f, _, _ in _DISK_FIELDS] + ["poisson_ratio"],
+                    "one real number (a solve takes one disk; solve one Disk per value)")
     return disk
+
+
+def _one_value_each(entry: str, owner: str, obj, names, allowed: str) -> None:
+    """ValueError naming the first field of `obj` among `names` that is an array (not traced)."""
+    for name in names:
+        value = getattr(obj, name)
+        if not is_traced(value) and np.ndim(value) != 0:
+            raise ValueError(f"{entry}: {owner}.{name} = {value!r} is an array of shape "
+                             f"{np.shape(value)}: allowed {allowed}.")
 
 
 class Crack(eqx.Module):
@@ -196,10 +201,6 @@ class Crack(eqx.Module):
     def check_one(self, entry: str) -> "Crack":
         """Check that every field is one number (not an array of cracks): what `simulate`
         and `periodic_sensitivities` take."""
-        for name in ("blade", "depth", "location"):
-            value = getattr(self, name)
-            if not is_traced(value) and np.ndim(value) != 0:
-                raise ValueError(f"{entry}: Crack.{name} = {value!r} is an array of shape "
-                                 f"{np.shape(value)}: allowed one number (one crack; a sweep "
-                                 "takes several depths and locations).")
+        _one_value_each(entry, "Crack", self, ("blade", "depth", "location"),
+                        "one number (one crack; a sweep takes several depths and locations)")
         return self
