@@ -1,6 +1,7 @@
-"""The README's code: its Python example names only what bladejax has, with keywords its
-functions take (default run; nothing solved), and runs as written (slow: it solves the
-standard case, a 16-case sweep and a 150-case Monte Carlo study)."""
+"""The code shown to users: every Python block of the README and of the site's pages names only
+what bladejax has, with keywords its functions take (default run; nothing solved; the site's
+blocks are fragments, `disk` and `...` standing for the reader's own); the README's example
+runs as written (slow: the standard case, a 16-case sweep and a 150-case Monte Carlo study)."""
 
 import ast
 import inspect
@@ -16,8 +17,11 @@ import bladejax
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-def _python_blocks():
-    return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+DOCS = sorted((README.parent / "docs").rglob("*.md"))
+
+
+def _python_blocks(path=README):
+    return re.findall(r"```python\n(.*?)```", path.read_text(), flags=re.S)
 
 
 def test_readme_has_one_python_example_of_at_most_a_dozen_lines():
@@ -25,10 +29,13 @@ def test_readme_has_one_python_example_of_at_most_a_dozen_lines():
     assert len(block.strip().splitlines()) <= 12
 
 
-def test_readme_example_calls_what_bladejax_has_with_its_keywords():
-    (block,) = _python_blocks()
+def _checked_calls(block: str) -> int:
+    """Check every `bj.name(...)` call of `block` (and every `bj.name`); return their count."""
     checked = 0
     for node in ast.walk(ast.parse(block)):
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                and node.value.id == "bj"):
+            assert hasattr(bladejax, node.attr), f"bladejax has no {node.attr!r}"
         if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
                 and isinstance(node.func.value, ast.Name) and node.func.value.id == "bj"):
             continue
@@ -41,7 +48,20 @@ def test_readme_example_calls_what_bladejax_has_with_its_keywords():
         for keyword in node.keywords:
             assert keyword.arg in allowed, (node.func.attr, keyword.arg)
         checked += 1
-    assert checked >= 5  # Disk, Crack, simulate, sweep, montecarlo, the sensors
+    return checked
+
+
+def test_readme_example_calls_what_bladejax_has_with_its_keywords():
+    (block,) = _python_blocks()
+    assert _checked_calls(block) >= 5  # Disk, Crack, simulate, sweep, montecarlo, sensors
+
+
+def test_every_python_block_of_the_site_calls_what_bladejax_has():
+    blocks = {path.name: _python_blocks(path) for path in DOCS}
+    assert sum(map(len, blocks.values())) >= 8
+    for name, found in blocks.items():
+        for block in found:
+            _checked_calls(block)  # parses (a block that is not Python fails here too)
 
 
 @pytest.mark.slow  # the example at its real sizes: minutes on 2 cores
