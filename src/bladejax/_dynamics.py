@@ -14,6 +14,7 @@ from typing import NamedTuple
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._beam import blade_damping, blade_mass, mistuned_stiffness
@@ -122,19 +123,41 @@ class Forces(NamedTuple):
     slider_rate: Array  # ẇ_i (m/s)
 
 
+def _shared(gap: Array, cos_wt: Array, sin_wt: Array) -> tuple[Array, Array, Array, Array]:
+    """(F_L,i, F_R,i = F_L,i+1, cos ωt, sin ωt), as exact copies that XLA computes once.
+
+    Why: XLA fuses the producer of a value into every consumer and evaluates a loop fusion
+    element by element, so a value read at several places of one fusion is recomputed at each.
+    In the optimised HLO of the solve (2026-12-19, jax 0.10.2, CPU) the right-hand side was one
+    loop fusion that evaluated cos ωt and sin ωt (which XLA's CPU pipeline counts as cheap to
+    duplicate) for every blade of both acceleration rows, and the gap law's softplus twice, for
+    F_L,i and, through the roll, for F_R,i. A dot is never fused into its consumers on the CPU,
+    so its operand is materialised: here `[F_L, cos, sin] @ M` with a constant 0/1 matrix M of
+    one 1 per column gives each quantity once per case and stage (each output entry is one
+    product by 1 plus zeros: an exact copy), and the fusions after it only read them.
+    """
+    n = gap.shape[-1]
+    m = np.zeros((n + 2, 2 * n + 2))
+    m[:n, :n] = np.eye(n)
+    m[:n, n:2 * n] = np.roll(np.eye(n), 1, axis=0)  # column i takes F_L,i+1
+    m[n:, 2 * n:] = np.eye(2)
+    out = jnp.concatenate([gap, jnp.stack([cos_wt, sin_wt])]) @ jnp.asarray(m, gap.dtype)
+    return out[:n], out[n:2 * n], out[2 * n], out[2 * n + 1]
+
+
 def forces(t: ArrayLike, y: Float[Array, "5 blades"], system: BladedDiskSystem) -> Forces:
-    """Evaluate every force of the equations of motion at time `t` (s) and state `y`."""
+    """Evaluate every force of the equations of motion at time `t` (s, a scalar) and state `y`."""
     s = system
     xt, xb, vt, vb, w = y
-    # cos(ωt + φ_i) from one cos and one sin of ωt, not N of them.
-    wt = s.frequency * t
-    cos_wt, sin_wt = jnp.cos(wt), jnp.sin(wt)
+    # cos(ωt + φ_i) from one cos and one sin of ωt, not N of them (`_shared`: once per stage).
+    wt = jnp.reshape(s.frequency * t, ())
+    # F_R,i and F_L,i+1 are one force: action = reaction.
+    gap = s.gap_law.force(jnp.roll(xt, 1) - xt - s.gap, s.coupling_stiffness)
+    gap_left, gap_right, cos_wt, sin_wt = _shared(gap, jnp.cos(wt), jnp.sin(wt))
     cos_force = cos_wt * s.cos_phase - sin_wt * s.sin_phase
     bending = xb - xt
     k = s.breathing_law.stiffness(cos_force, bending, s.blade_stiffness, s.open_stiffness)
     trunk = k * bending + s.blade_damping * (vb - vt)
-    gap_left = s.gap_law.force(jnp.roll(xt, 1) - xt - s.gap, s.coupling_stiffness)
-    gap_right = jnp.roll(gap_left, -1)  # F_R,i and F_L,i+1 are one force: action = reaction
     friction = s.tenon_law.force(vt, s.tenon_limit)
     d = xb - jnp.roll(xb, -1)
     d_dot = vb - jnp.roll(vb, -1)

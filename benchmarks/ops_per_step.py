@@ -1,0 +1,177 @@
+"""XLA operations per step of the library's default solve, counted two ways (issue 25, point 2).
+
+The program is the one `bladejax.run_cases` runs per chunk: `jax.vmap` over B cases of
+`IMEX().steady_window` (default laws and tolerances; 1 + 1 periods at 64 samples per period,
+standard crack, seeds 0…B−1), compiled for one CPU device.
+
+1. **Static**: the optimised HLO (`jax.jit(f).lower(...).compile().as_text()`) of the step loop
+   (diffrax's outer `while`): the instructions of its body and condition that run as a thunk
+   (every instruction but parameter, get-tuple-element, tuple, constant and bitcast, which
+   are free), and the same for each loop nested in the body (the `step_ts` search of the
+   clipping controller and the save-point loop), with their counts per iteration. A step runs
+   the body, its condition, and each nested loop's condition at least once.
+2. **Dynamic** (`--profile`): a `jax.profiler` trace of one solve (perfetto JSON export); every
+   thunk the XLA CPU runtime executed is one event; per attempted step = events / steps
+   (steps from the solve itself). The trace keeps at most 1,000,000 events, so it is taken at
+   a small batch and a short horizon (`--profile-steps`), which changes nothing per step.
+   It also sums the time per kind of operation (the fusion's name up to its first `.`,
+   e.g. `multiply_tanh_fusion`).
+
+Run it on each tree to compare (the count is of the code on PYTHONPATH):
+
+    PYTHONPATH=src python benchmarks/ops_per_step.py --profile
+    PYTHONPATH=/path/to/other/tree/src python benchmarks/ops_per_step.py --profile
+"""
+
+import argparse
+import collections
+import glob
+import gzip
+import json
+import re
+import tempfile
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp  # noqa: E402
+
+import bladejax  # noqa: E402
+from bladejax._dynamics import _assemble  # noqa: E402
+from bladejax._solve import SolveOptions  # noqa: E402
+
+FREE = {"parameter", "get-tuple-element", "tuple", "constant", "bitcast"}
+
+
+def program(batch, transient_periods=1, window_periods=1, samples=64):
+    disk = bladejax.Disk()
+    crack = bladejax.Crack(blade=0, depth=1.3e-3, location=0.065)
+    opts = SolveOptions(transient_periods=transient_periods, window_periods=window_periods,
+                        samples_per_period=samples)
+
+    ts = opts.window_times(float(disk.period))
+
+    def run(seeds):
+        def one(seed):  # what solve_window runs, with the attempted steps too
+            system = _assemble(disk, crack, seed)
+            return opts.solver.steady_window(system, jnp.zeros((5, disk.n_blades)), ts,
+                                             rtol=opts.rtol, atol=opts.atol,
+                                             max_steps=opts.max_steps)
+        return jax.vmap(one)(seeds)
+
+    return jax.jit(run), jnp.arange(batch)
+
+
+def computations(text):
+    """{name: [instruction lines]} of an optimised HLO module's text."""
+    comps, current = {}, None
+    for line in text.splitlines():
+        head = re.match(r"^(?:ENTRY )?%([\w.\-]+) ", line)
+        if head and line.rstrip().endswith("{"):
+            current = head.group(1)
+            comps[current] = []
+        elif line.startswith("}"):
+            current = None
+        elif current and re.match(r"\s+(ROOT )?%", line):
+            comps[current].append(line.strip())
+    return comps
+
+
+def opcode(line):
+    m = re.match(r"(?:ROOT )?%[\w.\-]+ = (?:\(.*?\)|\S+) ([a-z][a-z\-]*)\(", line)
+    return m.group(1) if m else "?"
+
+
+def thunks(lines):
+    return collections.Counter(op for op in map(opcode, lines) if op not in FREE)
+
+
+def step_loop(text):
+    """(body, condition, [(name, body, condition)] of nested loops) of the step loop: the
+    outermost `while` whose body holds other loops (diffrax's `outer-loop`)."""
+    comps = computations(text)
+    loops = [(re.search(r"condition=%([\w.\-]+)", l).group(1),
+              re.search(r"body=%([\w.\-]+)", l).group(1), l)
+             for lines in comps.values() for l in lines if opcode(l) == "while"]
+    for cond, body, line in loops:
+        if "outer-loop" in line and "while/body" not in line:
+            nested = [(re.search(r"metadata=\{op_name=\"([^\"]+)", l).group(1).split("/")[-2]
+                       if "op_name" in l else "?",
+                       re.search(r"body=%([\w.\-]+)", l).group(1),
+                       re.search(r"condition=%([\w.\-]+)", l).group(1))
+                      for l in comps[body] if opcode(l) == "while"]
+            return comps, body, cond, nested
+    raise RuntimeError("no step loop found in the optimised HLO")
+
+
+def static_count(text):
+    comps, body, cond, nested = step_loop(text)
+    b, c = thunks(comps[body]), thunks(comps[cond])
+    base = sum(b.values()) - b["while"] + sum(c.values())
+    print(f"static: step-loop body {sum(b.values()) - b['while']} thunks + condition "
+          f"{sum(c.values())} = {base} per step before nested loops")
+    print("        body by opcode:", dict(b.most_common()))
+    least = base
+    for name, nb, nc in nested:
+        nbody, ncond = sum(thunks(comps[nb]).values()), sum(thunks(comps[nc]).values())
+        least += ncond
+        print(f"        nested loop ({name}): condition {ncond}, body {nbody} per iteration")
+    print(f"        at least {least} per step (each nested condition once, no iteration)")
+    return comps, body, cond, nested
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--batch", type=int, default=8, help="cases (lanes) of the program")
+    p.add_argument("--profile", action="store_true", help="also count thunks in a trace")
+    args = p.parse_args()
+    print(f"bladejax from {bladejax.__file__}; jax {jax.__version__}")
+    f, seeds = program(args.batch)
+    start = time.perf_counter()
+    compiled = f.lower(seeds).compile()
+    print(f"compiled B={args.batch} in {time.perf_counter() - start:.1f} s")
+    static_count(compiled.as_text())
+    if args.profile:
+        profile(compiled, seeds)
+
+
+def profile(f, seeds):
+    """Thunks per step of a traced solve: every thunk event over the number of times the step
+    loop's condition ran (its thunks' names from the optimised HLO: once per iteration, plus
+    one), so a trace cut at the event cap still gives the rate."""
+    batch = seeds.shape[0]
+    comps, body, cond, nested = step_loop(f.as_text())
+    cond_names = [re.match(r"(?:ROOT )?%([\w.\-]+)", l).group(1) for l in comps[cond]
+                  if opcode(l) not in FREE]
+    out = jax.block_until_ready(f(seeds))
+    with tempfile.TemporaryDirectory() as tmp:
+        jax.profiler.start_trace(tmp, create_perfetto_trace=True)
+        start = time.perf_counter()
+        out = jax.block_until_ready(f(seeds))
+        wall = time.perf_counter() - start
+        jax.profiler.stop_trace()
+        path = glob.glob(tmp + "/**/*perfetto_trace.json.gz", recursive=True)[0]
+        events = json.load(gzip.open(path))
+    events = events["traceEvents"] if isinstance(events, dict) else events
+    skip = ("ThunkExecutor", "ThreadpoolListener", "end: ")
+    ops = [e for e in events if e.get("ph") == "X" and not e.get("name", "").startswith(skip)
+           and "dur" in e]
+    names = collections.Counter(e["name"] for e in ops)
+    loops = max(names[n] for n in cond_names)
+    print(f"dynamic: B={batch}, {int(out[3].max())} attempted steps (longest case), traced "
+          f"in {wall:.1f} s; {len(events)} trace events (cap 1,000,000), {len(ops)} thunks, "
+          f"step-loop condition ran {loops} times")
+    print(f"         {len(ops) / loops:.1f} thunks per attempted step")
+    kinds = collections.defaultdict(float)
+    for e in ops:
+        kinds[re.sub(r"(\.\d+)+$", "", e["name"])] += float(e["dur"])
+    total = sum(kinds.values())
+    print("         op time by kind (fusion name without its number):")
+    for k, v in sorted(kinds.items(), key=lambda kv: -kv[1])[:10]:
+        print(f"         {100 * v / total:5.1f} %  {k}")
+
+
+if __name__ == "__main__":
+    main()
