@@ -155,9 +155,12 @@ def profile(f, seeds):
         path = glob.glob(tmp + "/**/*perfetto_trace.json.gz", recursive=True)[0]
         events = json.load(gzip.open(path))
     events = events["traceEvents"] if isinstance(events, dict) else events
-    skip = ("ThunkExecutor", "ThreadpoolListener", "end: ")
-    ops = [e for e in events if e.get("ph") == "X" and not e.get("name", "").startswith(skip)
-           and "dur" in e]
+    # A thunk's event carries its HLO instruction's name; everything else (the runtime's own
+    # spans, the Python frames, the thread pool's) is not counted.
+    instructions = {re.match(r"(?:ROOT )?%([\w.\-]+)", l).group(1)
+                    for lines in comps.values() for l in lines}
+    ops = [e for e in events if e.get("ph") == "X" and "dur" in e
+           and e.get("name") in instructions]
     names = collections.Counter(e["name"] for e in ops)
     loops = max(names[n] for n in cond_names)
     print(f"dynamic: B={batch}, {int(out[3].max())} attempted steps (longest case), traced "
@@ -165,8 +168,11 @@ def profile(f, seeds):
           f"step-loop condition ran {loops} times")
     print(f"         {len(ops) / loops:.1f} thunks per attempted step")
     kinds = collections.defaultdict(float)
-    for e in ops:
-        kinds[re.sub(r"(\.\d+)+$", "", e["name"])] += float(e["dur"])
+    kind_of = {re.match(r"(?:ROOT )?%([\w.\-]+)", l).group(1): opcode(l)
+               for lines in comps.values() for l in lines}
+    for e in ops:  # a loop's or call's span holds its ops' spans: only theirs are summed
+        if kind_of[e["name"]] not in ("while", "call", "conditional"):
+            kinds[re.sub(r"(\.\d+)+$", "", e["name"])] += float(e["dur"])
     total = sum(kinds.values())
     print("         op time by kind (fusion name without its number):")
     for k, v in sorted(kinds.items(), key=lambda kv: -kv[1])[:10]:
