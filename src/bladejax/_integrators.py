@@ -85,6 +85,10 @@ KENCARP4 = _from_diffrax(dfx.KenCarp4, 4)
 def _newton_friction(base, guess, hg, system, iterations):
     """Solve v = base + hg·(−F_t(v)/m_t) per tenon: safeguarded Newton in the bracket that the
     friction bound |F_t| ≤ μN gives. Returns (v, size of the last Newton correction)."""
+    # Optimised HLO (2026-12-19, jax 0.10.2, CPU): each iteration is four loop fusions, tanh,
+    # lo, hi and the new v; the tanh is its own fusion, read by the three others, so nothing
+    # is recomputed per element. Four, not one, because XLA's CPU backend makes no
+    # multi-output fusions: each array an iteration carries (v, lo, hi) is one op.
     a = hg / system.tenon_mass
     limit = system.tenon_limit
     lo, hi = base - a * limit, base + a * limit
