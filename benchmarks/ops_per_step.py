@@ -10,16 +10,20 @@ standard crack, seeds 0…B−1), compiled for one CPU device.
    are free), and the same for each loop nested in the body (the `step_ts` search of the
    clipping controller and the save-point loop), with their counts per iteration. A step runs
    the body, its condition, and each nested loop's condition at least once.
-2. **Dynamic** (`--profile`): a `jax.profiler` trace of one solve (perfetto JSON export); every
-   thunk the XLA CPU runtime executed is one event; per attempted step = events / steps
-   (steps from the solve itself). The trace keeps at most 1,000,000 events, so it is taken at
-   a small batch and a short horizon (`--profile-steps`), which changes nothing per step.
-   It also sums the time per kind of operation (the fusion's name up to its first `.`,
-   e.g. `multiply_tanh_fusion`).
+2. **Dynamic** (`--profile`): a `jax.profiler` trace of one solve (perfetto JSON export). Each
+   thunk the XLA CPU runtime runs is one event named after its HLO instruction (only those
+   names are counted; the trace also holds an "end: …" event per thunk, and the runtime's and
+   Python's own spans). Per attempted step = thunks / the number of times the step loop's
+   condition ran. The trace keeps at most 1,000,000 events (about 3,000 steps here), which
+   changes nothing per step. It also sums the thunks' time per kind (the instruction's name
+   without its number, e.g. `multiply_tanh_fusion`), leaving out the loops' own spans, which
+   hold their ops'.
+
+`--time RUNS` also times the same program untraced (process CPU time, least of RUNS).
 
 Run it on each tree to compare (the count is of the code on PYTHONPATH):
 
-    PYTHONPATH=src python benchmarks/ops_per_step.py --profile
+    PYTHONPATH=src python benchmarks/ops_per_step.py --batch 64 --profile --time 3
     PYTHONPATH=/path/to/other/tree/src python benchmarks/ops_per_step.py --profile
 """
 
@@ -126,6 +130,9 @@ def main():
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--batch", type=int, default=8, help="cases (lanes) of the program")
     p.add_argument("--profile", action="store_true", help="also count thunks in a trace")
+    p.add_argument("--time", type=int, default=0, metavar="RUNS",
+                   help="also time RUNS untraced solves (process CPU time: the machine is "
+                        "shared) and print the least, per accepted case-step")
     args = p.parse_args()
     print(f"bladejax from {bladejax.__file__}; jax {jax.__version__}")
     f, seeds = program(args.batch)
@@ -133,8 +140,21 @@ def main():
     compiled = f.lower(seeds).compile()
     print(f"compiled B={args.batch} in {time.perf_counter() - start:.1f} s")
     static_count(compiled.as_text())
+    if args.time:
+        out = jax.block_until_ready(compiled(seeds))
+        best = min(cpu_time(compiled, seeds) for _ in range(args.time))
+        steps = float(jnp.mean(out[2]))
+        print(f"time: B={args.batch}, {steps:.0f} accepted steps per case, least of {args.time} "
+              f"runs {best:.3f} s CPU, {best / args.batch / steps * 1e6:.2f} µs CPU per "
+              f"accepted case-step")
     if args.profile:
         profile(compiled, seeds)
+
+
+def cpu_time(f, seeds):
+    start = time.process_time()
+    jax.block_until_ready(f(seeds))
+    return time.process_time() - start
 
 
 def profile(f, seeds):
