@@ -129,12 +129,14 @@ def _shared(gap: Array, cos_wt: Array, sin_wt: Array) -> tuple[Array, Array, Arr
     Why: XLA fuses the producer of a value into every consumer and evaluates a loop fusion
     element by element, so a value read at several places of one fusion is recomputed at each.
     In the optimised HLO of the solve (2026-12-19, jax 0.10.2, CPU) the right-hand side was one
-    loop fusion that evaluated cos ωt and sin ωt (which XLA's CPU pipeline counts as cheap to
-    duplicate) for every blade of both acceleration rows, and the gap law's softplus twice, for
-    F_L,i and, through the roll, for F_R,i. A dot is never fused into its consumers on the CPU,
-    so its operand is materialised: here `[F_L, cos, sin] @ M` with a constant 0/1 matrix M of
-    one 1 per column gives each quantity once per case and stage (each output entry is one
-    product by 1 plus zeros: an exact copy), and the fusions after it only read them.
+    loop fusion that evaluated cos ωt and sin ωt for every blade of both acceleration rows, and
+    the gap law's softplus twice, for F_L,i and, through the roll, for F_R,i: 8 float64
+    transcendentals per blade instead of about 2. A dot is never fused into its consumers on
+    the CPU, so its operand is materialised: here `[F_L, cos, sin] @ M` with a constant 0/1
+    matrix M of one 1 per column gives each quantity once per case and stage (each output entry
+    is one product by 1 plus zeros: an exact copy), and the fusions after it only read them.
+    XLA splits this dot in two (cos/sin, hoisted to the start of the step, and the gaps); the
+    fusion that writes f_E's rows then holds no transcendental (tests/test_fusion.py).
     """
     n = gap.shape[-1]
     m = np.zeros((n + 2, 2 * n + 2))
