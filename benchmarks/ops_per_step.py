@@ -1,0 +1,203 @@
+"""XLA operations per step of the library's default solve, counted two ways (issue 25, point 2).
+
+The program is the one `bladejax.run_cases` runs per chunk: `jax.vmap` over B cases of
+`IMEX().steady_window` (default laws and tolerances; 1 + 1 periods at 64 samples per period,
+standard crack, seeds 0…B−1), compiled for one CPU device.
+
+1. **Static**: the optimised HLO (`jax.jit(f).lower(...).compile().as_text()`) of the step loop
+   (diffrax's outer `while`): the instructions of its body and condition that run as a thunk
+   (every instruction but parameter, get-tuple-element, tuple, constant and bitcast, which
+   are free), and the same for each loop nested in the body (the `step_ts` search of the
+   clipping controller and the save-point loop), with their counts per iteration. A step runs
+   the body, its condition, and each nested loop's condition at least once.
+2. **Dynamic** (`--profile`): a `jax.profiler` trace of one solve (perfetto JSON export). Each
+   thunk the XLA CPU runtime runs is one event named after its HLO instruction (only those
+   names are counted; the trace also holds an "end: …" event per thunk, and the runtime's and
+   Python's own spans). Per attempted step = thunks / the number of times the step loop's
+   condition ran. The trace keeps at most 1,000,000 events (about 3,000 steps here), which
+   changes nothing per step. It also sums the thunks' time per kind (the instruction's name
+   without its number, e.g. `multiply_tanh_fusion`), leaving out the loops' own spans, which
+   hold their ops'.
+
+`--time RUNS` also times the same program untraced (process CPU time, least of RUNS).
+
+Run it on each tree to compare (the count is of the code on PYTHONPATH):
+
+    PYTHONPATH=src python benchmarks/ops_per_step.py --batch 64 --profile --time 3
+    PYTHONPATH=/path/to/other/tree/src python benchmarks/ops_per_step.py --profile
+"""
+
+import argparse
+import collections
+import glob
+import gzip
+import json
+import re
+import tempfile
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp  # noqa: E402
+
+import bladejax  # noqa: E402
+from bladejax._dynamics import _assemble  # noqa: E402
+from bladejax._solve import SolveOptions  # noqa: E402
+
+FREE = {"parameter", "get-tuple-element", "tuple", "constant", "bitcast"}
+
+
+def program(batch, transient_periods=1, window_periods=1, samples=64):
+    disk = bladejax.Disk()
+    crack = bladejax.Crack(blade=0, depth=1.3e-3, location=0.065)
+    opts = SolveOptions(transient_periods=transient_periods, window_periods=window_periods,
+                        samples_per_period=samples)
+
+    ts = opts.window_times(float(disk.period))
+
+    def run(seeds):
+        def one(seed):  # what solve_window runs, with the attempted steps too
+            system = _assemble(disk, crack, seed)
+            return opts.solver.steady_window(system, jnp.zeros((5, disk.n_blades)), ts,
+                                             rtol=opts.rtol, atol=opts.atol,
+                                             max_steps=opts.max_steps)
+        return jax.vmap(one)(seeds)
+
+    return jax.jit(run), jnp.arange(batch)
+
+
+def computations(text):
+    """{name: [instruction lines]} of an optimised HLO module's text."""
+    comps, current = {}, None
+    for line in text.splitlines():
+        head = re.match(r"^(?:ENTRY )?%([\w.\-]+) ", line)
+        if head and line.rstrip().endswith("{"):
+            current = head.group(1)
+            comps[current] = []
+        elif line.startswith("}"):
+            current = None
+        elif current and re.match(r"\s+(ROOT )?%", line):
+            comps[current].append(line.strip())
+    return comps
+
+
+def opcode(line):
+    m = re.match(r"(?:ROOT )?%[\w.\-]+ = (?:\(.*?\)|\S+) ([a-z][a-z\-]*)\(", line)
+    return m.group(1) if m else "?"
+
+
+def thunks(lines):
+    return collections.Counter(op for op in map(opcode, lines) if op not in FREE)
+
+
+def step_loop(text):
+    """(body, condition, [(name, body, condition)] of nested loops) of the step loop: the
+    outermost `while` whose body holds other loops (diffrax's `outer-loop`)."""
+    comps = computations(text)
+    loops = [(re.search(r"condition=%([\w.\-]+)", l).group(1),
+              re.search(r"body=%([\w.\-]+)", l).group(1), l)
+             for lines in comps.values() for l in lines if opcode(l) == "while"]
+    for cond, body, line in loops:
+        if "outer-loop" in line and "while/body" not in line:
+            nested = [(re.search(r"metadata=\{op_name=\"([^\"]+)", l).group(1).split("/")[-2]
+                       if "op_name" in l else "?",
+                       re.search(r"body=%([\w.\-]+)", l).group(1),
+                       re.search(r"condition=%([\w.\-]+)", l).group(1))
+                      for l in comps[body] if opcode(l) == "while"]
+            return comps, body, cond, nested
+    raise RuntimeError("no step loop found in the optimised HLO")
+
+
+def static_count(text):
+    comps, body, cond, nested = step_loop(text)
+    b, c = thunks(comps[body]), thunks(comps[cond])
+    base = sum(b.values()) - b["while"] + sum(c.values())
+    print(f"static: step-loop body {sum(b.values()) - b['while']} thunks + condition "
+          f"{sum(c.values())} = {base} per step before nested loops")
+    print("        body by opcode:", dict(b.most_common()))
+    least = base
+    for name, nb, nc in nested:
+        nbody, ncond = sum(thunks(comps[nb]).values()), sum(thunks(comps[nc]).values())
+        least += ncond
+        print(f"        nested loop ({name}): condition {ncond}, body {nbody} per iteration")
+    print(f"        at least {least} per step (each nested condition once, no iteration)")
+    return comps, body, cond, nested
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--batch", type=int, default=8, help="cases (lanes) of the program")
+    p.add_argument("--profile", action="store_true", help="also count thunks in a trace")
+    p.add_argument("--time", type=int, default=0, metavar="RUNS",
+                   help="also time RUNS untraced solves (process CPU time: the machine is "
+                        "shared) and print the least, per accepted case-step")
+    args = p.parse_args()
+    print(f"bladejax from {bladejax.__file__}; jax {jax.__version__}")
+    f, seeds = program(args.batch)
+    start = time.perf_counter()
+    compiled = f.lower(seeds).compile()
+    print(f"compiled B={args.batch} in {time.perf_counter() - start:.1f} s")
+    static_count(compiled.as_text())
+    if args.time:
+        out = jax.block_until_ready(compiled(seeds))
+        best = min(cpu_time(compiled, seeds) for _ in range(args.time))
+        steps = float(jnp.mean(out[2]))
+        print(f"time: B={args.batch}, {steps:.0f} accepted steps per case, least of {args.time} "
+              f"runs {best:.3f} s CPU, {best / args.batch / steps * 1e6:.2f} µs CPU per "
+              f"accepted case-step")
+    if args.profile:
+        profile(compiled, seeds)
+
+
+def cpu_time(f, seeds):
+    start = time.process_time()
+    jax.block_until_ready(f(seeds))
+    return time.process_time() - start
+
+
+def profile(f, seeds):
+    """Thunks per step of a traced solve: every thunk event over the number of times the step
+    loop's condition ran (its thunks' names from the optimised HLO: once per iteration, plus
+    one), so a trace cut at the event cap still gives the rate."""
+    batch = seeds.shape[0]
+    comps, body, cond, nested = step_loop(f.as_text())
+    cond_names = [re.match(r"(?:ROOT )?%([\w.\-]+)", l).group(1) for l in comps[cond]
+                  if opcode(l) not in FREE]
+    out = jax.block_until_ready(f(seeds))
+    with tempfile.TemporaryDirectory() as tmp:
+        jax.profiler.start_trace(tmp, create_perfetto_trace=True)
+        start = time.perf_counter()
+        out = jax.block_until_ready(f(seeds))
+        wall = time.perf_counter() - start
+        jax.profiler.stop_trace()
+        path = glob.glob(tmp + "/**/*perfetto_trace.json.gz", recursive=True)[0]
+        events = json.load(gzip.open(path))
+    events = events["traceEvents"] if isinstance(events, dict) else events
+    # A thunk's event carries its HLO instruction's name; everything else (the runtime's own
+    # spans, the Python frames, the thread pool's) is not counted.
+    instructions = {re.match(r"(?:ROOT )?%([\w.\-]+)", l).group(1)
+                    for lines in comps.values() for l in lines}
+    ops = [e for e in events if e.get("ph") == "X" and "dur" in e
+           and e.get("name") in instructions]
+    names = collections.Counter(e["name"] for e in ops)
+    loops = max(names[n] for n in cond_names)
+    print(f"dynamic: B={batch}, {int(out[3].max())} attempted steps (longest case), traced "
+          f"in {wall:.1f} s; {len(events)} trace events (cap 1,000,000), {len(ops)} thunks, "
+          f"step-loop condition ran {loops} times")
+    print(f"         {len(ops) / loops:.1f} thunks per attempted step")
+    kinds = collections.defaultdict(float)
+    kind_of = {re.match(r"(?:ROOT )?%([\w.\-]+)", l).group(1): opcode(l)
+               for lines in comps.values() for l in lines}
+    for e in ops:  # a loop's or call's span holds its ops' spans: only theirs are summed
+        if kind_of[e["name"]] not in ("while", "call", "conditional"):
+            kinds[re.sub(r"(\.\d+)+$", "", e["name"])] += float(e["dur"])
+    total = sum(kinds.values())
+    print("         op time by kind (fusion name without its number):")
+    for k, v in sorted(kinds.items(), key=lambda kv: -kv[1])[:10]:
+        print(f"         {100 * v / total:5.1f} %  {k}")
+
+
+if __name__ == "__main__":
+    main()
