@@ -153,6 +153,9 @@ def in_process(monkeypatch):
     return cli.main
 
 
+# Slow: the default run's test_run_writes_readable_results_and_figures checks the same (the
+# file's cracks in m, its numbers = simulate's of those cracks, bit for bit, on 2 devices).
+@pytest.mark.slow
 def test_run_results_are_the_cracks_asked_for(tmp_path, in_process, capsys):
     """`bladejax run` with three locations in mm: the results file holds them in m, and its
     numbers are those of `simulate` of a crack at that many metres (one case at a time)."""
