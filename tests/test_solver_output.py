@@ -87,7 +87,10 @@ def test_linear_limit_through_simulate_matches_exact_solve(name, linear_tight):
                                    rtol=bound)
 
 
-@pytest.mark.parametrize("tolerance", TOLERANCES)
+# The default run checks the default and the tightest; the middle one (a point between, two
+# compiles of its own) is in the slow set.
+@pytest.mark.parametrize("tolerance", ["default", pytest.param("rtol1e-4", marks=pytest.mark.slow),
+                                       "rtol1e-5"])
 def test_linear_limit_every_sample_matches_tight_solve(tolerance, linear_tight):
     result = bj.simulate(DISKS["table1"], None, seed=3, **TOLERANCES[tolerance])
     assert int(result.status) == 0
@@ -110,7 +113,10 @@ def _within_feature_tolerance(result, reference):
     return np.max(np.abs(h - hr) / allowed)
 
 
-@pytest.mark.parametrize("tolerance", TOLERANCES)
+# The default run checks the default and the tightest; the middle one (a point between, two
+# compiles of its own) is in the slow set.
+@pytest.mark.parametrize("tolerance", ["default", pytest.param("rtol1e-4", marks=pytest.mark.slow),
+                                       "rtol1e-5"])
 def test_standard_case_every_sample_matches_tight_solve(tolerance, standard_tight):
     """The standard cracked case, reduced window (10 + 4 periods, 128 samples/period): every
     sample of both fields, and the features within the documented allowance."""
