@@ -5,6 +5,7 @@ on the same devices, with the window kept. So a case alone gives, to the last bi
 gives inside a sweep or a Monte Carlo study on as many devices.
 """
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
@@ -61,8 +62,7 @@ def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     features, ys = solve_case(disk, float(depth), float(location), int(seed), int(blade), y0,
                               options, devices)
     dtype = jnp.result_type(float)
-    features = type(features)(*(jnp.asarray(getattr(features, k))
-                                for k in type(features).__dataclass_fields__))
+    features = jax.tree.map(jnp.asarray, features)
     ys = jnp.asarray(ys, dtype)
     return Result(time=jnp.asarray(options.window_times(float(disk.period)), dtype),
                   blade_displacement=ys[:, 1], tenon_displacement=ys[:, 0], features=features,
