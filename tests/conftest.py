@@ -58,6 +58,50 @@ def solves(monkeypatch):
     return count_calls(monkeypatch, _batch, "_chunk_features")
 
 
+_REPORT = None
+if os.environ.get("BLADEJAX_COMPILE_REPORT"):
+    from _compile_report import CompileReport
+
+    _REPORT = CompileReport(os.environ["BLADEJAX_COMPILE_REPORT"])
+    _REPORT.install()
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_protocol(item):
+    if _REPORT is not None:
+        _REPORT.test = item.nodeid
+
+
+#: The test files by their cold wall time, longest first (measured with BLADEJAX_COMPILE_REPORT,
+#: see tests/_compile_report.py); files not listed follow in their usual order. The two test
+#: processes take whole files in this order as each finishes one (`--dist loadfile` with
+#: `--no-loadscope-reorder`; xdist's default would queue the files with the most tests first,
+#: leaving a long file of three tests for the end), so the longest files start first and the
+#: two processes finish together instead of one waiting for the other's last long file.
+LONGEST_FIRST = (
+    "test_solver_output.py", "test_regularisation.py", "test_sweep.py", "test_harmonic.py",
+    "test_default_path.py", "test_dynamics.py", "test_cli.py", "test_exported.py",
+    "test_montecarlo.py", "test_reproduction.py", "test_integrators.py", "test_devices.py",
+    "test_executor.py", "test_measurement.py", "test_faults.py", "test_end_to_end.py",
+    "test_docs.py", "test_contact.py", "test_fusion.py")
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    # A stable sort: each file's tests keep their order.
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
+
+def pytest_runtest_logreport(report):
+    if _REPORT is not None:
+        _REPORT.wall[report.nodeid.split("::")[0]] += report.duration
+
+
+def pytest_sessionfinish(session):
+    if _REPORT is not None:
+        _REPORT.write(os.environ.get("PYTEST_XDIST_WORKER", "main"))
+
+
 def pytest_terminal_summary(terminalreporter):
     if _INVALID_INPUTS:
         groups = ", ".join(f"{g} {n}" for g, n in sorted(_INVALID_INPUTS.items()))

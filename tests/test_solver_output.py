@@ -7,6 +7,8 @@ A missing or unwritten sample shifts a harmonic by up to 2/M of the amplitude (M
 a 0.1 % feature tolerance; these tests compare the samples themselves, so it cannot hide.
 """
 
+import functools
+
 import diffrax as dfx
 import jax
 import jax.numpy as jnp
@@ -39,35 +41,39 @@ def _sample_error(result, reference):
     return max(errors)
 
 
-@pytest.fixture(scope="module")
-def linear_tight():
-    return {name: bj.simulate(disk, None, seed=3, **TIGHT) for name, disk in DISKS.items()}
+@functools.lru_cache(maxsize=None)
+def _linear(name, tolerance):
+    """`simulate` of the linear-limit disk `name` at standard size, seed 3, with the
+    `TOLERANCES[tolerance]` or ("tight") Dopri8, solved once for the module: the tests that read
+    the same solve share it (and its compiled program)."""
+    options = TIGHT if tolerance == "tight" else TOLERANCES[tolerance]
+    return bj.simulate(DISKS[name], None, seed=3, **options)
 
 
-def test_short_linear_run_writes_the_last_sample():
-    """The reproducer of the unwritten last sample: 20 + 4 periods of the linear-limit disk."""
-    disk = DISKS["table1"]
-    got = bj.simulate(disk, None, seed=3, transient_periods=20, window_periods=4)
-    want = bj.simulate(disk, None, seed=3, transient_periods=20, window_periods=4, **TIGHT)
-    assert int(got.status) == 0
+def test_linear_run_writes_the_last_sample():
+    """The unwritten last sample (it was exactly 0.0; before the fix the default's 1x was 4.8e-4
+    off at this size): on the default solve of the linear-limit disk at standard size (50 + 16
+    periods, the solve of the two tests below), the last sample is written and no worse than the
+    others against the tight Dopri8 `simulate`. (Its reproducer, 20 + 4 periods, compiled two
+    programs of its own for the same property.)"""
+    got, want = _linear("table1", "default"), _linear("table1", "tight")
+    assert int(got.status) == 0 and int(want.status) == 0
     assert np.all(np.abs(np.asarray(got.blade_displacement)[-1]) > 1e-5)  # was exactly 0.0
-    # 20 transient periods (at the default transient rtol 1e-3) leave a tenon-mode residue of
-    # 1.4 % (measured 1.45e-2; it decays at 8.4 1/s); the last sample must be no worse than
-    # the others.
-    assert _sample_error(got, want) < 3e-2
     for field in ("blade_displacement", "tenon_displacement"):
         error = np.abs(np.asarray(getattr(got, field)) - np.asarray(getattr(want, field)))
         assert error[-1].max() <= 1.5 * error[:-1].max(), field
 
 
-@pytest.mark.parametrize("name", DISKS)
-def test_linear_limit_through_simulate_matches_exact_solve(name, linear_tight):
+# The 24-blade steel disk (two programs of its own: 24 blades) is in the slow set; the 12-blade
+# disk checks the same property, through the same code, in the default run.
+@pytest.mark.parametrize("name", ["table1", pytest.param("steel24", marks=pytest.mark.slow)])
+def test_linear_limit_through_simulate_matches_exact_solve(name):
     """Standard sizes (50 + 16 periods, 256 samples/period), seed 3: every blade's complex 1x
     of tenon and trunk against (−ω²M + iωC + K)⁻¹F; default solver within 1e-4, Dopri8 within
     1e-6 (before the fix of the unwritten last sample, the default gave 4.8e-4)."""
     disk = DISKS[name]
     exact = linear_steady_state(disk, 3)
-    for result, bound in ((bj.simulate(disk, None, seed=3), 1e-4), (linear_tight[name], 1e-6)):
+    for result, bound in ((_linear(name, "default"), 1e-4), (_linear(name, "tight"), 1e-6)):
         assert int(result.status) == 0
         window = result.options.window_periods
         for col, field in enumerate(("tenon_displacement", "blade_displacement")):
@@ -91,13 +97,13 @@ def test_linear_limit_through_simulate_matches_exact_solve(name, linear_tight):
 # compiles of its own) is in the slow set.
 @pytest.mark.parametrize("tolerance", ["default", pytest.param("rtol1e-4", marks=pytest.mark.slow),
                                        "rtol1e-5"])
-def test_linear_limit_every_sample_matches_tight_solve(tolerance, linear_tight):
-    result = bj.simulate(DISKS["table1"], None, seed=3, **TOLERANCES[tolerance])
+def test_linear_limit_every_sample_matches_tight_solve(tolerance):
+    result = _linear("table1", tolerance)
     assert int(result.status) == 0
     # Measured 7.0e-4, 7.6e-4, 6.4e-4 (2026-12-19): the same at all three tolerances, so not
     # the tolerance's error but the tenon mode's (917 Hz, decaying at 8.4 1/s) remainder
     # between steps as long as the step cap (four save intervals) allows.
-    assert _sample_error(result, linear_tight["table1"]) < 1e-3
+    assert _sample_error(result, _linear("table1", "tight")) < 1e-3
 
 
 @pytest.fixture(scope="module")
