@@ -282,20 +282,24 @@ def test_sweep_config(tmp_path):
     (["run", "--crack-blade", "12"], "Crack.blade = 12 is out of range"),
     (["run", "--solver", "Bogus"], "solver = 'Bogus' is not allowed"),
 ])
-def test_bad_input_exits_2_naming_the_value(args, message):
-    proc = _bladejax(*args, *SMALL)
-    assert proc.returncode == 2
-    assert message in proc.stderr
+def test_bad_input_exits_2_naming_the_value(args, message, in_process, capsys, tmp_path):
+    # In this process (`cli.main`, what the entry point calls; a fresh interpreter each cost
+    # 5-10 s of the default run): the entry point's own exit code 2 is checked by
+    # test_bad_config_names_the_field.
+    assert in_process([*args, *SMALL, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"bladejax {args[0]}: error:") and message in err, err
+    assert not (tmp_path / "o" / "results.nc").exists()
 
 
-def test_bad_config_names_the_field(tmp_path):
+def test_bad_config_names_the_field(tmp_path, in_process, capsys):
     config = tmp_path / "bad.toml"
     config.write_text('[disk]\nlenght = 0.1\n[sweep]\ndepths=[1e-3]\nlocations=[0.05]\n')
-    proc = _bladejax("sweep", str(config), "--no-progress")
+    proc = _bladejax("sweep", str(config), "--no-progress")  # through the installed entry point
     assert proc.returncode == 2 and "[disk] has no field 'lenght'" in proc.stderr
     config.write_text('[disk]\nrpm = -5.0\n[sweep]\ndepths=[1e-3]\nlocations=[0.05]\n')
-    proc = _bladejax("sweep", str(config), "--no-progress")
-    assert proc.returncode == 2 and "Disk.rpm = -5.0 rev/min is out of range" in proc.stderr
+    assert in_process(["sweep", str(config), "--no-progress"]) == 2
+    assert "Disk.rpm = -5.0 rev/min is out of range" in capsys.readouterr().err
 
 
 def test_help_documents_the_commands():

@@ -68,6 +68,14 @@ def test_options_round_trip_and_lookup():
     assert _harmonic.check_harmonics(bladejax.HarmonicBalance(harmonics=1)) == 1
 
 
+# The pieces under jax.jit, as the solve runs them: one program each instead of a compile per
+# operation run eagerly (~90 small compiles in this test and the next, 40 s of a loaded 2-core run).
+_synthesize = jax.jit(_fourier.synthesize, static_argnums=1)
+_project = jax.jit(_fourier.project, static_argnums=1)
+_derivative = jax.jit(_fourier.derivative)
+_product_block = jax.jit(_fourier.product_block, static_argnums=1)
+
+
 def test_fourier_pieces_match_explicit_sums():
     h, n = 4, 32
     rng = np.random.default_rng(0)
@@ -76,20 +84,20 @@ def test_fourier_pieces_match_explicit_sums():
     k = np.arange(1, h + 1)
     explicit = (c[:, :1] + c[:, 1:h + 1] @ np.cos(np.outer(k, theta))
                 + c[:, h + 1:] @ np.sin(np.outer(k, theta))).T
-    np.testing.assert_allclose(_fourier.synthesize(jnp.asarray(c), n), explicit, atol=1e-13)
-    np.testing.assert_allclose(_fourier.project(jnp.asarray(explicit), h), c, atol=1e-13)
+    np.testing.assert_allclose(_synthesize(jnp.asarray(c), n), explicit, atol=1e-13)
+    np.testing.assert_allclose(_project(jnp.asarray(explicit), h), c, atol=1e-13)
     # d/dθ of the series, sampled, against the synthesised derivative (ω = 1)
     dx = (-c[:, 1:h + 1] * k @ np.sin(np.outer(k, theta))
           + c[:, h + 1:] * k @ np.cos(np.outer(k, theta))).T
-    np.testing.assert_allclose(_fourier.synthesize(_fourier.derivative(jnp.asarray(c), 1.0), n),
+    np.testing.assert_allclose(_synthesize(_derivative(jnp.asarray(c), 1.0), n),
                                dx, atol=1e-12)
     # product block: project(a · synthesize(e_l)) column by column
     a = rng.normal(size=(n, 2))
-    block = _fourier.product_block(jnp.asarray(a), h)
+    block = _product_block(jnp.asarray(a), h)
     for col in range(2 * h + 1):
         e = np.zeros(2 * h + 1)
         e[col] = 1.0
-        expected = _fourier.project(jnp.asarray(a * np.asarray(_fourier.synthesize(
+        expected = _project(jnp.asarray(a * np.asarray(_synthesize(
             jnp.asarray(e), n))[:, None]), h)
         np.testing.assert_allclose(block[..., col], expected, atol=1e-13)
 
@@ -111,11 +119,11 @@ def test_cyclic_block_solve_and_inverse_against_dense():
                 dense[i * b:(i + 1) * b, j * b:(j + 1) * b] += upper[i]
         if n == 2:
             upper = np.zeros_like(upper)
-        x = cyclic_block_solve(*map(jnp.asarray, (lower, diag, upper, rhs)))
+        x = jax.jit(cyclic_block_solve)(*map(jnp.asarray, (lower, diag, upper, rhs)))
         np.testing.assert_allclose(x.reshape(-1), np.linalg.solve(dense, rhs.reshape(-1)),
                                    rtol=1e-11, atol=1e-12)
     a = rng.normal(size=(19, 19))
-    np.testing.assert_allclose(inverse(jnp.asarray(a)) @ a, np.eye(19), atol=1e-11)
+    np.testing.assert_allclose(jax.jit(inverse)(jnp.asarray(a)) @ a, np.eye(19), atol=1e-11)
 
 
 def test_solve_program_calls_no_lapack():
@@ -237,7 +245,10 @@ def test_structured_jacobian_equals_jacfwd(n_blades, shroud, breathing):
     scale = np.array([2e-5, 1e-3])[:, None, None] / (1.0 + np.arange(2 * h + 1))
     c = jnp.asarray(rng.normal(size=(2, n_blades, 2 * h + 1)) * scale)
     res, blocks = jax.jit(lambda c: _harmonic._residual_and_jacobian(system, c, hb))(c)
-    np.testing.assert_allclose(res, _harmonic.residual(system, c, hb), rtol=1e-12, atol=1e-10)
+    # jitted, as the solve runs it (eagerly it compiled ~100 small programs, one per operation)
+    residual = jax.jit(lambda c: _harmonic.residual(system, c, hb))(c)
+    np.testing.assert_allclose(res, residual, rtol=1e-12, atol=1e-10)
+    blocks = np.asarray(blocks)
     jacobian = jax.jit(jax.jacfwd(lambda c: _harmonic.residual(system, c, hb)))
     k = 2 * h + 1
 
@@ -249,7 +260,7 @@ def test_structured_jacobian_equals_jacfwd(n_blades, shroud, breathing):
     assembled = np.zeros_like(full)
     for i in range(n_blades):
         for o in range(3):
-            assembled[i, :, (i + o - 1) % n_blades] += np.asarray(blocks[i, o])
+            assembled[i, :, (i + o - 1) % n_blades] += blocks[i, o]
     np.testing.assert_allclose(assembled, full, rtol=0, atol=1e-9 * np.abs(full).max())
     # Not a comparison of the linear parts alone: at this state the contact laws change the
     # Jacobian from the one at rest by far more than the tolerance above.
