@@ -6,7 +6,8 @@ persistent jax compilation cache: the per-user folder bladejax itself uses
 (`platformdirs.user_cache_dir("bladejax")/jax`), so that a second run of the suite on a machine
 compiles almost nothing (a cached program gives the same bits as a fresh compile; jax keys it by
 the program, the jax version and the backend). `BLADEJAX_TEST_FRESH_CACHE=1` uses a new
-temporary folder instead, to time a run on a fresh machine.
+temporary folder instead, to time a run on a fresh machine. `BLADEJAX_COMPILE_REPORT=<prefix>`
+writes each test's XLA compiles (count, seconds, which program) for `tests/_compile_report.py`.
 """
 
 import os
