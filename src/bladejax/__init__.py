@@ -114,3 +114,16 @@ from ._results import (
 )
 from ._sweep import sweep as sweep
 from ._montecarlo import montecarlo as montecarlo
+from ._surrogate import (
+    CrackSurrogate as CrackSurrogate,
+    crack_surrogate as crack_surrogate,
+    fit_surrogate as fit_surrogate,
+)
+from ._identify import (
+    CrackIdentification as CrackIdentification,
+    MistuningIdentification as MistuningIdentification,
+    Reading as Reading,
+    identify_crack as identify_crack,
+    identify_mistuning as identify_mistuning,
+    reading as reading,
+)

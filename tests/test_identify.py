@@ -1,0 +1,211 @@
+"""Identification (issue 27): the surrogate against the solver, the right blade and an honest
+interval on known truths, calibration on repeated noise, no false identification on an
+uncracked disk, and clear errors for bad readings.
+
+The module's surrogate is fitted to a reduced sweep (the sizes of test_sweep.py: 6 + 2
+periods at 64 samples, chunks of 4, the Table 1 disk of 12 blades, so the chunk program is
+shared): 4 ΔC nodes × 14 seeds = 56 cases. Truths of the real-solver checks are `simulate`d
+with the same options (other seeds than the fit's).
+"""
+
+import equinox as eqx
+import jax
+import numpy as np
+import pytest
+
+import bladejax as bj
+from bladejax._identify import feature_noise
+from bladejax._surrogate import flexibility
+
+SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
+DISK = bj.Disk()
+N = DISK.n_blades
+
+
+@pytest.fixture(scope="module")
+def surrogate():
+    return bj.crack_surrogate(DISK, n_nodes=4, n_seeds=N + 2, chunk_size=4, progress=False,
+                              **SMALL)
+
+
+_at = eqx.filter_jit(lambda s, dc: s.at(dc))
+
+
+def _synthetic(s, rng, blade, dc, dk, sensor_std=None):
+    """Baseline and current readings drawn from the surrogate's own model: its prediction
+    plus Gaussian noise of its model_std (and of `sensor_std` (6,), if given)."""
+    noise = np.zeros(6) if sensor_std is None else np.nan_to_num(sensor_std)
+    out = []
+    for b, d in ((0, 0.0), (blade, dc)):
+        y = np.asarray(s.predict(b, d, dk))
+        std = np.hypot(np.roll(np.asarray(_at(s, d)[2]), b, axis=-1), noise[:, None])
+        y = np.abs(y + rng.normal(size=y.shape) * std)
+        out.append((y[0], y[1:].T))
+    return out
+
+
+def test_surrogate_predicts_a_crack_in_another_blade_of_another_disk(surrogate):
+    """The surrogate is fitted with the crack in blade 0 on seeds 1000…; a crack in blade 7 of
+    the disk of seed 3 (cyclic symmetry and the mistuning's linearity both used) is solved
+    directly: every blade's 1x within 4 model_std plus 0.1 % (the solver's accuracy)."""
+    crack = bj.Crack(blade=7, depth=1.3e-3, location=0.065)
+    one = bj.simulate(DISK, crack, seed=3, **SMALL)
+    dk = np.asarray(bj.mistuning_factors(DISK, 3))
+    dc = float(bj.crack_flexibility(DISK, crack))
+    pred = np.asarray(surrogate.predict(7, dc, dk))
+    std = np.roll(np.asarray(surrogate.at(dc)[2]), 7, axis=-1)
+    err = np.abs(pred[1] - np.asarray(one.harmonics)[:, 0])
+    assert np.all(err <= 4 * std[1] + 1e-3 * pred[1]), (err / pred[1], std[1] / pred[1])
+    # the crack is seen: the cracked blade's 1x rose by far more than that error
+    base = np.asarray(surrogate.predict(0, 0.0, dk))[1, 7]
+    assert pred[1, 7] - base > 3 * (4 * std[1, 7] + 1e-3 * pred[1, 7])
+
+
+@pytest.fixture(scope="module")
+def solved_pair():
+    """Seed 77: the uncracked disk, and a crack of 1.3 mm at 65 mm in blade 5."""
+    crack = bj.Crack(blade=5, depth=1.3e-3, location=0.065)
+    return (bj.simulate(DISK, None, seed=77, **SMALL), bj.simulate(DISK, crack, seed=77, **SMALL),
+            crack)
+
+
+def test_the_cracked_blade_and_its_stiffness_loss_from_solved_readings(surrogate, solved_pair):
+    base, cur, crack = solved_pair
+    r = bj.identify_crack(DISK, base, cur, surrogate=surrogate)
+    assert r.verdict == crack.blade and r.blade_probability[crack.blade] > 0.99
+    dc = float(bj.crack_flexibility(DISK, crack))
+    assert r.flexibility[1] <= dc <= r.flexibility[2], (r.flexibility, dc)
+    # depth and location are not separated: the truth is inside both marginal intervals,
+    # and the location interval spans most of the box (a curve of equal ΔC crosses it)
+    assert r.depth[1] <= crack.depth <= r.depth[2]
+    assert r.location[1] <= crack.location <= r.location[2]
+    assert r.location[2] - r.location[1] > 0.4 * (DISK.length - 0.1 * DISK.length)
+    assert 0.0 <= r.misfit.min() and r.posterior.shape == (40, 40)
+    # the mistuning: every blade's δk within 4 std of the truth
+    m = r.mistuning
+    dk = np.asarray(bj.mistuning_factors(DISK, 77))
+    assert np.all(np.abs(m.deviation - dk) <= 4 * m.std), (m.deviation - dk) / m.std
+
+
+def test_no_crack_on_an_uncracked_disk_read_twice_with_noise(surrogate, solved_pair):
+    """The uncracked disk of seed 77 read twice by one white-noise sensor (independent noise):
+    no crack, with a probability above 0.9."""
+    base, _, _ = solved_pair
+    sensor = bj.WhiteNoise(5e-6)
+    options = bj.SolveOptions(**SMALL)
+
+    def read(key):
+        amp, harm, *_ = sensor.measure(base.blade_displacement, base.tenon_displacement,
+                                       jax.random.PRNGKey(key), period=DISK.period,
+                                       options=options, engine_order=1)
+        return (np.asarray(amp), np.asarray(harm))
+
+    r = bj.identify_crack(DISK, read(0), read(1), surrogate=surrogate, sensor=sensor)
+    assert r.verdict == -1 and r.no_crack_probability > 0.9, r.summary()
+
+
+def _calibration(s, repeats, grid, seed):
+    """Share of truths inside the 90 % intervals (ΔC, depth, location given a crack; δk),
+    the correct-blade rate and the false identifications, on readings drawn from the
+    surrogate's own model with truths drawn from the prior (blade uniform, a cell of the
+    depth × location grid uniform)."""
+    rng = np.random.default_rng(seed)
+    na, nl = grid
+    depths = (np.arange(na) + 0.5) / na * 0.6 * DISK.thickness
+    locations = 0.1 * DISK.length + (np.arange(nl) + 0.5) / nl * 0.9 * DISK.length
+    inside, hits, false_ids, dk_inside = [], 0, 0, []
+    for _ in range(repeats):
+        blade, a, l_ = rng.integers(N), rng.choice(depths), rng.choice(locations)
+        dc = float(flexibility(DISK, a, l_))
+        dk = rng.normal(size=N) * float(DISK.mistuning_std)
+        base, cur = _synthetic(s, rng, blade, dc, dk)
+        r = bj.identify_crack(DISK, base, cur, surrogate=s, grid=grid)
+        hits += r.verdict == blade
+        inside.append([r.flexibility[1] <= dc <= r.flexibility[2],
+                       r.depth[1] <= a <= r.depth[2], r.location[1] <= l_ <= r.location[2]])
+        m = r.mistuning
+        dk_inside.append(np.abs(m.deviation - dk) <= 1.6449 * m.std)
+        healthy = _synthetic(s, rng, 0, 0.0, dk)
+        false_ids += bj.identify_crack(DISK, *healthy, surrogate=s, grid=grid).verdict >= 0
+    return (np.mean(inside, axis=0), np.mean(dk_inside), hits / repeats, false_ids / repeats)
+
+
+def test_intervals_are_calibrated_on_repeated_noise(surrogate):
+    """60 truths on a 6 × 6 grid: the 90 % intervals hold 0.9 ± 3.3 binomial std of the
+    truths (the discrete posterior is exact for truths drawn from its prior), δk's Fisher
+    intervals too (720 blade values), and at most 10 % false identifications."""
+    cover, dk_cover, hits, false_ids = _calibration(surrogate, 60, (6, 6), seed=1)
+    band = 3.3 * np.sqrt(0.09 / 60)
+    assert np.all(np.abs(cover - 0.9) <= band), cover
+    assert abs(dk_cover - 0.9) <= 3.3 * np.sqrt(0.09 / 720), dk_cover
+    assert false_ids <= 0.10 and hits >= 0.5, (false_ids, hits)
+
+
+@pytest.mark.slow
+def test_intervals_are_calibrated_on_many_repeats(surrogate):
+    """As above with 400 truths on the default 40 × 40 grid."""
+    cover, dk_cover, hits, false_ids = _calibration(surrogate, 400, (40, 40), seed=2)
+    band = 3.3 * np.sqrt(0.09 / 400)
+    assert np.all(np.abs(cover - 0.9) <= band + 0.02), cover  # + the grid's interpolation
+    assert abs(dk_cover - 0.9) <= 3.3 * np.sqrt(0.09 / 4800)
+    assert false_ids <= 0.05
+
+
+def test_sensor_noise_of_the_harmonics_against_a_numpy_fit():
+    """The std of the 1x amplitude that `feature_noise` states, against 4000 numpy draws of
+    the reading: white noise through the FFT, and tip timing through a least-squares fit of
+    the passages (12 probes, 2 revolutions)."""
+    options = bj.SolveOptions(**SMALL)
+    rng = np.random.default_rng(3)
+    n = SMALL["window_periods"] * SMALL["samples_per_period"]
+    t = np.arange(n) / SMALL["samples_per_period"]
+    signal = 1e-3 * np.cos(2 * np.pi * t + 0.3)
+    noisy = signal + 5e-6 * rng.normal(size=(4000, n))
+    amp = 2 * np.abs(np.fft.rfft(noisy, axis=1)[:, SMALL["window_periods"]]) / n
+    stated = feature_noise(bj.WhiteNoise(5e-6), DISK, options)[1]
+    assert abs(np.std(amp) / stated - 1) < 0.05
+    probes = 2 * np.pi * np.arange(12) / 12
+    psi = np.tile(probes, 2)
+    x = np.column_stack([np.ones(psi.size)] + [f(h * psi) for h in range(1, 6)
+                                               for f in (np.cos, np.sin)])
+    y = 1e-3 * np.cos(psi + 0.3) + 5e-6 * rng.normal(size=(4000, psi.size))
+    coef = np.linalg.lstsq(x, y.T, rcond=None)[0]
+    fit = np.hypot(coef[1], coef[2])
+    stated = feature_noise(bj.TipTiming(probe_angles=probes, std=5e-6), DISK, options)[1]
+    assert abs(np.std(fit) / stated - 1) < 0.05
+    assert np.isnan(feature_noise(bj.WhiteNoise(5e-6), DISK, options)[0])  # amplitude
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(current=(np.ones(N), np.ones((N, 4)))), r"current harmonics has shape \(12, 4\): "
+                                                    r"allowed \(12, 5\)"),
+    (dict(current=(np.ones(N), np.full((N, 5), np.nan))), r"current harmonics\[0, 0\] = nan"
+                                                            r".*must be finite"),
+    (dict(current=(np.ones(N), -np.ones((N, 5)))), r"current harmonics\[0, 0\] = -1.0 m is "
+                                                     r"out of range: allowed amplitudes >= 0"),
+    (dict(current=(np.ones(10), np.ones((10, 5)))), r"the disk has N = 12 blades; the "
+                                                      r"reading has 10"),
+    (dict(current=bj.Reading(amplitude=np.ones(N), harmonics=np.ones((N, 5)),
+                             sensor=bj.WhiteNoise(5e-6))),
+     r"baseline was read by 'exact' and current by 'white noise 5 um'"),
+    (dict(current="file.nc"), r"current = 'file.nc' \(str\) has the wrong type"),
+    (dict(features=("6x",)), r"features = \('6x',\): allowed"),
+    (dict(prior_no_crack=1.0), r"prior_no_crack = 1.0 is out of range: allowed \(0, 1\)"),
+    (dict(depth_range=(0.0, 2.4e-3)), r"beyond the surrogate"),
+])
+def test_bad_input_is_refused_by_name(surrogate, bad, match):
+    good = (np.ones(N), np.ones((N, 5)))
+    kwargs = dict(baseline=good, current=good, surrogate=surrogate)
+    kwargs.update(bad)
+    with pytest.raises((TypeError, ValueError), match=match):
+        bj.identify_crack(DISK, **kwargs)
+
+
+def test_a_disk_of_another_blade_count_and_noisy_amplitudes_are_refused(surrogate):
+    with pytest.raises(ValueError, match=r"surrogate has N = 12 blades, the disk N = 10"):
+        bj.identify_crack(bj.Disk(n_blades=10), (np.ones(10), np.ones((10, 5))),
+                          (np.ones(10), np.ones((10, 5))), surrogate=surrogate)
+    good = (np.ones(N), np.ones((N, 5)))
+    with pytest.raises(ValueError, match=r"\['amplitude'\] cannot be used with 'white noise"):
+        bj.identify_mistuning(DISK, good, surrogate=surrogate, sensor=bj.WhiteNoise(1e-6),
+                              features=("amplitude", "1x"))
