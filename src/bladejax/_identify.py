@@ -38,8 +38,7 @@ from ._solve import Result
 from ._surrogate import DEFAULT_DEPTH_FRACTION, FEATURES, CrackSurrogate, flexibility
 from ._validate import instance, integer, real
 
-DEFAULT_FEATURES = ("1x", "2x")
-INTERVAL = 0.9  # the credible intervals reported: 5 % … 95 %
+DEFAULT_FEATURES = ("1x",)
 
 
 class Reading(eqx.Module):
@@ -234,7 +233,7 @@ def identify_mistuning(disk: Disk, baseline, *, surrogate: CrackSurrogate, senso
 
     **Arguments:** `disk`; `baseline` a reading (see `reading`); `surrogate` a
     `CrackSurrogate` of this disk; `sensor` the sensor of plain arrays (None: exact);
-    `features` the names used (default 1x and 2x); `mistuning_std` the prior's σ (-), default
+    `features` the names used (default 1x); `mistuning_std` the prior's σ (-), default
     the disk's.
     """
     base, _, idx, noise = _readings(disk, surrogate, baseline, None, sensor, features)
@@ -333,6 +332,7 @@ class CrackIdentification(eqx.Module):
     mistuning: MistuningIdentification
     log_likelihood_no_crack: float
     log_likelihood: np.ndarray
+    _disk: Disk
 
     def summary(self) -> str:
         """The verdict with its uncertainty, in words (mm, %)."""
@@ -358,8 +358,8 @@ class CrackIdentification(eqx.Module):
         return "\n".join(lines)
 
     def figure(self, truth=None) -> "Figure":
-        """The posterior over depth × location given a crack in `map_blade`, with the 90 %
-        credible region and the curve of the median ΔC (a `matplotlib.figure.Figure`, no
+        """The misfit over depth × location given a crack in `map_blade`, with the curves of
+        the median ΔC and of its 90 % interval (a `matplotlib.figure.Figure`, no
         pyplot). `truth` = (depth, location) in m is marked if given."""
         from ._plots import _figure
 
@@ -369,11 +369,16 @@ class CrackIdentification(eqx.Module):
         show = np.clip(self.misfit, 0.0, 50.0)
         mesh = ax.pcolormesh(l_mm, a_mm, show, shading="nearest", cmap="viridis_r")
         fig.colorbar(mesh, ax=ax, label="misfit −2 Δlog L (clipped at 50)")
-        level = _hpd_level(self.posterior, INTERVAL)
-        if np.isfinite(level) and np.ptp(self.posterior) > 0:
-            ax.contour(l_mm, a_mm, self.posterior, levels=[level], colors="w",
-                       linewidths=1.2)
-        ax.plot([], [], "w-", label="90 % credible region")
+        # the band of ΔC inside the 90 % interval, on a fine grid: a curve of equal ΔC is
+        # what the data determine (the grid's cells are coarser than the band)
+        fa = np.linspace(self.depths[0], self.depths[-1], 200)
+        fl = np.linspace(self.locations[0], self.locations[-1], 200)
+        fine = flexibility(self._disk, fa[:, None], fl[None, :])
+        levels = sorted({self.flexibility[1], self.flexibility[0], self.flexibility[2]})
+        if fine.min() < levels[-1] and levels[0] < fine.max() and levels[0] < levels[-1]:
+            ax.contour(fl * 1e3, fa * 1e3, fine, levels=levels, colors="w",
+                       linestyles=["--", "-", "--"][:len(levels)], linewidths=1.0)
+        ax.plot([], [], "w-", label="median ΔC (--: 90 % interval)")
         if truth is not None:
             ax.plot(truth[1] * 1e3, truth[0] * 1e3, "r*", ms=10, label="truth")
         ax.set_xlabel("crack distance from tip l_c (mm)")
@@ -382,14 +387,6 @@ class CrackIdentification(eqx.Module):
                      f", no crack {self.no_crack_probability:.2f}", fontsize=9)
         ax.legend(fontsize=7, loc="upper right")
         return fig
-
-
-def _hpd_level(density, mass):
-    flat = np.sort(density.ravel())[::-1]
-    if flat.sum() <= 0:
-        return np.nan
-    cum = np.cumsum(flat) / flat.sum()
-    return float(flat[min(np.searchsorted(cum, mass), flat.size - 1)])
 
 
 def _cell_quantiles(centres, mass, qs=(0.5, 0.05, 0.95)):
@@ -426,7 +423,9 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
     - `surrogate`: a `CrackSurrogate` of this disk (`crack_surrogate`, the one-time precompute),
       fitted with the SolveOptions (window) the readings were taken with.
     - `sensor`: the sensor of plain arrays (None: exact).
-    - `features`: the names of `FEATURES` used, default ("1x", "2x").
+    - `features`: the names of `FEATURES` used, default ("1x",): the 2x of the cracked blade is
+      off the surrogate by up to 20 of its stated errors (its interpolation in ΔC near the
+      healthy 2x floor), which makes the intervals overconfident (docs/identification.md).
     - `prior_no_crack`: prior probability of no crack, in (0, 1).
     - `depth_range` (m), `location_range` (m): the prior box, default (0, 0.6·H] and
       [0.1·L, L]; every crack in it must be within the surrogate's ΔC range.
@@ -495,4 +494,4 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
         location=_cell_quantiles(locations, post.sum(axis=(0, 1))),
         depths=depths, locations=locations, posterior=post[map_blade] / post[map_blade].sum(),
         misfit=-2.0 * (ll_b - ll_b.max()), map_blade=map_blade, mistuning=mist,
-        log_likelihood_no_crack=ll0, log_likelihood=ll)
+        log_likelihood_no_crack=ll0, log_likelihood=ll, _disk=disk)

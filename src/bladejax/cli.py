@@ -1,5 +1,5 @@
-"""The `bladejax` command line: the main job (`run`), and sweeps and Monte Carlo studies
-described in TOML files. The top of the package: it imports the library, nothing imports it."""
+"""The `bladejax` command line: the main job (`run`), and sweeps, Monte Carlo studies and
+identifications described in TOML files. The top of the package: it imports the library, nothing imports it."""
 
 import argparse
 import contextlib
@@ -15,11 +15,13 @@ from ._checkpoint import Interrupted
 from ._devices import compilation_cache
 from ._disk import Disk
 from ._files import writable_folder
+from ._identify import identify_crack, reading
 from ._montecarlo import montecarlo
 from ._netcdf import LAW_CLASSES
 from ._plots import plot_montecarlo, plot_sweep
 from ._sensors import sensor_from_dict
 from ._solve import SOLVE_FIELDS, SolveOptions, solver_named
+from ._surrogate import crack_surrogate, fit_surrogate
 from ._sweep import sweep
 from ._validate import folder
 
@@ -141,6 +143,24 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scale_flags(sw)
     _add_montecarlo_parser(sub)
     _add_scale_flags(sub.choices["montecarlo"])
+    idf = sub.add_parser(
+        "identify", help="which blade is cracked, its stiffness loss and where (TOML file)",
+        description="Identify the cracked blade, its stiffness loss and the depth x location "
+                    "region of the crack from a baseline and a current reading (issue 27). "
+                    "Tables: [disk], [solve] (the readings' window), [surrogate] (file = a "
+                    "sweep written by bladejax for fit_surrogate, or n_nodes, n_seeds, "
+                    "max_depth to build one, saved as surrogate_sweep.nc in the output "
+                    "folder), [identify] (baseline and current: {file, seed_index} for a "
+                    "sweep's reference, plus depth_index and location_index for a cracked "
+                    "case; a Monte Carlo file takes sensor_index and realisation; features, "
+                    "prior_no_crack), or [simulate] (seed, blade, depth, location (m), "
+                    "noise_seed) with [sensor] (as [[sensors]] of montecarlo) to read a "
+                    "simulated case; [output] folder. Prints the verdict, writes "
+                    "identification.txt and misfit.png.")
+    idf.add_argument("config", type=Path, help="the TOML file")
+    idf.add_argument("--out", type=Path, help="output folder (default: [output] folder of the "
+                     "config, else ./bladejax-output/<config name>)")
+    idf.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return parser
 
 
@@ -355,13 +375,127 @@ def _montecarlo_config(args) -> int:
     return 1 if result.n_failed else 0
 
 
+_READING_KEYS = {"file", "seed_index", "depth_index", "location_index", "sensor_index",
+                 "realisation"}
+
+
+def _file_reading(label: str, spec, disk, source: str):
+    """A reading from a results file written by bladejax: a sweep's reference of `seed_index`
+    (a cracked case with `depth_index` and `location_index`), or a Monte Carlo study's of
+    `sensor_index` and `realisation` (read by that sensor)."""
+    from ._results import MonteCarloResult, load
+
+    if not isinstance(spec, dict) or "file" not in spec or set(spec) - _READING_KEYS:
+        raise ValueError(f"{source}: [identify] {label} = {spec!r}: allowed a table with "
+                         f"file and some of {sorted(_READING_KEYS - {'file'})}.")
+    res = load(Path(spec["file"]))
+    cracked = "depth_index" in spec or "location_index" in spec
+    at = (spec.get("depth_index", 0), spec.get("location_index", 0))
+    if isinstance(res, MonteCarloResult):
+        s, r = spec.get("sensor_index", 0), spec.get("realisation", 0)
+        f = res.cracked if cracked else res.reference
+        idx = (s,) + (at if cracked else ()) + (r,)
+        return reading(label, (np.asarray(f.amplitude)[idx], np.asarray(f.harmonics)[idx]),
+                       disk, res.sensors[s])
+    f = res.cracked if cracked else res.reference
+    idx = (at if cracked else ()) + (spec.get("seed_index", 0),)
+    return reading(label, (np.asarray(f.amplitude)[idx], np.asarray(f.harmonics)[idx]), disk)
+
+
+def _identify_config(args) -> int:
+    """The `bladejax identify CONFIG.toml` command; returns the exit code."""
+    import jax
+
+    from ._disk import Crack
+    from ._simulate import simulate
+
+    source = str(args.config)
+    config = tomllib.loads(Path(args.config).read_text())
+    unknown = set(config) - {"disk", "solve", "surrogate", "identify", "simulate", "sensor",
+                             "output"}
+    if unknown:
+        raise ValueError(f"{source}: unknown tables {sorted(unknown)}; allowed disk, solve, "
+                         "surrogate, identify, simulate, sensor, output.")
+    disk = disk_from_table(table_of(config, "disk", source))
+    options = SolveOptions(**_solve_table(table_of(config, "solve", source), source))
+    out = output_folder(config, args, source)
+    built = table_of(config, "surrogate", source)
+    if set(built) - {"file", "n_nodes", "n_seeds", "max_depth"}:
+        raise ValueError(f"{source}: [surrogate] allows file, or n_nodes, n_seeds, max_depth; "
+                         f"got {sorted(built)}.")
+    ident = table_of(config, "identify", source)
+    if set(ident) - {"baseline", "current", "features", "prior_no_crack"}:
+        raise ValueError(f"{source}: [identify] allows baseline, current, features, "
+                         f"prior_no_crack; got {sorted(ident)}.")
+    sim = table_of(config, "simulate", source)
+    if bool(sim) == ("baseline" in ident or "current" in ident):
+        raise ValueError(f"{source}: give [identify] baseline and current (files), or a "
+                         "[simulate] table, not both and not neither.")
+    t0 = time.perf_counter()
+    if "file" in built:
+        from ._results import load
+
+        surrogate = fit_surrogate(load(Path(built["file"])))
+    elif (out / "surrogate_sweep.nc").exists():
+        from ._results import load
+
+        surrogate = fit_surrogate(load(out / "surrogate_sweep.nc"))
+    else:
+        surrogate = crack_surrogate(disk, options=options, progress=not args.no_progress,
+                                    **built)
+        surrogate.sweep.save(out / "surrogate_sweep.nc")
+    precompute = time.perf_counter() - t0
+    truth = None
+    if sim:
+        if set(sim) - {"seed", "blade", "depth", "location", "noise_seed"}:
+            raise ValueError(f"{source}: [simulate] allows seed, blade, depth, location, "
+                             f"noise_seed; got {sorted(sim)}.")
+        sensor = sensor_from_dict(table_of(config, "sensor", source) or {"type": "exact"})
+        sensor.check(disk, options)
+        crack = Crack(blade=sim.get("blade", 0), depth=sim.get("depth", 1.3e-3),
+                      location=sim.get("location", 0.065))
+        seed = sim.get("seed", 0)
+        key = jax.random.PRNGKey(sim.get("noise_seed", 0))
+        readings = []
+        for i, c in enumerate((None, crack)):
+            res = simulate(disk, c, seed=seed, options=options)
+            amp, harm, *_ = sensor.measure(res.blade_displacement, res.tenon_displacement,
+                                           jax.random.fold_in(key, i), period=disk.period,
+                                           options=options, engine_order=disk.engine_order)
+            readings.append(reading(("baseline", "current")[i], (amp, harm), disk, sensor))
+        base, cur = readings
+        truth = (crack.depth, crack.location)
+        print(f"simulated: seed {seed}, crack in blade {crack.blade}, depth "
+              f"{crack.depth * 1e3:g} mm at {crack.location * 1e3:g} mm, read by "
+              f"{sensor.label}")
+    else:
+        if "baseline" not in ident or "current" not in ident:
+            raise ValueError(f"{source}: [identify] needs both baseline and current.")
+        base = _file_reading("baseline", ident["baseline"], disk, source)
+        cur = _file_reading("current", ident["current"], disk, source)
+    kwargs = {k: (tuple(v) if k == "features" else v) for k, v in ident.items()
+              if k in ("features", "prior_no_crack")}
+    t1 = time.perf_counter()
+    result = identify_crack(disk, base, cur, surrogate=surrogate, **kwargs)
+    elapsed = time.perf_counter() - t1
+    text = result.summary()
+    (out / "identification.txt").write_text(text + "\n")
+    result.figure(truth=truth).savefig(out / "misfit.png", dpi=120, bbox_inches="tight")
+    print(text)
+    print(f"\nsurrogate: {surrogate.n_seeds} seeds x {surrogate.flexibility.size} nodes "
+          f"({precompute:.1f} s); identification {elapsed:.2f} s. Written: "
+          f"{out / 'identification.txt'}, {out / 'misfit.png'}.")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # `import bladejax` (this package) has exposed every core as a jax device (_devices.py).
     import jax
 
     jax.config.update("jax_enable_x64", True)  # the physics needs float64
-    handlers = {"run": _run, "sweep": _sweep_config, "montecarlo": _montecarlo_config}
+    handlers = {"run": _run, "sweep": _sweep_config, "montecarlo": _montecarlo_config,
+                "identify": _identify_config}
     try:
         with _scale(args) as args.scale:  # scale hook
             return handlers[args.command](args)
