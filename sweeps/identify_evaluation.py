@@ -32,9 +32,12 @@ def main():
     p.add_argument("folder")
     p.add_argument("--features", default="1x")
     p.add_argument("--limit", type=int, default=None, help="first N disks only")
+    p.add_argument("--correlated", action="store_true", help="correlated=True: the "
+                   "surrogate's error correlated between the two readings as its fit measured")
     args = p.parse_args()
     folder = Path(args.folder)
     features = tuple(args.features.split(","))
+    tag = "_".join(features) + ("_correlated" if args.correlated else "")
     disk = bj.Disk()
     t = time.perf_counter()
     s = bj.fit_surrogate(bj.load(folder / "surrogate_sweep.nc"))
@@ -61,10 +64,10 @@ def main():
             again = (amp[r, si, 1], harm[r, si, 1])
             t = time.perf_counter()
             res = bj.identify_crack(disk, base, cur, surrogate=s, sensor=sensor,
-                                    features=features)
+                                    features=features, correlated=args.correlated)
             times.append(time.perf_counter() - t)
             healthy = bj.identify_crack(disk, base, again, surrogate=s, sensor=sensor,
-                                        features=features)
+                                        features=features, correlated=args.correlated)
             b = int(d["blades"][r])
             kb = float(bj.mistuned_stiffness(disk, int(d["seeds"][r]))[b])
             rec["true_loss"].append(dc[r] * kb / (1 + dc[r] * kb))
@@ -136,8 +139,8 @@ def main():
                  f" ({len(times)} runs)")
     text = "\n".join(lines)
     print(text)
-    (folder / f"evaluation_{'_'.join(features)}.txt").write_text(text + "\n")
-    np.savez(folder / f"evaluation_{'_'.join(features)}.npz",
+    (folder / f"evaluation_{tag}.txt").write_text(text + "\n")
+    np.savez(folder / f"evaluation_{tag}.npz",
              **{f"{lab}/{k}": v for lab, rec in rows.items() for k, v in rec.items()})
     fig = _figure(figsize=(4.2 * len(rows), 3.6))
     axes = fig.subplots(1, len(rows), squeeze=False, sharey=True)
@@ -154,7 +157,7 @@ def main():
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     axes[0, 0].set_ylabel("identified (median, 90 % interval) (%)")
-    fig.savefig(folder / f"identify_loss_{'_'.join(features)}.png", dpi=120, bbox_inches="tight")
+    fig.savefig(folder / f"identify_loss_{tag}.png", dpi=120, bbox_inches="tight")
 
 
 if __name__ == "__main__":

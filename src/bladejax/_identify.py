@@ -36,7 +36,7 @@ from ._features import N_HARMONICS, Features
 from ._sensors import AbstractSensor, ExactSensor, TipTiming, WhiteNoise
 from ._solve import Result
 from ._surrogate import DEFAULT_DEPTH_FRACTION, FEATURES, CrackSurrogate, flexibility
-from ._validate import instance, integer, real
+from ._validate import boolean, instance, integer, real
 
 DEFAULT_FEATURES = ("1x",)
 
@@ -258,46 +258,55 @@ def _at_zero(surrogate):
     return surrogate.at(0.0)
 
 
-def _log_marginal(z, mean, b, var, sigma):
-    """log Normal(z; mean, σ²·B·Bᵀ + diag(var)) by Woodbury (δk integrated out)."""
-    w = 1.0 / jnp.sqrt(var)
-    r = (z - mean) * w
-    bt = b * w[:, None]
-    a = jnp.eye(b.shape[1]) / sigma**2 + bt.T @ bt
+def _log_marginal(r, b, logdet_r, sigma):
+    """log Normal(z; mean, σ²·B·Bᵀ + R) (δk integrated out) by Woodbury, from the whitened
+    residual r = L⁻¹(z − mean), whitened B = L⁻¹B (R = L·Lᵀ) and log det R."""
+    a = jnp.eye(b.shape[1]) / sigma**2 + b.T @ b
     chol = jnp.linalg.cholesky(a)
-    v = jax.scipy.linalg.solve_triangular(chol, bt.T @ r, lower=True)
+    v = jax.scipy.linalg.solve_triangular(chol, b.T @ r, lower=True)
     quad = r @ r - v @ v
-    logdet = 2.0 * jnp.sum(jnp.log(jnp.diag(chol))) + b.shape[1] * jnp.log(sigma**2) \
-        + jnp.sum(jnp.log(var))
-    return -0.5 * (quad + logdet + z.size * jnp.log(2.0 * jnp.pi))
+    logdet = 2.0 * jnp.sum(jnp.log(jnp.diag(chol))) + b.shape[1] * jnp.log(sigma**2) + logdet_r
+    return -0.5 * (quad + logdet + r.size * jnp.log(2.0 * jnp.pi))
 
 
 @eqx.filter_jit
-def _likelihoods(surrogate, idx, noise, z, sigma, blades, dcs):
+def _likelihoods(surrogate, idx, noise, z, sigma, blades, dcs, correlated):
     """log p(z | blade, ΔC), shape (ΔC, blade), for every ΔC of `dcs` and blade of `blades`,
-    δk integrated out; `idx` a tuple of feature indices (static)."""
+    δk integrated out; `idx` a tuple of feature indices (static). The noise of a feature of
+    one blade in the baseline and in the current reading is a 2 × 2 Gaussian: the sensor's
+    (independent) plus the surrogate's error, correlated between the two readings
+    (`model_corr`) if `correlated`; every pair is whitened by its own 2 × 2 Cholesky factor."""
     idx = np.asarray(idx)
     c0, j0, s0 = surrogate.at(0.0)
     c0, j0, s0 = c0[idx], j0[idx], s0[idx]
     n = c0.shape[-1]
     nz = jnp.asarray(noise)[:, None] ** 2
+    zb, zc = z[: c0.size].reshape(c0.shape), z[c0.size:].reshape(c0.shape)
 
     def at(dc):  # the surrogate at ΔC once, for every blade
         c, j, s = surrogate.at(dc)
-        return c[idx], j[idx], s[idx]
+        rho = surrogate.correlation(dc) if correlated else jnp.zeros_like(s)
+        return c[idx], j[idx], s[idx], rho[idx]
 
-    def one(blade, c, j, s):
+    def one(blade, c, j, s, rho):
         perm = (jnp.arange(n) - blade) % n  # roll_j on the blade axis: y_i = y'_{i-j}
-        c, s = c[:, perm], s[:, perm]
+        c, s, rho = c[:, perm], s[:, perm], rho[:, perm]
         j = j[:, perm][:, :, perm]  # roll_j ∘ J ∘ roll_{-j}
-        mean = jnp.concatenate([c0.ravel(), c.ravel()])
-        b = jnp.concatenate([j0.reshape(-1, n), j.reshape(-1, n)])
-        var = jnp.concatenate([(s0**2 + nz).ravel(), (s**2 + nz).ravel()])
-        return _log_marginal(z, mean, b, var, sigma)
+        l11 = jnp.sqrt(s0**2 + nz)
+        l21 = rho * s0 * s / l11
+        l22 = jnp.sqrt(s**2 + nz - l21**2)
+        w1 = (zb - c0) / l11
+        w2 = (zc - c - l21 * w1) / l22
+        b1 = j0 / l11[..., None]
+        b2 = (j - l21[..., None] * b1) / l22[..., None]
+        r = jnp.concatenate([w1.ravel(), w2.ravel()])
+        b = jnp.concatenate([b1.reshape(-1, n), b2.reshape(-1, n)])
+        logdet = 2.0 * (jnp.sum(jnp.log(l11)) + jnp.sum(jnp.log(l22)))
+        return _log_marginal(r, b, logdet, sigma)
 
-    c, j, s = jax.vmap(at)(jnp.asarray(dcs))
-    return jax.vmap(jax.vmap(one, in_axes=(0, None, None, None)),
-                    in_axes=(None, 0, 0, 0))(jnp.asarray(blades), c, j, s)
+    c, j, s, rho = jax.vmap(at)(jnp.asarray(dcs))
+    return jax.vmap(jax.vmap(one, in_axes=(0, None, None, None, None)),
+                    in_axes=(None, 0, 0, 0, 0))(jnp.asarray(blades), c, j, s, rho)
 
 
 class CrackIdentification(eqx.Module):
@@ -410,7 +419,8 @@ def _quantiles(values, weights, qs=(0.5, 0.05, 0.95)):
 def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, sensor=None,
                    features=DEFAULT_FEATURES, prior_no_crack: float = 0.5,
                    depth_range=None, location_range=None, grid: tuple = (40, 40),
-                   mistuning_std: float | None = None) -> CrackIdentification:
+                   mistuning_std: float | None = None,
+                   correlated: bool = False) -> CrackIdentification:
     """Which blade is cracked (or none), how much stiffness it lost, and where the crack may be,
     from a baseline reading of the healthy disk and a current one (module docstring).
 
@@ -430,6 +440,11 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
     - `depth_range` (m), `location_range` (m): the prior box, default (0, 0.6·H] and
       [0.1·L, L]; every crack in it must be within the surrogate's ΔC range.
     - `grid`: (depth points, location points) of the box, each 2 … 400.
+    - `correlated`: take the surrogate's error in the two readings of one disk as correlated
+      as its fit measured (`CrackSurrogate.model_corr`), or as independent (False, default).
+      Measured on 30 solved disks (docs/identification.md): True narrows the ΔC intervals ~3x
+      and they then hold only 53–73 % of the truths, with the same blades named; False holds
+      83–87 %.
 
     **Returns:** a `CrackIdentification`.
     """
@@ -438,6 +453,7 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
                         "baseline alone).")
     base, cur, idx, noise = _readings(disk, surrogate, baseline, current, sensor, features)
     real("prior_no_crack", prior_no_crack, low=0.0, high=1.0, low_open=True, high_open=True)
+    correlated = boolean("correlated", correlated)
     sigma = float(disk.mistuning_std) if mistuning_std is None else mistuning_std
     real("mistuning_std", sigma, low=0.0, low_open=True)
     h, length = float(disk.thickness), float(disk.length)
@@ -466,9 +482,9 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
     z = jnp.asarray(np.concatenate([base.values()[idx].ravel(), cur.values()[idx].ravel()]))
     key = tuple(int(i) for i in idx)
     ll = np.asarray(_likelihoods(surrogate, key, noise, z, sigma, np.arange(n),
-                                 dc.ravel())).T.reshape(n, na, nl)
+                                 dc.ravel(), correlated)).T.reshape(n, na, nl)
     ll0 = float(_likelihoods(surrogate, key, noise, z, sigma, np.array([0]),
-                             np.array([0.0]))[0, 0])
+                             np.array([0.0]), correlated)[0, 0])
     log_post = ll + math.log((1 - prior_no_crack) / (n * na * nl))
     log_none = ll0 + math.log(prior_no_crack)
     top = max(log_post.max(), log_none)

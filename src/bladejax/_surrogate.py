@@ -105,7 +105,9 @@ class CrackSurrogate(eqx.Module):
     0; `loss` u = ΔC·k_r/(1 + ΔC·k_r) of the nodes (-); `centre` (G, 6, N): the features (m) of
     the disk with δk = 0 and the crack in blade 0; `jacobian` (G, 6, N, N): ∂feature/∂δk_m (m);
     `model_std` (G, 6, N): the surrogate's error per feature and blade (m), leave-one-out over
-    the seeds plus the interpolation estimate; `n_seeds`: the mistuned disks per node;
+    the seeds plus the interpolation estimate (`fit_std`, `interpolation_std` its parts);
+    `model_corr` (G, 6, N): the correlation of that error with the intact disk's (same
+    mistuning), over the seeds, capped at ±0.99; `n_seeds`: the mistuned disks per node;
     `tuned_stiffness` k_r (N/m); `location`: the crack location of the sweep (m), `depths` its depths (m); `sweep` the
     `SweepResult` it was fitted to (save it with `.sweep.save(path)`, refit with
     `fit_surrogate(bladejax.load(path))`).
@@ -118,6 +120,7 @@ class CrackSurrogate(eqx.Module):
     centre: np.ndarray
     jacobian: np.ndarray
     model_std: np.ndarray
+    model_corr: np.ndarray
     fit_std: np.ndarray
     interpolation_std: np.ndarray
     n_seeds: int = eqx.field(static=True)
@@ -158,6 +161,16 @@ class CrackSurrogate(eqx.Module):
         std = jax.vmap(lambda col: jnp.interp(u, x, col), in_axes=1, out_axes=0)(
             s.reshape(s.shape[0], -1)).reshape(s.shape[1:])
         return centre, _spline_eval(x, j, mj, u), std + 1e-9 * jnp.abs(centre) + 1e-15
+
+    def correlation(self, dc):
+        """(6, N): the correlation of the surrogate's error at ΔC = `dc` with its error on the
+        intact disk of the same mistuning, per feature and blade (crack in blade 0),
+        interpolated linearly in u; jittable."""
+        x = jnp.asarray(self.loss)
+        r = jnp.asarray(self.model_corr)
+        u = self.loss_of(jnp.asarray(dc))
+        return jax.vmap(lambda col: jnp.interp(u, x, col), in_axes=1, out_axes=0)(
+            r.reshape(r.shape[0], -1)).reshape(r.shape[1:])
 
     def predict(self, blade, dc, deviation):
         """Features (6, N) (m) of the disk with stiffness factors `deviation` δk (N,) (-) and
@@ -217,6 +230,16 @@ def fit_surrogate(result: SweepResult) -> CrackSurrogate:
     resid = flat - np.einsum("sp,gpf->gsf", x, coef)
     loo = resid / (1.0 - np.diag(hat))[None, :, None]
     fit_std = np.sqrt(np.mean(loo**2, axis=1)).reshape(g, 6, n)
+    # The error of a cracked case and of its intact disk (same seed) are largely one error
+    # (the same mistuning's departure from the linear model): their correlation over the
+    # seeds, capped at 0.99 (1 at ΔC = 0, where they are one case) so that the difference of
+    # two readings is never taken as exact.
+    centred = loo - loo.mean(axis=1, keepdims=True)
+    cov = np.mean(centred * centred[:1], axis=1)
+    sd = np.sqrt(np.mean(centred**2, axis=1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = np.where(sd * sd[:1] > 0, cov / (sd * sd[:1]), 0.0)
+    model_corr = np.clip(corr, -0.99, 0.99).reshape(g, 6, n)
     centre = coef[:, 0].reshape(g, 6, n)
     jac = np.moveaxis(coef[:, 1:].reshape(g, n, 6, n), 1, -1)  # (G, 6, N, N)
 
@@ -233,7 +256,8 @@ def fit_surrogate(result: SweepResult) -> CrackSurrogate:
         interp[0], interp[-1] = interp[1], interp[-2]
     model_std = np.sqrt(fit_std**2 + interp**2)
     return CrackSurrogate(disk=disk, options=result.options, flexibility=dc, loss=u,
-                          centre=centre, jacobian=jac, model_std=model_std, fit_std=fit_std,
+                          centre=centre, jacobian=jac, model_std=model_std,
+                          model_corr=model_corr, fit_std=fit_std,
                           interpolation_std=interp, n_seeds=int(seeds.size), location=location,
                           tuned_stiffness=kr,
                           depths=depths, sweep=result, splines=tuple(
