@@ -209,3 +209,34 @@ def test_a_disk_of_another_blade_count_and_noisy_amplitudes_are_refused(surrogat
     with pytest.raises(ValueError, match=r"\['amplitude'\] cannot be used with 'white noise"):
         bj.identify_mistuning(DISK, good, surrogate=surrogate, sensor=bj.WhiteNoise(1e-6),
                               features=("amplitude", "1x"))
+
+
+def test_the_command_line_prints_the_verdict_and_writes_the_figure(surrogate, solved_pair,
+                                                                    tmp_path, capsys):
+    """`bladejax identify CONFIG.toml` in process: a simulated case (the module's seed 77,
+    crack in blade 5), and readings from a sweep file written by bladejax (the surrogate's own
+    sweep: its seed 0 intact, and cracked at its third depth, in blade 0)."""
+    from bladejax import cli
+
+    surrogate.sweep.save(tmp_path / "sweep.nc")
+    solve = "\n".join(f"{k} = {v}" for k, v in SMALL.items())
+    common = f'[solve]\n{solve}\n\n[surrogate]\nfile = "{tmp_path / "sweep.nc"}"\n\n'
+    sim = tmp_path / "sim.toml"
+    sim.write_text(common + "[simulate]\nseed = 77\nblade = 5\ndepth = 1.3e-3\n"
+                   f'location = 0.065\n\n[output]\nfolder = "{tmp_path / "sim"}"\n')
+    assert cli.main(["identify", str(sim)]) == 0
+    out = capsys.readouterr().out
+    assert "verdict: crack in blade 5" in out and "stiffness loss" in out
+    assert (tmp_path / "sim" / "misfit.png").stat().st_size > 10_000
+    assert "verdict: crack in blade 5" in (tmp_path / "sim" / "identification.txt").read_text()
+    files = tmp_path / "files.toml"
+    sweep = str(tmp_path / "sweep.nc")
+    files.write_text(common + f'[identify]\nbaseline = {{file = "{sweep}", seed_index = 0}}\n'
+                     f'current = {{file = "{sweep}", depth_index = 2, location_index = 0, '
+                     f'seed_index = 0}}\n\n[output]\nfolder = "{tmp_path / "files"}"\n')
+    assert cli.main(["identify", str(files)]) == 0
+    assert "verdict: crack in blade 0" in capsys.readouterr().out
+    both = tmp_path / "both.toml"
+    both.write_text(files.read_text() + "\n[simulate]\nseed = 1\n")
+    assert cli.main(["identify", str(both)]) == 2
+    assert "not both and not neither" in capsys.readouterr().err
