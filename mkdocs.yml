@@ -74,6 +74,7 @@ nav:
       - Sweeps: how-to/sweeps.md
       - Monte Carlo and POD: how-to/montecarlo.md
       - Sensors: how-to/sensors.md
+      - Identify the cracked blade: identification.md
       - Resuming and faults: how-to/resuming.md
       - Every core, Dask, a GPU: how-to/scale.md
       - Reading results with xarray: how-to/xarray.md

@@ -1,4 +1,4 @@
-"""The identification study (STUDIES.md §7, issue 27): every disk of `identify_data.py`'s
+"""The identification study (STUDIES.md §2, issue 27): every disk of `identify_data.py`'s
 FOLDER identified per sensor, against the largest-change rule; a table and figures.
 
     python sweeps/identify_data.py FOLDER        # the solves (once)
