@@ -13,7 +13,6 @@ Both use the default SolveOptions. Checkpointed in FOLDER/chunks*, so a rerun re
 """
 
 import argparse
-import os
 import time
 from pathlib import Path
 

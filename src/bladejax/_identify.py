@@ -319,8 +319,9 @@ class CrackIdentification(eqx.Module):
       `stiffness_loss` (median, 5 %, 95 %) of 1 − k_c/k_j (-), `flexibility` the same of ΔC
       (m/N), `depth` and `location` the same of a and l_c (m): marginals over the grid, wide
       where the data cannot separate depth from location.
+    - `map_blade`: the most probable blade if there is a crack (= `verdict` unless that is −1).
     - `depths` (n_a,), `locations` (n_l,): the grid; `posterior` (n_a, n_l): the posterior
-      density over it, given a crack in the verdict's blade (or the most probable blade);
+      mass of its cells given a crack in `map_blade` (sums to 1);
       `misfit` (n_a, n_l): −2 log-likelihood relative to its minimum over the grid, same blade.
     - `mistuning`: the `MistuningIdentification` of the baseline.
     - `log_likelihood_no_crack`, `log_likelihood` (N, n_a, n_l): for diagnosis.
@@ -357,7 +358,10 @@ class CrackIdentification(eqx.Module):
         order = np.argsort(p)[::-1][:3]
         lines.append("blade probabilities (top 3): " + ", ".join(
             f"{int(i)}: {p[i]:.3f}" for i in order))
-        lo_hi = lambda t, s, u: f"{t[0] * s:.3g} {u} (90 %: {t[1] * s:.3g} … {t[2] * s:.3g})"  # noqa: E731
+
+        def lo_hi(t, s, u):
+            return f"{t[0] * s:.3g} {u} (90 %: {t[1] * s:.3g} … {t[2] * s:.3g})"
+
         lines.append("given a crack: stiffness loss " + lo_hi(self.stiffness_loss, 100, "%"))
         lines.append("               flexibility ΔC " + lo_hi(self.flexibility, 1e6, "um/N"))
         lines.append("               depth " + lo_hi(self.depth, 1e3, "mm")

@@ -108,7 +108,8 @@ class CrackSurrogate(eqx.Module):
     the seeds plus the interpolation estimate (`fit_std`, `interpolation_std` its parts);
     `model_corr` (G, 6, N): the correlation of that error with the intact disk's (same
     mistuning), over the seeds, capped at ±0.99; `n_seeds`: the mistuned disks per node;
-    `tuned_stiffness` k_r (N/m); `location`: the crack location of the sweep (m), `depths` its depths (m); `sweep` the
+    `tuned_stiffness` k_r (N/m); `location`: the crack location of the sweep (m), `depths`
+    its depths (m); `sweep` the
     `SweepResult` it was fitted to (save it with `.sweep.save(path)`, refit with
     `fit_surrogate(bladejax.load(path))`).
     """
