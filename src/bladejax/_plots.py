@@ -303,3 +303,51 @@ def montecarlo_figures(res) -> dict[str, "Figure"]:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6, loc="lower right")
     return figures
+
+
+def _runs(mask: np.ndarray) -> list[slice]:
+    """Maximal runs of equal values of a boolean array, as slices overlapping by one point (so a
+    dashed unstable stretch and the solid stable one meet)."""
+    edges = np.flatnonzero(np.diff(mask.astype(int))) + 1
+    starts = np.concatenate([[0], edges])
+    ends = np.concatenate([edges + 1, [mask.size]])
+    return [slice(int(a), int(min(b, mask.size))) for a, b in zip(starts, ends)]
+
+
+def response_figure(curves: dict, *, blades=None) -> "Figure":
+    """Amplitude against excitation frequency, every blade in its colour, one line style per
+    curve (first solid-thin, second thick, e.g. healthy and cracked), unstable stretches
+    dashed; a fold is a black dot (issue 26). `curves`: label → `FrequencyResponse`."""
+    fig = _figure(figsize=(9, 4.8))
+    ax = fig.subplots()
+    first = next(iter(curves.values()))
+    n = first.amplitude.shape[1]
+    colors = blade_colors(n)
+    widths = (0.9, 2.0, 1.4, 0.6)
+    for c_idx, (label, curve) in enumerate(curves.items()):
+        f, amp = curve.frequency_hz, curve.amplitude * 1e3
+        stable = np.asarray(curve.stable, bool)
+        for b in range(n) if blades is None else blades:
+            for run in _runs(stable):
+                ax.plot(f[run], amp[run, b], color=colors[b], lw=widths[c_idx % len(widths)],
+                        ls="-" if stable[run.start] else "--")
+        folds = np.flatnonzero(curve.fold)
+        if folds.size:
+            ax.plot(f[folds], amp[folds].max(axis=1), "ko", ms=3)
+        ax.plot([], [], color="0.3", lw=widths[c_idx % len(widths)],
+                label=f"{label} ({curve.stop}, {curve.n_points} points)")
+    for b in range(n) if blades is None else blades:
+        ax.plot([], [], color=colors[b], lw=3, label=f"blade {b + 1}")
+    ax.plot([], [], color="0.3", ls="--", label="unstable (Floquet)")
+    ax.set_xlabel("excitation frequency (Hz)")
+    ax.set_ylabel("trunk amplitude (max − min)/2 (mm)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    sweep = "speed (k_r(Ω) re-assembled)" if first.sweep == "rpm" else "frequency at fixed rpm"
+    fig.suptitle(f"Forced response by harmonic balance continuation, {sweep}")
+    return fig
+
+
+def plot_response(curves: dict, folder: str | os.PathLike) -> list[Path]:
+    """Save `response_figure(curves)` as response.png in `folder`."""
+    return _save({"response": response_figure(curves)}, folder)

@@ -141,6 +141,19 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scale_flags(sw)
     _add_montecarlo_parser(sub)
     _add_scale_flags(sub.choices["montecarlo"])
+    rs = sub.add_parser(
+        "response", help="forced-response curves by harmonic balance continuation (see "
+                         "sweeps/response.toml)",
+        description="Trace the forced-response curve of a TOML file's disk through a frequency "
+                    "or speed range (bladejax.frequency_response): tables [disk], [response] "
+                    "(frequency_range in Hz or rpm_range in rev/min, seed, step, min_step, "
+                    "max_step, max_turn, max_points, target_iterations, max_iterations, "
+                    "stability), [crack] (blade, depth, location in m: adds the cracked "
+                    "curve), [harmonic_balance] (HarmonicBalance fields) and [output] folder. "
+                    "Writes healthy.nc (and cracked.nc), figures/response.png and summary.txt.")
+    rs.add_argument("config", type=Path, help="the TOML file")
+    rs.add_argument("--out", type=Path, help="output folder (default: [output] folder of the "
+                    "config, else ./bladejax-output/<config name>)")
     return parser
 
 
@@ -355,13 +368,74 @@ def _montecarlo_config(args) -> int:
     return 1 if result.n_failed else 0
 
 
+_RESPONSE_KEYS = {"frequency_range", "rpm_range", "seed", "step", "min_step", "max_step",
+                  "max_turn", "max_points", "target_iterations", "max_iterations", "stability"}
+
+
+def response_kwargs(config: dict, source: str = "config") -> tuple:
+    """(disk, crack or None, keyword arguments of `frequency_response`) from a parsed TOML
+    config."""
+    from ._disk import Crack
+    from ._harmonic import HarmonicBalance
+
+    unknown = set(config) - {"disk", "response", "crack", "harmonic_balance", "output"}
+    if unknown:
+        raise ValueError(f"{source}: unknown tables {sorted(unknown)}; allowed disk, response, "
+                         "crack, harmonic_balance, output.")
+    disk = disk_from_table(table_of(config, "disk", source))
+    study = table_of(config, "response", source)
+    bad = set(study) - _RESPONSE_KEYS
+    if bad:
+        raise ValueError(f"{source}: [response] has unknown keys {sorted(bad)}; allowed "
+                         f"{sorted(_RESPONSE_KEYS)}.")
+    for key in ("frequency_range", "rpm_range"):
+        if key in study:
+            study[key] = tuple(study[key]) if isinstance(study[key], list) else study[key]
+    crack_table = table_of(config, "crack", source)
+    crack = Crack(**crack_table) if crack_table else None
+    hb_table = table_of(config, "harmonic_balance", source)
+    if isinstance(hb_table.get("continuation"), list):
+        hb_table["continuation"] = tuple(hb_table["continuation"])
+    fields = {f.name for f in dataclasses.fields(HarmonicBalance)}
+    if set(hb_table) - fields:
+        raise ValueError(f"{source}: [harmonic_balance] has unknown keys "
+                         f"{sorted(set(hb_table) - fields)}; allowed {sorted(fields)}.")
+    return disk, crack, {**study, "solver": HarmonicBalance(**hb_table)}
+
+
+def _response_config(args) -> int:
+    """The `bladejax response CONFIG.toml` command; returns the exit code (1 if a curve
+    did not reach its range)."""
+    from ._plots import plot_response
+    from ._response import frequency_response, summary
+
+    config = tomllib.loads(Path(args.config).read_text())
+    disk, crack, kwargs = response_kwargs(config, str(args.config))
+    out = output_folder(config, args, str(args.config))
+    t0 = time.perf_counter()
+    curves = {"healthy": frequency_response(disk, None, **kwargs)}
+    if crack is not None:
+        curves["cracked"] = frequency_response(disk, crack, **kwargs)
+    elapsed = time.perf_counter() - t0
+    for name, curve in curves.items():
+        curve.to_netcdf(out / f"{name}.nc")
+    figures = plot_response(curves, out / "figures")
+    table = "\n".join(summary(curve, name) for name, curve in curves.items())
+    (out / "summary.txt").write_text(table + "\n")
+    print(table)
+    print(f"\n{len(curves)} curve(s) traced in {elapsed:.1f} s. Results: "
+          f"{', '.join(str(out / f'{n}.nc') for n in curves)}; figure: {figures[0]}.")
+    return 0 if all(c.stop == "range reached" for c in curves.values()) else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # `import bladejax` (this package) has exposed every core as a jax device (_devices.py).
     import jax
 
     jax.config.update("jax_enable_x64", True)  # the physics needs float64
-    handlers = {"run": _run, "sweep": _sweep_config, "montecarlo": _montecarlo_config}
+    handlers = {"run": _run, "sweep": _sweep_config, "montecarlo": _montecarlo_config,
+                "response": _response_config}
     try:
         with _scale(args) as args.scale:  # scale hook
             return handlers[args.command](args)
