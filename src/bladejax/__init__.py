@@ -88,6 +88,10 @@ from ._harmonic import (
     periodic_sensitivities as periodic_sensitivities,
     solve_periodic as solve_periodic,
 )
+from ._response import (
+    FrequencyResponse as FrequencyResponse,
+    frequency_response as frequency_response,
+)
 from ._solve import Result as Result, SolveOptions as SolveOptions
 from ._status import STATUS_MESSAGES as STATUS_MESSAGES, Status as Status
 from ._batch import AbstractMeasurement as AbstractMeasurement, run_cases as run_cases

@@ -1,0 +1,257 @@
+"""Forced-response curves by continuation of the harmonic balance, and their stability (issue 26).
+
+References, all computed here: the exact linear FRF (a complex 2 × 2 solve per blade,
+`helpers.linear_steady_state`); a fixed-step RK4 integration of `bladejax.equations_of_motion`
+(one period with `jax.jacfwd` for the monodromy matrix; many periods for the drift and the 1x).
+
+The nonlinear case (`FOLD`): 3 blades, no tenon friction, no shroud spring, gaps of the
+default 5 µm each closing on the tenon mode (~1.1 kHz) with a softer gap law (softplus width
+1e-6 m) and a light tenon damping (1 N·s/m): a hardening curve whose overhang folds twice
+(≈ 1064.7 and 1164.2 Hz), traced down from 1200 Hz: lower (gaps open) branch, fold, the
+unstable middle branch, fold, the upper branch. H = 5, M = 64.
+"""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+import bladejax
+from bladejax import _harmonic
+from bladejax._fourier import derivative, project, synthesize
+from helpers import LINEAR, linear_steady_state
+
+FOLD = dict(n_blades=3, tenon_friction=0.0, shroud_stiffness=0.0, force_amplitude=20.0,
+            tenon_damping=1.0, gap_law=bladejax.UnilateralSpring(smoothing=1e-6))
+FOLD_HB = bladejax.HarmonicBalance(harmonics=5, samples_per_period=64, continuation=(),
+                                   truncation_check=False)
+STEPS = 1000  # RK4 steps per period of the references (1000 and 2000 agree to 1e-10)
+
+
+@pytest.fixture(scope="module")
+def folding():
+    disk = bladejax.Disk(**FOLD)
+    curve = bladejax.frequency_response(disk, seed=0, frequency_range=(1200.0, 1000.0),
+                                        solver=FOLD_HB, max_points=120)
+    return disk, curve
+
+
+def _rk4(system, y0, period, steps, n_periods):
+    """States at the n·steps step ends of a fixed-step RK4 from y0 (the references' integrator,
+    written here from the equations of motion)."""
+    h = period / steps
+    f = lambda t, y: bladejax.equations_of_motion(t, y, system)  # noqa: E731
+
+    def step(y, i):
+        t = i * h
+        k1 = f(t, y)
+        k2 = f(t + h / 2, y + h / 2 * k1)
+        k3 = f(t + h / 2, y + h / 2 * k2)
+        k4 = f(t + h, y + h * k3)
+        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return y, y
+
+    return jax.lax.scan(step, y0, jnp.arange(steps * n_periods))[1]
+
+
+@jax.jit
+def _monodromy(system, y0, period):
+    one = lambda y: _rk4(system, y.reshape(y0.shape), period, STEPS, 1)[-1].ravel()  # noqa
+    return jax.jacfwd(one)(y0.ravel())
+
+
+_flow = jax.jit(_rk4, static_argnums=(3, 4))
+
+
+def _on_branch(disk, curve, p):
+    """The system at point p and the state y(0) of its periodic solution: x and ẋ from the
+    coefficients, the slider state from the harmonic balance's march."""
+    system = dataclasses.replace(bladejax.assemble(disk, None, 0),
+                                 frequency=jnp.asarray(curve.frequency[p]))
+    c = jnp.asarray(curve.coefficients[p])
+    x = synthesize(c, 64)[0]
+    v = synthesize(derivative(c, system.frequency), 64)[0]
+    w = _harmonic._march(system, c[1] - jnp.roll(c[1], -1, axis=0), FOLD_HB)[0]
+    return system, jnp.concatenate([x, v, w[None]], axis=0)
+
+
+def _picks(curve):
+    """Six points: far from and next to each fold, on all three branches, and the most
+    unstable one."""
+    folds = np.flatnonzero(curve.fold)
+    rho = np.abs(curve.multipliers[:, 0])
+    return {"lower, far": 1, "lower, at the fold": folds[0] - 1,
+            "middle, at the fold": folds[0] + 1, "middle, most unstable": int(np.argmax(rho)),
+            "upper, at the fold": folds[1] + 1, "upper, far": curve.n_points - 2}
+
+
+@pytest.mark.parametrize("sweep", ["frequency", "rpm"])
+def test_linear_limit_curve_equals_the_exact_frf(sweep):
+    """LINEAR disk of 4 blades through its first resonance family (150 → 300 Hz; or 9000 →
+    18000 rpm with k_r(Ω) and c_b(Ω) at every speed): every point's complex 1x of trunk and
+    tenon equals the complex frequency-domain solve at that point's ω (and rpm) to 1e-8 of the
+    point's largest 1x; the curve reaches its range; the peaks are resolved (the largest
+    amplitude of the curve within 1 % of the exact FRF's on a 4000-point grid)."""
+    disk = bladejax.Disk(n_blades=4, **LINEAR)
+    hb = bladejax.HarmonicBalance(harmonics=1, samples_per_period=8, continuation=(),
+                                  truncation_check=False, tolerance=1e-12)
+    span = (150.0, 300.0)
+    kwargs = (dict(frequency_range=span) if sweep == "frequency"
+              else dict(rpm_range=(span[0] * 60.0, span[1] * 60.0)))
+    curve = bladejax.frequency_response(disk, seed=3, solver=hb, **kwargs)
+    assert curve.stop == "range reached"
+    assert curve.frequency_hz[-1] >= span[1] and curve.frequency_hz[0] == pytest.approx(span[0])
+    errors = []
+    frequency_sweep = _linear_at(disk, curve.frequency, 3)
+    for p in range(curve.n_points):
+        exact = (frequency_sweep[p] if sweep == "frequency"
+                 else linear_steady_state(dataclasses.replace(disk, rpm=float(curve.rpm[p])), 3))
+        scale = np.abs(exact).max()
+        errors.append(max(np.abs(curve.blade_1x[p] - exact[:, 1]).max(),
+                          np.abs(curve.tenon_1x[p] - exact[:, 0]).max()) / scale)
+    assert max(errors) <= 1e-8, max(errors)
+    if sweep == "frequency":  # the peaks resolved: against a fine grid of the exact FRF
+        grid = 2 * np.pi * np.linspace(*span, 4000)
+        peak = np.abs(_linear_at(disk, grid, 3)[:, :, 1]).max()
+        assert np.abs(curve.blade_1x).max() >= 0.99 * peak
+    else:  # the speed sweep changes the rotating stiffness: ω/(2π) = rpm/60 at every point
+        np.testing.assert_allclose(curve.rpm, curve.frequency_hz * 60.0, rtol=1e-12)
+
+
+def _linear_at(disk, omega, seed):
+    """The exact linear 1x (tenon, trunk) per blade at excitation ω (rad/s, an array) with the
+    stiffness and damping of the disk's own rpm (a frequency sweep), shape (ω, N, 2)."""
+    from helpers import _blade_matrices
+
+    system, _, k_t, mass, damping = _blade_matrices(disk, seed)
+    omega = np.atleast_1d(omega)[:, None, None]
+    out = []
+    for i in range(disk.n_blades):
+        k = float(system.blade_stiffness[i])
+        stiffness = np.array([[k_t + k, -k], [-k, k]])
+        force = np.array([0.0, disk.force_amplitude
+                          * np.exp(2j * np.pi * disk.engine_order * i / disk.n_blades)])
+        out.append(np.linalg.solve(-omega**2 * mass + 1j * omega * damping + stiffness,
+                                   np.broadcast_to(force, (omega.shape[0], 2))[..., None])[..., 0])
+    return np.stack(out, axis=1)
+
+
+def test_folding_curve_passes_both_folds_and_stability_changes_there(folding):
+    """The hardening curve: two folds (the frequency component of the tangent changes sign),
+    at ≈ 1064.7 and 1164.2 Hz; stability changes at each fold and nowhere else (a real
+    multiplier crosses +1 there); the curve reaches 1000 Hz; ≤ 6 evaluations per point."""
+    _, curve = folding
+    assert curve.stop == "range reached"
+    folds = np.flatnonzero(curve.fold)
+    assert folds.size == 2
+    np.testing.assert_allclose(curve.frequency_hz[folds], [1064.7, 1164.2], atol=0.5)
+    changes = np.flatnonzero(curve.stable[1:] != curve.stable[:-1]) + 1
+    # the change of stability is at the fold's point or next to it
+    assert changes.size == 2 and np.all(np.abs(changes - folds) <= 1)
+    assert curve.stable[0] and curve.stable[-1] and not curve.stable[folds[0] + 1]
+    assert np.all(curve.bifurcation[folds] == 1)
+    assert curve.evaluations[1:].mean() <= 6
+
+
+def test_hill_multipliers_match_the_monodromy_matrix(folding):
+    """At six points of the folding curve (both folds' neighbours, far points on the stable
+    branches, the most unstable point) the Floquet multipliers of Hill's method equal the
+    eigenvalues of the monodromy matrix (jacfwd through one period of RK4) to 1e-2 (measured
+    ≤ 5.1e-3, at the upper fold; ≤ 2.5e-4 elsewhere), and the stability verdict agrees."""
+    disk, curve = folding
+    for name, p in _picks(curve).items():
+        system, y0 = _on_branch(disk, curve, p)
+        mu = np.linalg.eigvals(np.asarray(_monodromy(system, y0, 2 * np.pi / curve.frequency[p])))
+        mu = mu[np.abs(mu - 1) > 1e-9]  # the inert sliders (no shroud spring): exactly 1
+        hill = curve.multipliers[p][: mu.size]
+        cost = np.abs(hill[:, None] - mu[None, :])
+        rows, cols = linear_sum_assignment(cost)
+        assert cost[rows, cols].max() <= 1e-2, (name, cost[rows, cols].max())
+        assert (np.abs(mu).max() <= 1 + bladejax._response.STABILITY_MARGIN) == curve.stable[p], name
+
+
+def test_stable_points_match_time_integration_and_an_unstable_one_drifts(folding):
+    """Started on the branch: at stable points (far from and next to both folds) the 1x of the
+    10th period of a RK4 integration equals the point's 1x within the accuracy criterion
+    (0.1 %); at the most unstable point the distance from the periodic orbit grows > 100×
+    over 30 periods (measured 2400×), at a stable one it does not grow."""
+    disk, curve = folding
+    picks = _picks(curve)
+    for name in ("lower, far", "lower, at the fold", "upper, at the fold", "upper, far"):
+        p = picks[name]
+        assert curve.stable[p], name
+        system, y0 = _on_branch(disk, curve, p)
+        ys = np.asarray(_flow(system, y0, 2 * np.pi / curve.frequency[p], 256, 30))
+        last = ys[9 * 256 - 1:10 * 256 - 1, 1]  # x_b at t = 9T + jT/256, j = 0 … 255
+        c = np.asarray(project(jnp.asarray(last), 1))
+        one_x = c[:, 1] - 1j * c[:, 2]
+        err = np.abs(one_x - curve.blade_1x[p]) / (1e-3 * np.abs(curve.blade_1x[p]))
+        assert err.max() <= 1.0, (name, err.max())
+
+    def distances(p):
+        system, y0 = _on_branch(disk, curve, p)
+        ys = np.asarray(_flow(system, y0, 2 * np.pi / curve.frequency[p], 256, 30))
+        ends = ys[255::256, :2]  # after each period
+        return np.abs(ends - np.asarray(y0)[None, :2]).max(axis=(1, 2))
+
+    unstable = picks["middle, most unstable"]
+    assert not curve.stable[unstable]
+    d = distances(unstable)
+    assert d[-1] > 100 * d[0] and d[-1] > 1e-3 * np.abs(curve.blade_1x[unstable]).max()
+    d = distances(picks["upper, far"])
+    assert d[-1] < 10 * d[0] + 1e-12
+
+
+def test_bad_input_is_refused_with_value_and_range():
+    """Both ranges or none, a degenerate range, a step outside its bounds, a bad solver: a
+    ValueError/TypeError naming the value and what is allowed, before anything is solved."""
+    disk = bladejax.Disk(n_blades=4, **LINEAR)
+    with pytest.raises(ValueError, match="exactly one of frequency_range"):
+        bladejax.frequency_response(disk, frequency_range=(1, 2), rpm_range=(1, 2))
+    with pytest.raises(ValueError, match="exactly one of frequency_range"):
+        bladejax.frequency_response(disk)
+    with pytest.raises(ValueError, match="start != end"):
+        bladejax.frequency_response(disk, frequency_range=(100.0, 100.0))
+    with pytest.raises(ValueError, match=r"frequency_range\[0\]"):
+        bladejax.frequency_response(disk, frequency_range=(-1.0, 100.0))
+    with pytest.raises(ValueError, match="min_step"):
+        bladejax.frequency_response(disk, frequency_range=(1.0, 100.0), step=0.1, min_step=0.2)
+    with pytest.raises(TypeError, match="HarmonicBalance"):
+        bladejax.frequency_response(disk, frequency_range=(1.0, 100.0), solver="IMEX")
+
+
+def test_cli_response_writes_netcdf_figure_and_summary(tmp_path):
+    """`bladejax response CONFIG.toml` on the LINEAR disk (H = 1, as the linear-limit test:
+    same compile) with a crack: healthy.nc and cracked.nc whose 1x equal the API's curve,
+    figures/response.png, summary.txt, exit code 0 (both curves reached the range)."""
+    import xarray as xr
+
+    from bladejax.cli import main
+
+    config = tmp_path / "curve.toml"
+    config.write_text(
+        "[disk]\nn_blades = 4\ntenon_friction = 0.0\ngap_left = 1.0\ngap_right = 1.0\n"
+        "shroud_stiffness = 0.0\n"
+        "[response]\nfrequency_range = [150.0, 300.0]\nseed = 3\nmax_points = 200\n"
+        "[crack]\nblade = 1\ndepth = 1.3e-3\nlocation = 0.065\n"
+        "[harmonic_balance]\nharmonics = 1\nsamples_per_period = 8\ncontinuation = []\n"
+        "truncation_check = false\ntolerance = 1e-12\n")
+    out = tmp_path / "out"
+    assert main(["response", str(config), "--out", str(out)]) == 0
+    assert (out / "figures" / "response.png").stat().st_size > 10_000
+    assert "range reached" in (out / "summary.txt").read_text()
+    healthy = xr.load_dataset(out / "healthy.nc")
+    cracked = xr.load_dataset(out / "cracked.nc")
+    disk = bladejax.Disk(n_blades=4, **LINEAR)
+    hb = bladejax.HarmonicBalance(harmonics=1, samples_per_period=8, continuation=(),
+                                  truncation_check=False, tolerance=1e-12)
+    api = bladejax.frequency_response(disk, seed=3, frequency_range=(150.0, 300.0), solver=hb)
+    np.testing.assert_array_equal(healthy.blade_1x_real.values, api.blade_1x.real)
+    np.testing.assert_array_equal(healthy.frequency_hz.values, api.frequency_hz)
+    assert healthy.attrs["stop"] == "range reached" and cracked.attrs["crack.blade"] == 1
+    # the crack softens blade 1: its largest 1x is at a lower frequency than the healthy one's
+    peak = lambda ds: float(ds.frequency_hz[np.argmax(ds.amplitude.values[:, 1])])  # noqa
+    assert peak(cracked) < peak(healthy)
