@@ -38,6 +38,7 @@ from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
 from ._fourier import derivative, derivative_matrix, n_coefficients, product_block, synthesize
 from ._harmonic import (HarmonicBalance, _block_solve, _march, _residual_and_jacobian,
                         residual, solve_periodic)
+from ._status import Status
 from ._validate import float64_solve, fits_in_memory, instance, integer, real, seed as check_seed
 
 STOPS = ("range reached", "point budget", "corrector failure", "first point not converged",
@@ -404,7 +405,7 @@ def frequency_response(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     first = _first_point(sweep, first_hb, jnp.asarray(w_start, dtype))
     c0 = np.asarray(first.coefficients)
     stop = None
-    if int(first.status) != 0:
+    if int(first.status) != Status.OK:
         stop = "first point not converged"
         points.append((c0, w_start, float(first.residual), int(first.iterations), 0.0))
     else:
