@@ -1,0 +1,77 @@
+"""Residual evaluations per point and points per second of `frequency_response` (issue 26).
+
+One curve at a time (batch 1): the continuation is a host loop over jitted corrector steps and
+is not batched over disks (no vmap of the step; several disks are several curves). Each row
+traces the curve once to compile (a 3-point budget), then times it once with the full budget,
+with and without the Hill stability of every point. The machine's load (`os.getloadavg`) is
+printed with every row: the 2 cores are shared, so only rows of one run are compared.
+
+    python benchmarks/bench_response.py --laws soft --blades 4 --harmonics 5 \
+        --samples 128 --range 250,320 [--crack] [--max-points 150]
+
+`--laws soft` is tests/helpers.SOFT (tenon slip velocity 1e-3 m/s, Jenkins exponent 50);
+`--laws default` the Disk() defaults (slip velocity 2e-5 m/s, Jenkins exponent 400), which
+need M = 4096 (docs/harmonic_balance.md) and a first point through the regularisation
+continuation (minutes per point on 2 shared cores); `--laws gaps` the folding case of
+tests/test_response.py (3 blades or more, gaps closing on the tenon mode, no friction).
+"""
+
+import argparse
+import os
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+import bladejax as bj  # noqa: E402
+
+LAWS = {
+    "soft": dict(tenon_law=bj.MacroslipFriction(slip_velocity=1e-3),
+                 shroud_law=bj.JenkinsElement(exponent=50.0)),
+    "default": {},
+    "gaps": dict(tenon_friction=0.0, shroud_stiffness=0.0, force_amplitude=20.0,
+                 tenon_damping=1.0, gap_law=bj.UnilateralSpring(smoothing=1e-6)),
+}
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--laws", choices=sorted(LAWS), default="soft")
+    p.add_argument("--blades", type=int, default=4)
+    p.add_argument("--harmonics", type=int, default=5)
+    p.add_argument("--samples", type=int, default=128)
+    p.add_argument("--range", default="250,320", help="excitation Hz, start,end")
+    p.add_argument("--max-points", type=int, default=150)
+    p.add_argument("--crack", action="store_true", help="1.3 mm at 65 mm in blade 0")
+    args = p.parse_args()
+    disk = bj.Disk(n_blades=args.blades, **LAWS[args.laws])
+    crack = bj.Crack(blade=0, depth=1.3e-3, location=0.065) if args.crack else None
+    continuation = (500.0, 158.0, 50.0, 15.8, 5.0, 1.58) if args.laws == "default" else (5.0, 1.58)
+    hb = bj.HarmonicBalance(harmonics=args.harmonics, samples_per_period=args.samples,
+                            slider_substeps=4 if args.laws == "soft" else 1,
+                            continuation=continuation, truncation_check=False)
+    span = tuple(float(v) for v in args.range.split(","))
+    kwargs = dict(seed=0, frequency_range=span, solver=hb)
+    t = time.perf_counter()
+    bj.frequency_response(disk, crack, max_points=3, **kwargs)
+    print(f"compile + 3 points: {time.perf_counter() - t:.1f} s (load {os.getloadavg()[0]:.1f})")
+    print("| laws | blades | H | M | stability | points | stop | evaluations/point (after the "
+          "first) | first point evaluations | s | points/s | folds | unstable | load |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for stability in (True, False):
+        t = time.perf_counter()
+        r = bj.frequency_response(disk, crack, max_points=args.max_points, stability=stability,
+                                  **kwargs)
+        s = time.perf_counter() - t
+        print(f"| {args.laws} | {args.blades} | {args.harmonics} | {args.samples} | "
+              f"{stability} | {r.n_points} | {r.stop} | {r.evaluations[1:].mean():.2f} | "
+              f"{int(r.evaluations[0])} | {s:.1f} | {r.n_points / s:.2f} | "
+              f"{np.round(r.frequency_hz[r.fold], 2).tolist()} | "
+              f"{int((~r.stable).sum()) if stability else '-'} | {os.getloadavg()[0]:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
