@@ -326,7 +326,8 @@ def response_figure(curves: dict, *, blades=None) -> "Figure":
     widths = (0.9, 2.0, 1.4, 0.6)
     for c_idx, (label, curve) in enumerate(curves.items()):
         f, amp = curve.frequency_hz, curve.amplitude * 1e3
-        stable = np.asarray(curve.stable, bool)
+        # solid where stable or where no stability was computed (multipliers NaN)
+        stable = np.asarray(curve.stable, bool) | np.isnan(curve.multipliers[:, 0].real)
         for b in range(n) if blades is None else blades:
             for run in _runs(stable):
                 ax.plot(f[run], amp[run, b], color=colors[b], lw=widths[c_idx % len(widths)],

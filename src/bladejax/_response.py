@@ -96,7 +96,8 @@ class FrequencyResponse(eqx.Module):
     `amplitude` every trunk's (max − min)/2 of the synthesised orbit (m); `arclength` the
     continuation parameter s (dimensionless: scaled ĉ = c/c_ref, ω̂ = ω/ω_ref);
     `multipliers` the Floquet multipliers (5N, largest modulus first; NaN without
-    `stability`); `stable` (bool); `fold` (bool: the frequency component of the tangent
+    `stability`); `stable` (bool: largest |multiplier| ≤ 1 + `STABILITY_MARGIN`; False where
+    the multipliers are NaN, i.e. not computed); `fold` (bool: the frequency component of the tangent
     changed sign since the previous point, a fold between them); `bifurcation` 0 none, 1 fold,
     2 Neimark–Sacker (a complex pair left or entered the unit circle), 3 period doubling (a
     real multiplier crossed −1), each between the previous point and this one;
