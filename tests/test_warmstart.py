@@ -4,9 +4,8 @@ import numpy as np
 import pytest
 
 import bladejax as bj
-from bladejax._warmstart import reference_end_states
 
-SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
+SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64, solver=bj.IMEX())
 DISK = bj.Disk()
 
 
@@ -46,7 +45,8 @@ def test_warm_cracked_case_is_simulate_from_the_reference_end_state(tmp_path):
     # The references are the cold ones, bit for bit.
     np.testing.assert_array_equal(np.asarray(warm.reference.harmonics),
                                   np.asarray(cold.reference.harmonics))
-    ends = reference_end_states(DISK, [0, 3], bj.SolveOptions(**SMALL))
+    # The references' end states come with their Features (one solve each).
+    ends = np.asarray(cold.reference.end_state)
     for k, seed in enumerate((0, 3)):
         # The end state is the uncracked disk at a whole number of periods: one period before
         # it (the window's last period starts there) the response is nearly the same (9 %

@@ -81,6 +81,7 @@ from ._steady import (
     AbstractTimeIntegrator as AbstractTimeIntegrator,
 )
 from ._integrators import IMEX as IMEX
+from ._periodic import PeriodicIMEX as PeriodicIMEX
 from ._harmonic import (
     HarmonicBalance as HarmonicBalance,
     PeriodicSensitivities as PeriodicSensitivities,

@@ -37,7 +37,7 @@ from ._disk import Crack, Disk, _host_bound, one_disk
 from ._dynamics import _assemble
 from ._devices import resolve_devices
 from ._exported import call, static_text
-from ._features import Features, window_features
+from ._features import SOLVE_FIELDS, Features, solve_report, window_features
 from ._solve import SolveOptions, check_memory, solve_window, traced_disk, zero_state
 from ._validate import (SEED_HIGH, SEED_WHY, boolean, float64_solve, folder, instance, integer,
                         real, real_array, seed as check_seed)
@@ -57,9 +57,10 @@ class _AbstractReading(eqx.Module):
     both. Static (hashable): part of the program and of a checkpoint's fingerprint."""
 
     @abc.abstractmethod
-    def kept(self, ys, status, steps, *, options) -> tuple:
-        """What one case's solve keeps (a tuple of arrays) from its window `ys` (time, 2, N)
-        (m), `status` and `steps`; inside the vmapped solve."""
+    def kept(self, window, *, options) -> tuple:
+        """What one case's solve keeps (a tuple of arrays) from its `_steady.Window` (the
+        window `ys` (time, 2, N) (m), status, steps, end state, certificate); inside the
+        vmapped solve."""
 
     @abc.abstractmethod
     def chunk_features(self, kept: tuple, index, seed, *, period, options) -> Features:
@@ -80,8 +81,9 @@ class ExactMeasurement(_AbstractReading):
     """The features of the exact windows (what `measurement=None` means), taken inside the
     vmapped solve, so that a sweep gives what `simulate` gives, to the last bit."""
 
-    def kept(self, ys, status, steps, *, options):
-        features = window_features(ys[:, 1], ys[:, 0], options.window_periods, status, steps)
+    def kept(self, window, *, options):
+        features = window_features(window.ys[:, 1], window.ys[:, 0], options.window_periods,
+                                   solve_report(window))
         return tuple(getattr(features, k) for k in FIELDS)
 
     def chunk_features(self, kept, index, seed, *, period, options):
@@ -96,8 +98,8 @@ class WindowReading(ExactMeasurement):
     `simulate`'s reading. Its program is a sweep's with one more output, so one case alone
     gives, to the last bit, what it gives inside a sweep on the same number of devices."""
 
-    def kept(self, ys, status, steps, *, options):
-        return super().kept(ys, status, steps, options=options) + (ys,)
+    def kept(self, window, *, options):
+        return super().kept(window, options=options) + (window.ys,)
 
     def chunk_features(self, kept, index, seed, *, period, options):
         return Features(*kept[:len(FIELDS)])
@@ -116,13 +118,14 @@ class AbstractMeasurement(_AbstractReading):
     """
 
     @abc.abstractmethod
-    def features(self, blade, tenon, key, *, period, options, status, num_steps) -> Features:
+    def features(self, blade, tenon, key, *, period, options, report) -> Features:
         """The Features of the blade and tenon windows (time, N) (m), read with the PRNG `key`;
-        `status` and `num_steps` are the solve's."""
+        `report` the solve's fields (`_features.solve_report`: status, steps, certificate)."""
         raise NotImplementedError
 
-    def kept(self, ys, status, steps, *, options):
-        return ys, status, steps  # the windows: the sensors read them after the solve
+    def kept(self, window, *, options):
+        # The windows: the sensors read them after the solve.
+        return (window.ys, *(getattr(window, k) for k in SOLVE_FIELDS))
 
     def chunk_features(self, kept, index, seed, *, period, options):
         # Case i's key is fold_in(PRNGKey(seed), i): a chunk size or a resume keeps the noise.
@@ -130,10 +133,10 @@ class AbstractMeasurement(_AbstractReading):
         keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(index)
 
         def measured(args):
-            ys, status, steps, key = args
+            ys, *report, key = args
             # The sensor model sees the displacement windows before any feature is taken.
             return self.features(ys[:, 1], ys[:, 0], key, period=period, options=options,
-                                 status=status, num_steps=steps)
+                                 report=dict(zip(SOLVE_FIELDS, report)))
 
         # One case at a time (a loop, not vmap): the sensor's reductions and least squares
         # then compile the same for every batch width, so a chunk size never changes the bits.
@@ -191,8 +194,7 @@ def _chunk_outputs(disk, depths, locations, seeds, blades, y0, index, seed, peri
 
         def one(depth, location, seed, blade, y0):
             system = _case_system(disk, depth, location, seed, blade)
-            ys, status, steps = solve_window(system, y0, period, options)
-            return reading.kept(ys, status, steps, options=options)
+            return reading.kept(solve_window(system, y0, period, options), options=options)
 
         return jax.vmap(one, in_axes=(0, 0, 0, 0, y0_axis))(*leaves[n_disk:])
 

@@ -58,7 +58,12 @@ class Features(eqx.Module):
 
     `amplitude`/`tenon_amplitude` (m), shape (N,); `harmonics`/`tenon_harmonics` (m), shape
     (N, 5) for 1x…5x; `spectrum` (m), shape (N, bins) single-sided up to 6x of the blades;
-    `steadiness` (-); `status` (a `Status` code, 0 ok); `num_steps` accepted solver steps.
+    `steadiness` (-: the solver's distance from the steady state, `_steady.Window`);
+    `orbit_residual` (-) and `contraction` (-) the period map's residual and estimated
+    contraction (`PeriodicIMEX`'s certificate; NaN for other solvers); `status` (a `Status`
+    code, 0 ok); `num_steps` accepted solver steps; `end_state` (5, N) the state on the
+    window's orbit at a whole number of periods (rows x_t, x_b (m), v_t, v_b (m/s), w (m): a
+    warm start's start; NaN for the harmonic balance).
     """
 
     amplitude: Float[Array, "... blades"]
@@ -67,22 +72,34 @@ class Features(eqx.Module):
     tenon_harmonics: Float[Array, "... blades harmonics"]
     spectrum: Float[Array, "... blades bins"]
     steadiness: Float[Array, "..."]
+    orbit_residual: Float[Array, "..."]
+    contraction: Float[Array, "..."]
     status: Int[Array, "..."]
     num_steps: Int[Array, "..."]
+    end_state: Float[Array, "... 5 blades"]
+
+
+#: The Features' fields that describe the solve, not the signals (a sensor reads the others).
+SOLVE_FIELDS = ("steadiness", "orbit_residual", "contraction", "status", "num_steps",
+                "end_state")
+
+
+def solve_report(window) -> dict:
+    """The Features' solve fields of a `_steady.Window` (a dict of arrays)."""
+    return {k: getattr(window, k) for k in SOLVE_FIELDS}
 
 
 def window_features(blade: Float[Array, "time blades"], tenon: Float[Array, "time blades"],
-                    window_periods: int, status, num_steps) -> Features:
-    """Reduce a steady window of trunk and tenon displacements (m) to its Features."""
+                    window_periods: int, report: dict) -> Features:
+    """Reduce a steady window of trunk and tenon displacements (m) to its Features; `report`
+    the solve fields (`solve_report`)."""
     return Features(
         amplitude=amplitude(blade),
         harmonics=harmonics(blade, window_periods),
         tenon_amplitude=amplitude(tenon),
         tenon_harmonics=harmonics(tenon, window_periods),
         spectrum=jnp.moveaxis(spectrum(blade, window_periods), 0, -1),
-        steadiness=steadiness(blade, window_periods),
-        status=status,
-        num_steps=num_steps,
+        **report,
     )
 
 

@@ -40,7 +40,8 @@ from ._cyclic import cyclic_block_solve
 from ._disk import Crack, Disk, one_disk
 from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
 from ._status import Status
-from ._steady import AbstractSteadyStateSolver, flat_fields
+from ._features import steadiness
+from ._steady import AbstractSteadyStateSolver, Window, flat_fields
 from ._validate import (boolean, fits_in_memory, float64_solve, instance, integer, is_traced,
                         real, seed as check_seed)
 from ._fourier import (amplitudes, derivative, derivative_matrix, n_coefficients, product_block,
@@ -166,7 +167,12 @@ class HarmonicBalance(AbstractSteadyStateSolver):
         j = np.arange(options.window_periods * spp) % spp
         phases = jnp.asarray(2.0 * np.pi * j / spp, dtype=system.blade_stiffness.dtype)
         solution = solve_periodic(system, self)
-        return periodic_window(solution, phases), solution.status, solution.iterations
+        ys = periodic_window(solution, phases)
+        nan = jnp.full((), jnp.nan, ys.dtype)
+        # No state to hand on: a warm start needs a time integration (check_warm_start).
+        return Window(ys, solution.status, solution.iterations,
+                      jnp.full((5, system.n_blades), jnp.nan, ys.dtype),
+                      steadiness(ys[:, 1], options.window_periods), nan, nan)
 
 
 class PeriodicSolution(eqx.Module):

@@ -44,7 +44,8 @@ from jaxtyping import Array, ArrayLike, Float, Int
 
 from ._dynamics import BladedDiskSystem, explicit_rhs, implicit_rhs, shroud_kinematics
 from ._status import Status
-from ._steady import AbstractTimeIntegrator, flat_fields, stepper_bytes
+from ._features import steadiness
+from ._steady import AbstractTimeIntegrator, Window, flat_fields, stepper_bytes
 from ._validate import boolean, host_bool, host_float, host_int, integer, real
 
 XT, XB, VT, VB, W = range(5)  # rows of the state (see _dynamics.STATE_ROWS)
@@ -430,12 +431,13 @@ def integrate(system: BladedDiskSystem, y0: Float[ArrayLike, "5 blades"], t0: Ar
 
 class SteadyWindow(NamedTuple):
     """Output of `IMEX.steady_window`: states at the save times (M, rows, N), `Status` code,
-    accepted steps, attempted steps (accepted + rejected)."""
+    accepted steps, attempted steps (accepted + rejected), the state at the end (5, N)."""
 
     ys: Array
     status: Array
     num_accepted: Array
     num_steps: Array
+    y_final: Array
 
 
 class IMEX(AbstractTimeIntegrator):
@@ -491,7 +493,7 @@ class IMEX(AbstractTimeIntegrator):
             implicit_slider=self.implicit_slider, newton_iterations=self.newton_iterations,
             save_rows=save_rows, transient_end=save_ts[0], transient_rtol=self.transient_rtol,
             transient_atol=atol * (self.transient_rtol / rtol))
-        return SteadyWindow(sol.ys, sol.status, sol.num_accepted, sol.num_steps)
+        return SteadyWindow(sol.ys, sol.status, sol.num_accepted, sol.num_steps, sol.y_final)
 
     def working_bytes(self, n_blades, options):
         return stepper_bytes(n_blades)
@@ -508,12 +510,7 @@ class IMEX(AbstractTimeIntegrator):
     def window(self, system, y0, ts, period, options):
         out = self.steady_window(system, y0, ts, rtol=options.rtol, atol=options.atol,
                                  max_steps=options.max_steps)
-        return out.ys, out.status, out.num_accepted
-
-    def end_state(self, system, y0, period, options):
-        t_window = options.transient_periods * period
-        t_end = (options.transient_periods + options.window_periods) * period
-        out = self.steady_window(
-            system, y0, jnp.asarray([t_window, t_end], y0.dtype), rtol=options.rtol,
-            atol=options.atol, max_steps=options.max_steps, save_rows=(0, 1, 2, 3, 4))
-        return out.ys[-1], out.status
+        # The window ends on a whole period: its end state is a warm start's start.
+        return Window(out.ys, out.status, out.num_accepted, out.y_final,
+                      steadiness(out.ys[:, 1], options.window_periods),
+                      *(jnp.full((), jnp.nan, out.ys.dtype),) * 2)

@@ -9,6 +9,7 @@ import numpy as np
 
 from . import _breathing, _contact
 from ._disk import Disk
+from ._dynamics import STATE_ROWS
 from ._features import N_HARMONICS, Features
 from ._files import atomic_write, writable_folder
 from ._status import STATUS_MESSAGES
@@ -19,16 +20,22 @@ LAW_CLASSES = {cls.__name__: cls for cls in (
     _contact.MemorylessFriction, _breathing.CosineBreathing, _breathing.ResponseBreathing)}
 
 _UNITS = {"amplitude": "m", "harmonics": "m", "tenon_amplitude": "m", "tenon_harmonics": "m",
-          "spectrum": "m", "steadiness": "1", "status": "1", "num_steps": "1"}
+          "spectrum": "m", "steadiness": "1", "orbit_residual": "1",
+          "contraction": "1", "status": "1",
+          "end_state": "m (rows x_t, x_b, w), m/s (rows v_t, v_b)", "num_steps": "1"}
 _LONG = {
     "amplitude": "blade trunk vibration amplitude (max-min)/2",
     "harmonics": "blade trunk single-sided harmonic amplitude",
     "tenon_amplitude": "tenon vibration amplitude (max-min)/2",
     "tenon_harmonics": "tenon single-sided harmonic amplitude",
     "spectrum": "blade trunk single-sided amplitude spectrum",
-    "steadiness": "relative change of 1x between the window halves",
+    "steadiness": ("distance from the steady state: period-map residual / (1 - contraction) "
+                   "(PeriodicIMEX), else the relative change of 1x between the window halves"),
+    "orbit_residual": "period-map residual max|phi(y) - y| / size, per state row (PeriodicIMEX)",
+    "contraction": "estimated contraction of the period map per period (PeriodicIMEX)",
     "status": "solver status: " + "; ".join(f"{k} {v}" for k, v in STATUS_MESSAGES.items()),
     "num_steps": "accepted solver steps",
+    "end_state": "state on the window's orbit at a whole number of periods (warm starts)",
 }
 
 
@@ -81,13 +88,15 @@ def features_dataset(features: Features, dims: tuple[str, ...], coords: dict, wi
         arr = np.asarray(getattr(features, name))
         extra = {"amplitude": ("blade",), "tenon_amplitude": ("blade",),
                  "harmonics": ("blade", "harmonic"), "tenon_harmonics": ("blade", "harmonic"),
-                 "spectrum": ("blade", "order")}.get(name, ())
+                 "spectrum": ("blade", "order"),
+                 "end_state": ("state_row", "blade")}.get(name, ())
         data[name] = xr.DataArray(arr, dims=dims + extra,
                                   attrs={"units": _UNITS[name], "long_name": _LONG[name]})
     n_blades = np.asarray(features.amplitude).shape[-1]
     n_bins = np.asarray(features.spectrum).shape[-1]
     coords = dict(coords)
     coords["blade"] = np.arange(n_blades)
+    coords["state_row"] = list(STATE_ROWS)
     coords["harmonic"] = np.arange(1, N_HARMONICS + 1)
     coords["order"] = np.arange(n_bins) / window_periods
     return xr.Dataset(data, coords=coords)

@@ -24,7 +24,6 @@ from ._features import (
     amplitude as _amplitude,
     harmonics as _harmonics,
     spectrum as _spectrum,
-    steadiness as _steadiness,
 )
 from ._measurement import (
     add_white_noise,
@@ -271,15 +270,15 @@ class SensorPanel(AbstractMeasurement):
     """The measurement given to `run_cases`: every sensor reads every window, `draws` times.
 
     The features come back with leading axes (sensor, draw). Draw d of sensor s uses the key
-    fold_in(fold_in(case key, s), d). `steadiness`, `status` and `num_steps` describe the solve
-    (steadiness from the exact blade window) and are the same for every sensor and draw.
+    fold_in(fold_in(case key, s), d). `steadiness`, `orbit_residual`, `contraction`, `status`
+    and `num_steps` describe the solve and are the same for every sensor and draw.
     """
 
     sensors: tuple = eqx.field(static=True)
     engine_order: int = eqx.field(default=1, static=True)
     draws: int = eqx.field(default=N_DRAWS, static=True)
 
-    def features(self, blade, tenon, key, *, period, options, status, num_steps) -> Features:
+    def features(self, blade, tenon, key, *, period, options, report) -> Features:
         readings = []
         for s, sensor in enumerate(self.sensors):
             k_sensor = jax.random.fold_in(key, s)
@@ -292,6 +291,4 @@ class SensorPanel(AbstractMeasurement):
         lead = (len(self.sensors), self.draws)
         return Features(
             amplitude=amp, harmonics=harm, tenon_amplitude=tamp, tenon_harmonics=tharm,
-            spectrum=spec,
-            steadiness=jnp.broadcast_to(_steadiness(blade, options.window_periods), lead),
-            status=jnp.broadcast_to(status, lead), num_steps=jnp.broadcast_to(num_steps, lead))
+            spectrum=spec, **{k: jnp.broadcast_to(v, lead) for k, v in report.items()})

@@ -17,12 +17,13 @@ from jaxtyping import Array, Float, Int
 
 from ._disk import Crack, Disk
 from ._dynamics import BladedDiskSystem
-from ._features import Features, window_features
+from ._features import Features, solve_report, window_features
 from ._harmonic import HarmonicBalance
 from ._integrators import IMEX
+from ._periodic import PeriodicIMEX
 from ._solvers import DiffraxSolver
 from ._status import Status
-from ._steady import AbstractSteadyStateSolver
+from ._steady import AbstractSteadyStateSolver, Window
 from ._validate import fits_in_memory, host_float, host_int, instance, integer, real
 
 
@@ -49,10 +50,14 @@ class SolveOptions(eqx.Module):
     - `transient_periods`: excitation periods integrated before the window (≥ 0).
     - `window_periods`: excitation periods in the steady window (≥ 1; even for `steadiness`).
     - `samples_per_period`: uniform samples per period in the window (≥ 16, so 5x is resolved).
-    - `solver`: `bladejax.IMEX()` (None: the default; the stiff tenon friction implicit, the
-      shroud slider explicit unless `IMEX(implicit_slider=True)`; ≈ 4× fewer steps than an
-      explicit method), or any diffrax solver (e.g. `diffrax.Dopri8()` for a reference solve;
-      PID step control over the whole run; kept as `DiffraxSolver(solver)`).
+    - `solver`: None or `bladejax.PeriodicIMEX()` (the default): the periodic orbit by the
+      Anderson-accelerated period map of the IMEX integrator, certified per case
+      (`Status.NOT_CERTIFIED` otherwise); `transient_periods` is then its budget of period-map
+      iterations and the window is the orbit's last period repeated (`_periodic.py`).
+      `bladejax.IMEX()`: plain integration through `transient_periods` periods from `y0`, then
+      the window integrated (the stiff tenon friction implicit, the shroud slider explicit
+      unless `implicit_slider=True`). Any diffrax solver (e.g. `diffrax.Dopri8()` for a
+      reference solve; PID step control over the whole run; kept as `DiffraxSolver(solver)`).
       Or `bladejax.HarmonicBalance()`: the periodic steady state directly (issue 13;
       `transient_periods`, `rtol`, `atol`, `max_steps` and `y0` are then unused, the window is
       synthesised from the Fourier coefficients; `Status.NOT_CONVERGED` if Newton did not
@@ -78,14 +83,15 @@ class SolveOptions(eqx.Module):
 
     def __init__(self, transient_periods: int = 50, window_periods: int = 16,
                  samples_per_period: int = 256,
-                 solver: IMEX | HarmonicBalance | dfx.AbstractSolver | None = None,
+                 solver: AbstractSteadyStateSolver | dfx.AbstractSolver | None = None,
                  rtol: float | None = None, atol: float | None = None,
                  max_steps: int = 2_000_000):
-        solver = IMEX() if solver is None else solver
+        solver = PeriodicIMEX() if solver is None else solver
         # A diffrax solver cannot implement bladejax's interface itself: it is carried in one.
         solver = DiffraxSolver(solver) if isinstance(solver, dfx.AbstractSolver) else solver
         instance("solver", solver, AbstractSteadyStateSolver,
-                 "None, bladejax.IMEX(), bladejax.HarmonicBalance() or a diffrax solver "
+                 "None, bladejax.PeriodicIMEX(), bladejax.IMEX(), bladejax.HarmonicBalance() "
+                 "or a diffrax solver "
                  "(e.g. diffrax.Tsit5())")
         default_rtol, default_atol = solver.default_tolerances()
         # Static fields hold Python numbers (hashable, one repr in a checkpoint fingerprint);
@@ -136,7 +142,8 @@ class SolveOptions(eqx.Module):
     @classmethod
     def from_attributes(cls, attrs: dict) -> "SolveOptions":
         """Inverse of `attributes` (values as read back from a file)."""
-        owner = HarmonicBalance if str(attrs["solver"]) == "HarmonicBalance" else IMEX
+        owner = {"HarmonicBalance": HarmonicBalance, "PeriodicIMEX": PeriodicIMEX}.get(
+            str(attrs["solver"]), IMEX)
         kinds = {f.name: f.type for f in dataclasses.fields(owner)}
         cast = {float: float, int: int, bool: lambda v: bool(int(v)),
                 tuple[float, ...]: lambda v: tuple(float(x) for x in str(v).split(",") if x)}
@@ -168,8 +175,9 @@ def case_bytes(n_blades: int, options: SolveOptions) -> int:
 
 def features_bytes(n_blades: int, options: SolveOptions) -> int:
     """Bytes of one case's Features on the host (float64 and int64): amplitudes and 1x…5x of
-    blades and tenons, the spectrum up to 6x (6·window_periods + 1 bins), three scalars."""
-    return 8 * (n_blades * (12 + 6 * options.window_periods + 1) + 3)
+    blades and tenons, the spectrum up to 6x (6·window_periods + 1 bins), the end state (5, N),
+    five scalars."""
+    return 8 * (n_blades * (12 + 6 * options.window_periods + 1 + 5) + 5)
 
 
 def check_memory(label: str, n_blades: int, options: SolveOptions, *, width: int,
@@ -215,19 +223,22 @@ def solver_named(name: str, **settings) -> IMEX | HarmonicBalance | dfx.Abstract
     class ("Tsit5", "Dopri8", ...)."""
     if name.upper() == "IMEX":
         return IMEX(**settings)
+    if name.lower() == "periodicimex":
+        return PeriodicIMEX(**settings)
     if name.lower() == "harmonicbalance":
         return HarmonicBalance(**settings)
     cls = getattr(dfx, name, None)
     if not (isinstance(cls, type) and issubclass(cls, dfx.AbstractSolver)) or settings:
-        raise ValueError(f"solver = {name!r} is not allowed: use 'IMEX', 'HarmonicBalance' or a "
+        raise ValueError(f"solver = {name!r} is not allowed: use 'PeriodicIMEX', 'IMEX', "
+                         "'HarmonicBalance' or a "
                          "diffrax solver class name such as 'Tsit5' or 'Dopri8'.")
     return cls()
 
 
 def solve_window(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period: float,
-                 options: SolveOptions) -> tuple[Float[Array, "time 2 blades"], Int[Array, ""],
-                                                 Int[Array, ""]]:
-    """Integrate one case and return (window of [x_t, x_b] (m), status, accepted steps).
+                 options: SolveOptions) -> Window:
+    """Solve one case: its `Window` (the window of [x_t, x_b] (m), status, steps, end state,
+    steadiness and the period map's certificate).
 
     Pure and vmappable over `system` and `y0`; `period` (s) and `options` are static.
     """
@@ -238,8 +249,9 @@ def solve_window(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period:
 def solve_features(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period: float,
                    options: SolveOptions) -> Features:
     """Integrate one case and reduce its window to Features (vmappable like `solve_window`)."""
-    ys, status, steps = solve_window(system, y0, period, options)
-    return window_features(ys[:, 1], ys[:, 0], options.window_periods, status, steps)
+    window = solve_window(system, y0, period, options)
+    return window_features(window.ys[:, 1], window.ys[:, 0], options.window_periods,
+                           solve_report(window))
 
 
 class Result(eqx.Module):

@@ -12,7 +12,8 @@ import jax.numpy as jnp
 
 from ._dynamics import equations_of_motion
 from ._status import Status
-from ._steady import AbstractTimeIntegrator, stepper_bytes
+from ._features import steadiness
+from ._steady import AbstractTimeIntegrator, Window, stepper_bytes
 
 
 def _pid(options, period):
@@ -41,25 +42,18 @@ class DiffraxSolver(AbstractTimeIntegrator):
             dfx.ODETerm(equations_of_motion), self.solver,
             t0=0.0, t1=ts[-1], dt0=period / options.samples_per_period, y0=y0, args=system,
             # Only the displacements are kept: the features need nothing else.
-            saveat=dfx.SaveAt(ts=ts, fn=lambda t, y, args: y[:2]),
+            saveat=dfx.SaveAt(subs=[dfx.SubSaveAt(ts=ts, fn=lambda t, y, args: y[:2]),
+                                    dfx.SubSaveAt(t1=True)]),
             stepsize_controller=_pid(options, period), max_steps=options.max_steps,
             throw=False,
         )
-        ys = sol.ys
+        ys, end = sol.ys[0], sol.ys[1][-1]
         finite = jnp.all(jnp.isfinite(ys))
         status = jnp.where(
             sol.result == dfx.RESULTS.successful,
             jnp.where(finite, Status.OK, Status.NON_FINITE),
             jnp.where(sol.result == dfx.RESULTS.max_steps_reached, Status.MAX_STEPS,
                       jnp.where(finite, Status.SOLVER_FAILED, Status.NON_FINITE)))
-        return ys, status, sol.stats["num_accepted_steps"]
-
-    def end_state(self, system, y0, period, options):
-        t_end = (options.transient_periods + options.window_periods) * period
-        sol = dfx.diffeqsolve(
-            dfx.ODETerm(equations_of_motion), self.solver, t0=0.0, t1=t_end,
-            dt0=period / options.samples_per_period, y0=y0, args=system,
-            saveat=dfx.SaveAt(t1=True), stepsize_controller=_pid(options, period),
-            max_steps=options.max_steps, throw=False)
-        return sol.ys[-1], jnp.where(sol.result == dfx.RESULTS.successful, Status.OK,
-                                     Status.SOLVER_FAILED)
+        nan = jnp.full((), jnp.nan, ys.dtype)
+        return Window(ys, status, sol.stats["num_accepted_steps"], end,
+                      steadiness(ys[:, 1], options.window_periods), nan, nan)

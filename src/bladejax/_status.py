@@ -30,6 +30,8 @@ class Status(enum.IntEnum):
     UNWRITTEN_SAMPLE = 4, "solver left a window sample unwritten (NaN)"
     NOT_CONVERGED = 5, "harmonic balance: Newton did not converge"
     TRUNCATED = 6, "harmonic balance: truncation above the accuracy criterion"
+    NOT_CERTIFIED = 7, ("period map: no orbit certified (residual / (1 - contraction) above "
+                        "the allowance, the iteration budget used up, or no contraction)")
 
 
 # The table by plain integer code: the form results files describe their `status` with.

@@ -1,17 +1,44 @@
 """The one interface every steady-state solver implements itself (as diffrax's solvers
-implement `AbstractSolver`): `IMEX` and `HarmonicBalance` here, and `DiffraxSolver`, which
+implement `AbstractSolver`): `PeriodicIMEX`, `IMEX`, `HarmonicBalance`, and `DiffraxSolver`, which
 carries any diffrax solver (`_solvers.py`).
 
 A solver owns everything that depends on its kind: its default tolerances, the attributes a
 results file records for it, the window solve of one case and, for a time integration, the
-state at the end of the window (warm starts). Callers call these methods; none asks which
-kind of solver it holds.
+state at the end of the window (warm starts) with the window (`Window`). Callers call these
+methods; none asks which kind of solver it holds.
 """
 
 import abc
 import dataclasses
+from typing import NamedTuple
 
 import equinox as eqx
+from jaxtyping import Array
+
+
+class Window(NamedTuple):
+    """What a solver's `window` gives for one case.
+
+    - `ys`: the window of [x_t, x_b] (m) at the window's times, (time, 2, N).
+    - `status`: a `Status` code; `num_steps`: accepted steps (Newton iterations for the
+      harmonic balance).
+    - `end_state`: the state (5, N) at a whole number of periods past the start, on the
+      window's orbit (what a warm start starts from); NaN where a solver has none.
+    - `steadiness`: how far the window is from the steady state (dimensionless, 0 steady):
+      the period map's implied distance r/(1 − ρ̂) for `PeriodicIMEX`, the change of the
+      largest 1x between the window's halves for the others.
+    - `orbit_residual`: the period-map residual r (`PeriodicIMEX`; NaN for the others).
+    - `contraction`: the period map's estimated contraction ρ̂ (`PeriodicIMEX`; NaN for the
+      others, and where it could not be measured).
+    """
+
+    ys: Array
+    status: Array
+    num_steps: Array
+    end_state: Array
+    steadiness: Array
+    orbit_residual: Array
+    contraction: Array
 
 
 class AbstractSteadyStateSolver(eqx.Module):
@@ -36,18 +63,14 @@ class AbstractSteadyStateSolver(eqx.Module):
         before any solve (SolveOptions.__check_init__): none unless a solver needs them."""
 
     @abc.abstractmethod
-    def window(self, system, y0, ts, period: float, options):
-        """(window of [x_t, x_b] (m) at the times `ts` (s), `Status` code, steps) of one case,
-        from `y0` at t = 0; `options` the `SolveOptions` (static). Vmappable over `system`."""
+    def window(self, system, y0, ts, period: float, options) -> Window:
+        """The `Window` of one case at the times `ts` (s), from `y0` at t = 0; `options` the
+        `SolveOptions` (static). Vmappable over `system` and `y0`."""
 
 
 class AbstractTimeIntegrator(AbstractSteadyStateSolver):
-    """A steady-state solver that integrates through a transient, and so can hand back the
-    state at the end of the window (what a warm start starts from)."""
-
-    @abc.abstractmethod
-    def end_state(self, system, y0, period: float, options):
-        """(state (5, N) at the end of the window, `Status` code) of one case from `y0`."""
+    """A steady-state solver that integrates the equations of motion in time: its `Window`'s
+    `end_state` is a state on the window's orbit, which a warm start starts from."""
 
 
 def flat_fields(solver: eqx.Module) -> dict:

@@ -7,45 +7,27 @@ rest. The state handed over is the reference's at the end of its window, t = (tr
 window) periods: a whole number of excitation periods (the forcing cos(ωt + φ) has period
 T = 2π/ω), so the cracked case restarts at t = 0 in the same phase.
 
-The reference's own features are unchanged (its solve is the cold one); the end state comes
-from one more solve of each reference to that time, which saves no window.
+The reference's own features are unchanged (its solve is the cold one); its end state comes
+with them (`Features.end_state`, the state on its window's orbit at a whole number of periods),
+so each reference is solved once. A reference that failed hands on the state at rest (its
+cracked cases then start cold).
 """
 
-import equinox as eqx
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from ._disk import Disk
-from ._dynamics import assemble
 from ._solve import SolveOptions, zero_state
 from ._status import Status
 from ._steady import AbstractTimeIntegrator
 
 
-@eqx.filter_jit
-def _end_states(disk, seeds, y0, period, options):
-    def one(seed):
-        return options.solver.end_state(assemble(disk, None, seed), y0, period, options)
-
-    return jax.vmap(one)(seeds)
-
-
-def reference_end_states(disk: Disk, seeds, options: SolveOptions) -> np.ndarray:
-    """The uncracked disk of each seed at the end of its window, from rest: (seeds, 5, N).
-
-    A seed whose solve failed gets the state at rest (its cracked cases then start cold).
-    """
-    dtype = jnp.result_type(float)
-    seeds = np.asarray(seeds, dtype=np.int64)
-    # Two copies at least: a batch of one compiles differently (see _batch.MIN_WIDTH).
-    padded = np.concatenate([seeds, seeds[-1:]]) if seeds.size == 1 else seeds
-    states, status = _end_states(disk, jnp.asarray(padded),
-                                 jnp.asarray(zero_state(disk), dtype), float(disk.period),
-                                 options)
-    states, status = np.asarray(states)[: seeds.size], np.asarray(status)[: seeds.size]
-    ok = (status == Status.OK) & np.all(np.isfinite(states), axis=(1, 2))
-    return np.where(ok[:, None, None], states, zero_state(disk)[None])
+def start_states(disk: Disk, reference) -> np.ndarray:
+    """The warm starts the references' Features hand on: their end states (cases, 5, N), the
+    state at rest for a reference that failed or has none (NaN)."""
+    ends = np.asarray(reference.end_state)
+    ok = (np.asarray(reference.status) == Status.OK) & np.all(np.isfinite(ends), axis=(1, 2))
+    return np.where(ok[:, None, None], ends, zero_state(disk)[None])
 
 
 def check_warm_start(value, options: SolveOptions) -> int | None:
@@ -84,7 +66,7 @@ def run_warm(disk: Disk, *, n_ref: int, depths, locations, seeds, blades,
     ref = run_cases(disk, depths=depths[:n_ref], locations=locations[:n_ref],
                     seeds=seeds[:n_ref], blades=blades[:n_ref], options=options,
                     checkpoint_dir=folder("references"), **run_kwargs)
-    ends = reference_end_states(disk, seeds[:n_ref], options)
+    ends = start_states(disk, ref)
     row = {int(s): i for i, s in enumerate(seeds[:n_ref])}
     y0 = ends[[row[int(s)] for s in seeds[n_ref:]]]
     warm = SolveOptions(warm_start, options.window_periods, options.samples_per_period,
