@@ -12,6 +12,7 @@ A reference is the plain IMEX integration from rest through 100 periods at rtol 
 16-period window at rtol 1e-7 (atol 1e-10), cached in benchmarks/.cache/ by a hash of the case.
 
     python benchmarks/_steady_cases.py [--set random|named|all] [--limit K]
+    python benchmarks/_steady_cases.py --standard   # tests/data/imex_tight_default_laws_seed0.npz
 """
 
 import argparse
@@ -117,7 +118,20 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser()
     parser.add_argument("--set", default="all", choices=("random", "named", "all"))
     parser.add_argument("--limit", type=int, default=None)
+    parser.add_argument("--standard", action="store_true",
+                        help="write the standard crack's and its intact disk's references "
+                             "(seed 0) to tests/data/imex_tight_default_laws_seed0.npz")
     args = parser.parse_args()
+    if args.standard:
+        out = {}
+        for name, crack in (("cracked", (0, 1.3 * MM, 65 * MM)), ("uncracked", (0, 0.0, 0.0))):
+            ref = reference(dict(disk={}, crack=crack, seed=0))
+            out.update({f"{name}_{k}": ref[k] for k in (
+                "harmonics", "amplitude", "tenon_harmonics", "tenon_amplitude", "steadiness",
+                "num_steps", "status")})
+        np.savez_compressed(os.path.join(HERE, "..", "tests", "data",
+                                         "imex_tight_default_laws_seed0.npz"), **out)
+        sys.exit(0)
     cases = {"random": random_draws(), "named": named_cases()}
     order = (list(zip(*[cases["random"], cases["named"][:24]])) if args.set == "all"
              else [(c,) for c in cases[args.set]])
