@@ -26,7 +26,8 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 CACHE = os.path.join(HERE, ".cache")
 MM = 1e-3
-REFERENCE = dict(transient_periods=100, window_periods=16, rtol=1e-7, atol=1e-10)
+REFERENCE = dict(transient_periods=100, window_periods=16, rtol=1e-7, atol=1e-10,
+                 max_steps=40_000_000)
 
 
 def random_draws(n: int = 30, seed: int = 20261219) -> list[dict]:
@@ -87,7 +88,9 @@ def reference(case: dict, compute: bool = True) -> dict:
     """The tight reference's Features of `case` (cached)."""
     path = os.path.join(CACHE, f"steady_ref_{key(case)}.npz")
     if os.path.exists(path):
-        return dict(np.load(path))
+        cached = dict(np.load(path))
+        if int(cached["status"]) == 0 or not compute:
+            return cached  # a failed reference is solved again (e.g. with more steps)
     if not compute:
         raise FileNotFoundError(path)
     import bladejax as bj

@@ -23,7 +23,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 import jax
 
 import bladejax as bj
-from bladejax import _batch, _disk, _harmonic, _solve, _warmstart, cli
+from bladejax import _batch, _disk, _harmonic, _solve, cli
 
 EXAMPLES = 6  # per field: the fields are many, and each example only builds objects
 SETTINGS = settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=True,
@@ -49,7 +49,6 @@ def no_solves():
         mp.setattr(_batch, "_chunk_outputs", trap)  # simulate's solve (_batch.solve_case)
         mp.setattr(_harmonic, "_sensitivities", trap)  # periodic_sensitivities
         mp.setattr(_harmonic, "_continued", trap)  # solve_periodic's Newton
-        mp.setattr(_warmstart, "_end_states", trap)  # a warm sweep's references
         yield
 
 

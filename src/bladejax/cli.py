@@ -43,15 +43,17 @@ def _ints(text: str) -> list[int]:
 
 def _add_solve_flags(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("time integration")
-    g.add_argument("--transient-periods", type=int, help="excitation periods before the window "
-                   "(default 50)")
+    g.add_argument("--transient-periods", type=int, help="period-map iterations at most "
+                   "(PeriodicIMEX), or excitation periods before the window (IMEX, a diffrax "
+                   "solver) (default 50)")
     g.add_argument("--window-periods", type=int, help="periods in the steady window (default 16)")
     g.add_argument("--samples-per-period", type=int, help="samples per period (default 256)")
-    g.add_argument("--solver", help="time integrator: IMEX (default) or a diffrax solver class "
-                   "name such as Tsit5 or Dopri8; or HarmonicBalance (the periodic steady "
-                   "state directly, default settings)")
+    g.add_argument("--solver", help="PeriodicIMEX (default: the periodic orbit by the "
+                   "accelerated period map, certified), IMEX (plain transient and window) or a "
+                   "diffrax solver class name such as Tsit5 or Dopri8; or HarmonicBalance (the "
+                   "periodic steady state directly, default settings)")
     g.add_argument("--rtol", type=float, help="relative tolerance over the window (default "
-                   "3e-4 with IMEX, 1e-6 with a diffrax solver)")
+                   "3e-4 with PeriodicIMEX and IMEX, 1e-6 with a diffrax solver)")
     g.add_argument("--chunk-size", type=int, help="cases per vmapped solve (default 64)")
     g.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
