@@ -1,7 +1,7 @@
-"""The default solve, `PeriodicIMEX` (issue 24): the periodic orbit by the Anderson-accelerated
+"""`PeriodicIMEX` (issue 24, not yet the default solver): the periodic orbit by the Anderson-accelerated
 period map, its certificate, its short window and warm starts.
 
-- The default `simulate` of the standard crack at the default laws and options, every blade's
+- `simulate` of the standard crack with `PeriodicIMEX()` at the default laws and options, every blade's
   1x–5x and amplitude (trunk and tenon) against a long tight plain integration (IMEX from rest,
   100 periods at rtol 1e-5 and a 16-period window at rtol 1e-7: tests/data/
   imex_tight_default_laws_seed0.npz, `python benchmarks/_steady_cases.py --standard`).
@@ -24,6 +24,7 @@ from helpers import LINEAR, linear_steady_state
 
 DATA = Path(__file__).parent / "data" / "imex_tight_default_laws_seed0.npz"
 STANDARD = bj.Crack(blade=0, depth=1.3e-3, location=0.065)
+PERIODIC = bj.PeriodicIMEX()
 
 
 def _allowance(reference):
@@ -34,7 +35,7 @@ def _allowance(reference):
 
 @pytest.fixture(scope="module")
 def standard():
-    return bj.simulate(bj.Disk(), STANDARD, seed=0)
+    return bj.simulate(bj.Disk(), STANDARD, seed=0, solver=PERIODIC)
 
 
 def test_default_solve_of_the_standard_crack_against_a_long_tight_solve(standard):
@@ -83,7 +84,8 @@ def test_the_window_is_the_orbit_through_the_end_state(standard):
 
 def test_linear_disk_is_exact_from_the_linear_start():
     disk, seed = bj.Disk(**LINEAR), 3
-    result = bj.simulate(disk, None, seed=seed, window_periods=2, samples_per_period=64)
+    result = bj.simulate(disk, None, seed=seed, window_periods=2, samples_per_period=64,
+                         solver=PERIODIC)
     exact = linear_steady_state(disk, seed)  # (N, 2) complex tenon, trunk
     x = np.asarray(result.blade_displacement)[:64]
     got = 2 * np.fft.rfft(x, axis=0)[1] / 64
@@ -106,5 +108,5 @@ def test_a_loose_stop_is_not_certified():
 @pytest.mark.slow  # a program of its own (transient_periods is static); same status path
 def test_budget_used_up_is_not_certified():
     result = bj.simulate(bj.Disk(), STANDARD, seed=0, window_periods=2, samples_per_period=64,
-                         transient_periods=4)
+                         transient_periods=4, solver=PERIODIC)
     assert int(result.status) == bj.Status.NOT_CERTIFIED

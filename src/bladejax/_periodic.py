@@ -1,4 +1,4 @@
-"""The periodic orbit by an accelerated period map: `PeriodicIMEX`, the default solver (issue 24).
+"""The periodic orbit by an accelerated period map: `PeriodicIMEX` (issue 24).
 
 The forcing repeats every excitation period T, so the steady state is a fixed point of the
 period map Φ: y ↦ (the state after one period of the IMEX integration from y at t = 0). Plain
@@ -90,7 +90,9 @@ def _spectral_radius(h):
 
 class PeriodicIMEX(AbstractTimeIntegrator):
     """The periodic steady state by the Anderson-accelerated period map of the IMEX integrator
-    (`_periodic.py`): the default `SolveOptions.solver`.
+    (`_periodic.py`), as `SolveOptions(solver=bladejax.PeriodicIMEX())` (not yet the default:
+    on the random grid of benchmarks/steady_state.py one case in six was above the allowance
+    at status 0, docs/solving.md).
 
     `SolveOptions.transient_periods` is the budget of period-map iterations (each one period of
     integration); the window is the last period, repeated to `window_periods` periods; `rtol`
@@ -218,10 +220,10 @@ class PeriodicIMEX(AbstractTimeIntegrator):
             dg = jnp.where(others[:, None], gs - gs[s["slot"]], 0.0)
             pair = others[:, None] & others[None, :]
             dyy = jnp.where(pair, dy @ dy.T, 0.0)
-            lam_h = 1e-10 * jnp.max(jnp.diag(dyy)) + 1e-300
+            lam_h = 1e-4 * jnp.max(jnp.diag(dyy)) + 1e-300
             h = jnp.linalg.solve(dyy + jnp.diag(jnp.where(others, lam_h, 1.0)),
                                  jnp.where(pair, dy @ dg.T, 0.0)).T
-            measured = (jnp.sum(others) >= 2) & (r > 10.0 * self.tolerance)
+            measured = (jnp.sum(others) >= min(4, m - 1)) & (r > 10.0 * self.tolerance)
             rho = jnp.where(measured, _spectral_radius(h), s["rho"])
             converged = r <= self.tolerance
             budget = s["k"] + 1 >= options.transient_periods

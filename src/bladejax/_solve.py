@@ -50,14 +50,15 @@ class SolveOptions(eqx.Module):
     - `transient_periods`: excitation periods integrated before the window (≥ 0).
     - `window_periods`: excitation periods in the steady window (≥ 1; even for `steadiness`).
     - `samples_per_period`: uniform samples per period in the window (≥ 16, so 5x is resolved).
-    - `solver`: None or `bladejax.PeriodicIMEX()` (the default): the periodic orbit by the
-      Anderson-accelerated period map of the IMEX integrator, certified per case
-      (`Status.NOT_CERTIFIED` otherwise); `transient_periods` is then its budget of period-map
-      iterations and the window is the orbit's last period repeated (`_periodic.py`).
-      `bladejax.IMEX()`: plain integration through `transient_periods` periods from `y0`, then
-      the window integrated (the stiff tenon friction implicit, the shroud slider explicit
-      unless `implicit_slider=True`). Any diffrax solver (e.g. `diffrax.Dopri8()` for a
-      reference solve; PID step control over the whole run; kept as `DiffraxSolver(solver)`).
+    - `solver`: None or `bladejax.IMEX()` (the default): plain integration through
+      `transient_periods` periods from `y0`, then the window integrated (the stiff tenon
+      friction implicit, the shroud slider explicit unless `implicit_slider=True`).
+      `bladejax.PeriodicIMEX()`: the periodic orbit by the Anderson-accelerated period map of
+      the same integrator, with a certificate per case (`Status.NOT_CERTIFIED` otherwise);
+      `transient_periods` is then its budget of period-map iterations and the window is the
+      orbit's last period repeated (`_periodic.py`; ~3x fewer steps, not yet the default: see
+      docs/solving.md). Any diffrax solver (e.g. `diffrax.Dopri8()` for a reference solve;
+      PID step control over the whole run; kept as `DiffraxSolver(solver)`).
       Or `bladejax.HarmonicBalance()`: the periodic steady state directly (issue 13;
       `transient_periods`, `rtol`, `atol`, `max_steps` and `y0` are then unused, the window is
       synthesised from the Fourier coefficients; `Status.NOT_CONVERGED` if Newton did not
@@ -86,7 +87,7 @@ class SolveOptions(eqx.Module):
                  solver: AbstractSteadyStateSolver | dfx.AbstractSolver | None = None,
                  rtol: float | None = None, atol: float | None = None,
                  max_steps: int = 2_000_000):
-        solver = PeriodicIMEX() if solver is None else solver
+        solver = IMEX() if solver is None else solver
         # A diffrax solver cannot implement bladejax's interface itself: it is carried in one.
         solver = DiffraxSolver(solver) if isinstance(solver, dfx.AbstractSolver) else solver
         instance("solver", solver, AbstractSteadyStateSolver,

@@ -48,9 +48,9 @@ def _add_solve_flags(p: argparse.ArgumentParser) -> None:
                    "solver) (default 50)")
     g.add_argument("--window-periods", type=int, help="periods in the steady window (default 16)")
     g.add_argument("--samples-per-period", type=int, help="samples per period (default 256)")
-    g.add_argument("--solver", help="PeriodicIMEX (default: the periodic orbit by the "
-                   "accelerated period map, certified), IMEX (plain transient and window) or a "
-                   "diffrax solver class name such as Tsit5 or Dopri8; or HarmonicBalance (the "
+    g.add_argument("--solver", help="IMEX (default: plain transient and window), PeriodicIMEX "
+                   "(the periodic orbit by the accelerated period map, certified) or a diffrax "
+                   "solver class name such as Tsit5 or Dopri8; or HarmonicBalance (the "
                    "periodic steady state directly, default settings)")
     g.add_argument("--rtol", type=float, help="relative tolerance over the window (default "
                    "3e-4 with PeriodicIMEX and IMEX, 1e-6 with a diffrax solver)")
