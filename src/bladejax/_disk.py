@@ -14,7 +14,8 @@ import numpy as np
 
 from ._contact import AbstractShroudLaw, JenkinsElement, MacroslipFriction, UnilateralSpring
 from ._breathing import AbstractBreathingLaw, CosineBreathing
-from ._validate import boolean, choice, host_bool, host_int, instance, integer, is_traced, real
+from ._validate import (boolean, choice, float64_solve, host_bool, host_int, instance, integer,
+                        is_traced, real, seed as check_seed)
 
 
 def _host_bound(value) -> float | None:
@@ -149,6 +150,18 @@ def one_disk(entry: str, disk: Disk) -> Disk:
     _one_value_each(entry, "Disk", disk, [f for f, _, _ in _DISK_FIELDS] + ["poisson_ratio"],
                     "one real number (a solve takes one disk; solve one Disk per value)")
     return disk
+
+
+def one_case(entry: str, disk: Disk, crack: "Crack | None", seed) -> None:
+    """The checks of an entry point that solves one case (`simulate`, `frequency_response`):
+    float64 on, one Disk, a Crack (or None) that fits it and is one crack, a mistuning seed."""
+    float64_solve(entry)
+    instance("disk", disk, Disk, "a bladejax.Disk")
+    one_disk(entry, disk)
+    if crack is not None:
+        instance("crack", crack, Crack, "a bladejax.Crack or None")
+        crack.validate(disk).check_one(entry)
+    check_seed("seed", seed)
 
 
 def _one_value_each(entry: str, owner: str, obj, names, allowed: str) -> None:

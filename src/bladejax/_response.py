@@ -33,13 +33,13 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ._disk import Crack, Disk, one_disk
+from ._disk import Crack, Disk, one_case
 from ._dynamics import BladedDiskSystem, _assemble, equations_of_motion
 from ._fourier import derivative, derivative_matrix, n_coefficients, product_block, synthesize
 from ._harmonic import (HarmonicBalance, _block_solve, _march, _residual_and_jacobian,
                         residual, solve_periodic)
 from ._status import Status
-from ._validate import float64_solve, fits_in_memory, instance, integer, real, seed as check_seed
+from ._validate import fits_in_memory, instance, integer, real
 
 STOPS = ("range reached", "point budget", "corrector failure", "first point not converged",
          "left the range")
@@ -354,13 +354,7 @@ def frequency_response(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     budget", "corrector failure", "first point not converged", "left the range"). Nothing is
     raised mid-curve.
     """
-    float64_solve("frequency_response")
-    instance("disk", disk, Disk, "a bladejax.Disk")
-    one_disk("frequency_response", disk)
-    if crack is not None:
-        instance("crack", crack, Crack, "a bladejax.Crack or None")
-        crack.validate(disk).check_one("frequency_response")
-    check_seed("seed", seed)
+    one_case("frequency_response", disk, crack, seed)
     hb = HarmonicBalance() if solver is None else solver
     instance("solver", hb, HarmonicBalance, "None or a bladejax.HarmonicBalance")
     if (frequency_range is None) == (rpm_range is None):

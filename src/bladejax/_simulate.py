@@ -12,9 +12,9 @@ from jaxtyping import Array, Float
 
 from ._batch import MIN_WIDTH, solve_case
 from ._devices import resolve_devices
-from ._disk import Crack, Disk, one_disk
+from ._disk import Crack, Disk, one_case
 from ._solve import Result, SolveOptions, check_memory, solve_options, zero_state
-from ._validate import float64_solve, instance, real, seed as check_seed
+from ._validate import real
 
 
 def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
@@ -39,13 +39,7 @@ def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     **Raises** TypeError/ValueError for bad input (and for sizes that cannot fit in this
     machine's memory), RuntimeError if jax is in float32 (`jax_enable_x64` off).
     """
-    float64_solve("simulate")
-    instance("disk", disk, Disk, "a bladejax.Disk")
-    one_disk("simulate", disk)
-    if crack is not None:
-        instance("crack", crack, Crack, "a bladejax.Crack or None")
-        crack.validate(disk).check_one("simulate")
-    check_seed("seed", seed)
+    one_case("simulate", disk, crack, seed)
     options = solve_options(options, solve)
     devices = resolve_devices(devices)
     # Before the state at rest or any window is made: the chunk solved (MIN_WIDTH copies of
