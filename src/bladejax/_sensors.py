@@ -291,4 +291,5 @@ class SensorPanel(AbstractMeasurement):
         lead = (len(self.sensors), self.draws)
         return Features(
             amplitude=amp, harmonics=harm, tenon_amplitude=tamp, tenon_harmonics=tharm,
-            spectrum=spec, **{k: jnp.broadcast_to(v, lead) for k, v in report.items()})
+            spectrum=spec,
+            **{k: jnp.broadcast_to(v, lead + jnp.shape(v)) for k, v in report.items()})
