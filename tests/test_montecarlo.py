@@ -291,7 +291,9 @@ def test_case_list_and_random_blade(monkeypatch, tmp_path):
                         tenon_amplitude=np.ones(lead + (12,)), tenon_harmonics=harm,
                         spectrum=np.zeros(lead + (12, 3)), steadiness=np.zeros(lead),
                         status=np.where(np.arange(n) == n - 1, 1, 0)[:, None, None] + np.zeros(
-                            lead, np.int64), num_steps=np.zeros(lead, np.int64))
+                            lead, np.int64), num_steps=np.zeros(lead, np.int64),
+                        orbit_residual=np.full(lead, np.nan), contraction=np.full(lead, np.nan),
+                        end_state=np.zeros(lead + (5, 12)))
 
     monkeypatch.setattr(_montecarlo, "run_cases", fake_run_cases)
     kw = dict(depths=[0.5e-3, 1e-3], locations=[0.03, 0.065], n_seeds=5, n_healthy=2,
@@ -342,7 +344,9 @@ def test_engine_order_reaches_the_sensors(monkeypatch):
         return Features(amplitude=np.ones(lead + (12,)), harmonics=harm,
                         tenon_amplitude=np.ones(lead + (12,)), tenon_harmonics=harm,
                         spectrum=np.zeros(lead + (12, 3)), steadiness=np.zeros(lead),
-                        status=np.zeros(lead, np.int64), num_steps=np.zeros(lead, np.int64))
+                        status=np.zeros(lead, np.int64), num_steps=np.zeros(lead, np.int64),
+                        orbit_residual=np.full(lead, np.nan), contraction=np.full(lead, np.nan),
+                        end_state=np.zeros(lead + (5, 12)))
 
     monkeypatch.setattr(_montecarlo, "run_cases", fake_run_cases)
     probes = np.pi * np.array([0.0, 0.07, 0.18, 0.26, 0.35, 0.47, 0.55, 0.63, 0.74, 0.82, 0.93])
@@ -390,7 +394,9 @@ def _synthetic(ref_ind, cracked_ind, depths, *, repeat_ind=None, healthy_ind=Non
         return Features(amplitude=amp, harmonics=harm, tenon_amplitude=amp,
                         tenon_harmonics=harm, spectrum=np.zeros(lead + (n_blades, 1)),
                         steadiness=np.zeros(lead), status=np.broadcast_to(st, lead),
-                        num_steps=np.zeros(lead, np.int64))
+                        num_steps=np.zeros(lead, np.int64), orbit_residual=np.full(lead, np.nan),
+                        contraction=np.full(lead, np.nan),
+                        end_state=np.zeros(lead + (5, n_blades)))
 
     n_d = len(depths)
     amp = None if cracked_amp is None else np.asarray(cracked_amp)[None, :, None]

@@ -26,7 +26,9 @@ def _features(lead, amplitude, status):
                        tenon_amplitude=np.zeros(lead + (N,)),
                        tenon_harmonics=np.zeros(lead + (N, 5)),
                        spectrum=np.zeros(lead + (N, 7)), steadiness=np.zeros(lead),
-                       status=status, num_steps=np.zeros(lead, dtype=int))
+                       status=status, num_steps=np.zeros(lead, dtype=int),
+                       orbit_residual=np.full(lead, np.nan), contraction=np.full(lead, np.nan),
+                       end_state=np.zeros(lead + (5, N)))
 
 
 def _sweep_result(crack_blade=4, changed_blade=4, failed=False):

@@ -5,7 +5,7 @@ import pytest
 
 import bladejax as bj
 
-SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64, solver=bj.IMEX())
+SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
 DISK = bj.Disk()
 
 
