@@ -91,8 +91,8 @@ def _spectral_radius(h):
 class PeriodicIMEX(AbstractTimeIntegrator):
     """The periodic steady state by the Anderson-accelerated period map of the IMEX integrator
     (`_periodic.py`), as `SolveOptions(solver=bladejax.PeriodicIMEX())` (not yet the default:
-    on the random grid of benchmarks/steady_state.py one case in six was above the allowance
-    at status 0, docs/solving.md).
+    on the random grid of benchmarks/steady_state.py one of the first seven draws came out
+    above the allowance at status 0, docs/solving.md).
 
     `SolveOptions.transient_periods` is the budget of period-map iterations (each one period of
     integration); the window is the last period, repeated to `window_periods` periods; `rtol`
