@@ -1,6 +1,6 @@
-"""Cost of a steady state: `PeriodicIMEX` (the default) beside the plain `IMEX` transient
-(50 + 16 periods, the default until 2026-12-19), on the public path (`run_cases`, default
-laws, options and devices), in one run.
+"""Cost of a steady state: `PeriodicIMEX` beside the plain `IMEX` transient (the default,
+50 + 16 periods), on the public path (`run_cases`, default laws, options and devices), in
+one run.
 
 Cases: the standard crack (blade 0, 1.3 mm at 65 mm) over mistuning seeds 0…B−1, cold (from
 rest); then warm (a `sweep` with `warm_start=50`: each cracked case from its seed's uncracked
@@ -43,7 +43,7 @@ def main():
                      seeds=seeds, blades=np.zeros(batch, int))
         print(f"batch {batch} (standard crack, seeds 0-{batch - 1}), load {os.getloadavg()}")
         rows = {}
-        for label, options in (("PeriodicIMEX cold", bj.SolveOptions()),
+        for label, options in (("PeriodicIMEX cold", bj.SolveOptions(solver=bj.PeriodicIMEX())),
                                ("IMEX 50+16 cold", bj.SolveOptions(solver=bj.IMEX()))):
             f, seconds = timed(lambda: run_cases(DISK, **cases, options=options,
                                                  chunk_size=batch, progress=False))
@@ -52,7 +52,7 @@ def main():
             print(f"  {label:20s} status 0: {np.sum(np.asarray(f.status) == 0)}/{batch}  steps "
                   f"median {np.median(steps):8.0f} max {steps.max():8d}  "
                   f"{seconds / batch:6.3f} s/case", flush=True)
-        for label, options in (("PeriodicIMEX warm", bj.SolveOptions()),):
+        for label, options in (("PeriodicIMEX warm", bj.SolveOptions(solver=bj.PeriodicIMEX())),):
             s, seconds = timed(lambda: bj.sweep(DISK, depths=[1.3e-3], locations=[0.065],
                                                 seeds=seeds, warm_start=50, options=options,
                                                 chunk_size=batch, progress=False))

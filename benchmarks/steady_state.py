@@ -1,5 +1,5 @@
-"""The periodic-orbit solve (`PeriodicIMEX`, the default) beside the plain transient (`IMEX`,
-50 + 16 periods, the default until 2026-12-19) on the case sets of `_steady_cases.py`, each
+"""The periodic-orbit solve (`PeriodicIMEX`) beside the plain transient (`IMEX`, the default,
+50 + 16 periods) on the case sets of `_steady_cases.py`, each
 against its tight reference (100 + 16 periods, rtol 1e-7), in one run on one machine.
 
 Per case: status, accepted steps, period-map iterations, the certificate (residual, ρ̂,
@@ -26,7 +26,7 @@ jax.config.update("jax_enable_x64", True)
 import bladejax as bj  # noqa: E402
 import _steady_cases as C  # noqa: E402
 
-SOLVERS = {"PeriodicIMEX": lambda: bj.SolveOptions(),
+SOLVERS = {"PeriodicIMEX": lambda: bj.SolveOptions(solver=bj.PeriodicIMEX()),
            "IMEX 50+16": lambda: bj.SolveOptions(solver=bj.IMEX())}
 
 
