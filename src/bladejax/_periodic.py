@@ -149,8 +149,8 @@ class PeriodicIMEX(AbstractTimeIntegrator):
 
     def orbit(self, system, y0, period, options):
         """(one period of [x_t, x_b] at j·T/samples_per_period (spp, 2, N) (m), the state on
-        the orbit at t = 0 (5, N), Status, accepted steps, residual, contraction ρ̂) of one
-        case from `y0`; vmappable."""
+        the orbit at t = 0 (5, N), Status, accepted steps, residual, contraction ρ̂ (NaN if not
+        measured), implied distance r/(1 − ρ̂)) of one case from `y0`; vmappable."""
         dtype = y0.dtype
         n = y0.size
         m = self.memory + 1
@@ -255,13 +255,12 @@ class PeriodicIMEX(AbstractTimeIntegrator):
         certified = distance <= self.certificate * ALLOWANCE
         status = jnp.where((s["status"] == Status.OK) & ~certified, Status.NOT_CERTIFIED,
                            s["status"]).astype(jnp.int32)
-        return s["window"], s["orbit"], status, s["steps"], s["r"], s["rho"]
+        return s["window"], s["orbit"], status, s["steps"], s["r"], s["rho"], distance
 
     def window(self, system, y0, ts, period, options):
         """The orbit's period, repeated to the window's `ts` (a whole number of periods)."""
-        window, orbit, status, steps, r, rho = self.orbit(system, y0, period, options)
+        window, orbit, status, steps, r, rho, distance = self.orbit(system, y0, period,
+                                                                    options)
         repeats = -(-ts.shape[0] // window.shape[0])
         ys = jnp.tile(window, (repeats, 1, 1))[: ts.shape[0]]
-        distance = jnp.where(jnp.isnan(rho), r / (1.0 - self.assumed_contraction),
-                             jnp.where(rho < 1.0, r / (1.0 - rho), jnp.inf))
         return Window(ys, status, steps, orbit, distance, r, rho)
