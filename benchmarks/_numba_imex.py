@@ -4,7 +4,7 @@ With the default contact laws (tenon slip velocity 2e-5 m/s, Jenkins exponent 40
 tenon's friction is a damper of rate μN/(v_s·m_t) ≈ 2e7 1/s, so the explicit Dormand–Prince
 loop of `_numpy_model.py` is stability-limited to millions of steps per case. A numba user
 facing a stiff problem would write an IMEX method; this is the library's own
-(`bladejax._integrators.integrate_stats` as `bladejax.IMEX().steady_window` calls it, read
+(`bladejax._solvers._integrators.integrate_stats` as `bladejax.IMEX().steady_window` calls it, read
 from there, not imported): the additive Kennedy–Carpenter ARK4(3)6L[2]SA tableau (read from
 diffrax's `KenCarp4`, as the library does), the tenon friction −F_t(v_t)/m_t implicit (a
 scalar Newton per tenon and stage, safeguarded by the bracket |F_t| ≤ μN, a fixed number of

@@ -82,7 +82,7 @@ def solve_many(cases: list[dict], options, devices=1) -> list[dict]:
     """The Features (numpy, one dict per case) of cases that share one disk, solved as one
     vmapped chunk (a batch of lanes costs far less per case than one lane at a time)."""
     import bladejax as bj
-    from bladejax._batch import run_cases
+    from bladejax._engine._batch import run_cases
 
     disks = {repr(sorted(c["disk"].items())) for c in cases}
     if len(disks) != 1:

@@ -21,7 +21,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import bladejax as bj  # noqa: E402
-from bladejax._batch import run_cases  # noqa: E402
+from bladejax._engine._batch import run_cases  # noqa: E402
 
 DISK = bj.Disk()
 

@@ -19,7 +19,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bladejax as bj  # noqa: E402
 import _steady_cases as C  # noqa: E402
-from bladejax._integrators import integrate_stats  # noqa: E402
+from bladejax._solvers._integrators import integrate_stats  # noqa: E402
 
 
 def monodromy_radius(system, y, period):

@@ -20,7 +20,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import bladejax  # noqa: E402
-from bladejax._dynamics import _assemble  # noqa: E402
+from bladejax._model._dynamics import _assemble  # noqa: E402
 
 CALLS = 2000
 

@@ -49,8 +49,8 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 
 import bladejax  # noqa: E402
-from bladejax._dynamics import _assemble  # noqa: E402
-from bladejax._solve import SolveOptions  # noqa: E402
+from bladejax._model._dynamics import _assemble  # noqa: E402
+from bladejax._engine._solve import SolveOptions  # noqa: E402
 
 FREE = {"parameter", "get-tuple-element", "tuple", "constant", "bitcast"}
 

@@ -22,8 +22,8 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import bladejax as bj  # noqa: E402
-from bladejax._batch import run_cases  # noqa: E402
-from bladejax._surrogate import DEFAULT_DEPTH_FRACTION, crack_surrogate  # noqa: E402
+from bladejax._engine._batch import run_cases  # noqa: E402
+from bladejax._studies._surrogate import DEFAULT_DEPTH_FRACTION, crack_surrogate  # noqa: E402
 
 SENSORS = (bj.ExactSensor(), bj.WhiteNoise(5e-6), bj.TipTiming.equally_spaced(12, std=5e-6))
 

@@ -20,8 +20,8 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import bladejax as bj  # noqa: E402
-from bladejax._surrogate import flexibility  # noqa: E402
-from bladejax._plots import _figure  # noqa: E402
+from bladejax._studies._surrogate import flexibility  # noqa: E402
+from bladejax._io._plots import _figure  # noqa: E402
 
 SENSORS = (bj.ExactSensor(), bj.WhiteNoise(5e-6), bj.TipTiming.equally_spaced(12, std=5e-6))
 BINS = (0.0, 0.01, 0.05, 0.15, 1.0)  # stiffness loss 1 − k_c/k_j of the truth

@@ -7,7 +7,7 @@ import sys, time
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1] / "tests"))
 import jax; jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp, numpy as np, bladejax, test_response as T, dataclasses
-from bladejax._fourier import project
+from bladejax._solvers._fourier import project
 from helpers import LINEAR, linear_steady_state
 disk = bladejax.Disk(n_blades=4, **LINEAR)
 hb = bladejax.HarmonicBalance(harmonics=1, samples_per_period=8, continuation=(), truncation_check=False, tolerance=1e-12)

@@ -59,7 +59,7 @@ def invalid_inputs():
 def solves(monkeypatch):
     """The number of chunks actually solved (not loaded from a checkpoint) since the test
     began: `solves["n"]`."""
-    from bladejax import _batch
+    from bladejax._engine import _batch
     from helpers import count_calls
 
     return count_calls(monkeypatch, _batch, "_chunk_features")

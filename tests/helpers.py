@@ -169,7 +169,7 @@ SOFT = dict(tenon_law=bladejax.MacroslipFriction(slip_velocity=1e-3),
 
 def crack_flexibility_reference(disk, crack):
     """ΔC = c_θ(a)·l_c² (m/N, MODEL.md §3) by scipy quadrature of Tada's pure-bending F(γ)
-    (Tada, Paris & Irwin), written here independently of `bladejax._crack`."""
+    (Tada, Paris & Irwin), written here independently of `bladejax._model._crack`."""
     import math
 
     from scipy.integrate import quad

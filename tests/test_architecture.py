@@ -12,32 +12,50 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "bladejax"
 ARCHITECTURE = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
-MODULES = sorted(p.stem for p in PACKAGE.glob("*.py") if p.stem != "__init__")
+# Every module by its dotted name inside the package ("_version", "_model._disk", "cli"); the
+# layer packages' own __init__ files hold a docstring only (test below).
+MODULES = sorted(".".join(p.relative_to(PACKAGE).with_suffix("").parts)
+                 for p in PACKAGE.rglob("*.py") if p.name != "__init__.py")
+LAYERS = sorted(p.parent.name for p in PACKAGE.glob("*/__init__.py"))
+
+
+def _path(name: str) -> Path:
+    return PACKAGE.joinpath(*name.split(".")).with_suffix(".py")
 
 
 def _imports(name: str) -> set[str]:
     """The package modules that module `name` imports anywhere in its body (module level,
-    functions, methods), by `from . import x`, `from .x import y`, `import bladejax.x` or
-    `from bladejax.x import y`; "__init__" for the package itself."""
-    tree = ast.parse((PACKAGE / f"{name}.py").read_text())
+    functions, methods), by relative imports (`from . import x`, `from .._model._disk import
+    y`) or absolute ones (`import bladejax.x`, `from bladejax._engine import _batch`);
+    "__init__" for the package itself."""
+    here = name.split(".")[:-1]
     out = set()
-    for node in ast.walk(tree):
+
+    def add(parts: list[str], names: list[str]):
+        dotted = ".".join(parts)
+        if dotted in MODULES:
+            out.add(dotted)
+            return
+        inside = [f"{dotted}.{n}" if dotted else n for n in names]
+        found = [m for m in inside if m in MODULES]
+        out.update(found)
+        if not found and not dotted:
+            out.add("__init__")
+
+    for node in ast.walk(ast.parse(_path(name).read_text())):
         if isinstance(node, ast.ImportFrom):
-            if node.level == 1 or (node.level == 0 and (node.module or "").split(".")[0]
-                                   == "bladejax"):
-                parts = (node.module or "").split(".")
-                module = parts[0] if node.level == 1 else (parts[1] if len(parts) > 1 else "")
-                if module:
-                    out.add(module)
-                else:  # from . import x, y (or from bladejax import x)
-                    out.update(a.name for a in node.names if a.name in MODULES)
-                    if not any(a.name in MODULES for a in node.names):
-                        out.add("__init__")
+            module = (node.module or "").split(".") if node.module else []
+            names = [a.name for a in node.names]
+            if node.level >= 1:
+                base = here[:len(here) - (node.level - 1)] if node.level > 1 else here
+                add(base + module, names)
+            elif module and module[0] == "bladejax":
+                add(module[1:], names)
         elif isinstance(node, ast.Import):
             for alias in node.names:
                 parts = alias.name.split(".")
                 if parts[0] == "bladejax":
-                    out.add(parts[1] if len(parts) > 1 else "__init__")
+                    add(parts[1:], [])
     out.discard(name)
     return out
 
@@ -85,13 +103,27 @@ def test_no_import_cycles():
 
 def _architecture_order() -> list[str]:
     """The modules in the order docs/architecture.md lists them."""
-    return re.findall(r"^- `(\w+)\.py`", ARCHITECTURE.read_text(), flags=re.M)
+    return [m.replace("/", ".") for m in
+            re.findall(r"^- `([\w/]+)\.py`", ARCHITECTURE.read_text(), flags=re.M)]
 
 
 def test_the_architecture_section_lists_every_module_once():
     order = _architecture_order()
     assert sorted(order) == MODULES, (sorted(set(MODULES) - set(order)),
                                       sorted(set(order) - set(MODULES)))
+
+
+def test_each_layer_is_one_package_listed_in_one_stretch():
+    """The layers are packages (`_model/`, `_solvers/`, ...) whose modules the architecture
+    page lists together, so the listed order of modules is also an order of the layers: a
+    layer imports only from the layers above it and the top-level basics."""
+    order = _architecture_order()
+    runs = [m.split(".")[0] for m in order if "." in m]
+    stretches = [p for i, p in enumerate(runs) if i == 0 or runs[i - 1] != p]
+    assert sorted(stretches) == LAYERS, stretches
+    for layer in LAYERS:
+        init = ast.parse((PACKAGE / layer / "__init__.py").read_text())
+        assert len(init.body) == 1 and isinstance(init.body[0], ast.Expr), layer  # a docstring
 
 
 def test_data_flows_one_way_in_the_listed_order():
@@ -123,7 +155,7 @@ def _private_imports(name: str) -> list[str]:
     """The private modules of jax, equinox or diffrax (a dotted part starting with "_") that
     module `name` imports anywhere in its body."""
     found = []
-    for node in ast.walk(ast.parse((PACKAGE / f"{name}.py").read_text())):
+    for node in ast.walk(ast.parse(_path(name).read_text())):
         if isinstance(node, ast.ImportFrom) and node.level == 0:
             paths = [f"{node.module}.{a.name}" for a in node.names]
         elif isinstance(node, ast.Import):
@@ -140,7 +172,7 @@ def test_no_private_jax_or_equinox_internals():
     while a chunk program is traced for export, which has no public switch
     (`_exported._runtime_checks_as_nan` says why)."""
     found = {name: p for name in MODULES if (p := _private_imports(name))}
-    assert found == {"_exported": ["equinox._errors"]}, found
+    assert found == {"_engine._exported": ["equinox._errors"]}, found
 
 
 def _magic_status_codes(name: str, source: str | None = None) -> list[str]:
@@ -155,7 +187,7 @@ def _magic_status_codes(name: str, source: str | None = None) -> list[str]:
                    for n in ast.walk(node) if isinstance(n, (ast.Name, ast.Attribute)))
 
     found = []
-    source = (PACKAGE / f"{name}.py").read_text() if source is None else source
+    source = _path(name).read_text() if source is None else source
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Compare):
             sides = [node.left, *node.comparators]
@@ -191,7 +223,7 @@ def test_the_status_codes_keep_their_values():
     assert bladejax.Status(2).message.startswith("non-finite")
     # Only _status.py holds the table: no module imports _solve (or any other) to get it.
     assert [name for name in MODULES if "STATUS_MESSAGES = " in
-            (PACKAGE / f"{name}.py").read_text()] == ["_status"]
+            _path(name).read_text()] == ["_status"]
 
 
 def _solver_type_lookups(source: str) -> list[int]:
@@ -213,12 +245,12 @@ def test_solvers_implement_one_interface_themselves():
     import diffrax
 
     import bladejax
-    from bladejax._solvers import DiffraxSolver
+    from bladejax._solvers._diffrax_solver import DiffraxSolver
 
     assert _solver_type_lookups("k = _METHODS.get(type(solver), D)\nn = type(solver).__name__\n") \
         == [1]
     found = {name: lines for name in MODULES
-             if (lines := _solver_type_lookups((PACKAGE / f"{name}.py").read_text()))}
+             if (lines := _solver_type_lookups(_path(name).read_text()))}
     assert not found, found
     carried = bladejax.SolveOptions(solver=diffrax.Tsit5()).solver
     assert carried == DiffraxSolver(diffrax.Tsit5())

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import bladejax as bj
-from bladejax import _devices
+from bladejax._engine import _devices
 
 # The sweep of test_sweep.py (same sizes and chunk): the suite compiles its programs once.
 SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
@@ -98,7 +98,7 @@ def test_started_backend_warns_once_with_the_way_out():
               "import bladejax as bj\n"
               "with warnings.catch_warnings(record=True) as w:\n"
               "    warnings.simplefilter('always')\n"
-              "    bj._devices.resolve_devices(None); bj._devices.resolve_devices(None)\n"
+              "    bj._engine._devices.resolve_devices(None); bj._engine._devices.resolve_devices(None)\n"
               "print(len(w)); print(w[0].message if w else '')\n")
     environ = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     proc = subprocess.run([sys.executable, "-c", script], env=environ, capture_output=True,

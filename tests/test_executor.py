@@ -104,7 +104,7 @@ def test_local_cluster_workers_compute_on_cores_of_their_own(cluster):
 
 
 def test_worker_cores_are_disjoint_blocks_that_wrap_round():
-    from bladejax._executor import worker_cores
+    from bladejax._engine._executor import worker_cores
 
     cores = sorted(os.sched_getaffinity(0))
     n = len(cores)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import bladejax as bj
-from bladejax import _batch, _exported
+from bladejax._engine import _batch, _exported
 from helpers import count_calls
 
 # The sweep sizes of test_sweep.py / test_devices.py: the suite compiles these programs once.
@@ -198,7 +198,7 @@ SCRIPT = """
 import json, sys, jax, numpy as np
 jax.config.update("jax_enable_x64", True)
 import bladejax as bj
-from bladejax import _batch
+from bladejax._engine import _batch
 traces = {{"n": 0}}
 real = _batch.solve_window
 def counting(*args):

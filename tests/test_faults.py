@@ -21,7 +21,8 @@ import pytest
 import xarray as xr
 
 import bladejax as bj
-from bladejax import _checkpoint, _files, _version, cli
+from bladejax import _files, _version, cli
+from bladejax._engine import _checkpoint
 
 SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
 ARGS = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3], progress=False,
@@ -314,7 +315,8 @@ jax.config.update("jax_enable_x64", True)
 # the same study (the device count is part of its fingerprint) and the compilation comes from
 # the session's persistent cache.
 jax.config.update("jax_num_cpu_devices", 1)
-from bladejax import _batch, cli
+from bladejax import cli
+from bladejax._engine import _batch
 real = _batch._chunk_features
 def slow(*args):  # a chunk that takes a second more, so that the signal lands in chunk 2
     out = jax.block_until_ready(real(*args))

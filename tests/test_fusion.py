@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import bladejax
-from bladejax._dynamics import _assemble, explicit_rhs, implicit_rhs
-from bladejax._integrators import FrictionKenCarp4
+from bladejax._model._dynamics import _assemble, explicit_rhs, implicit_rhs
+from bladejax._solvers._integrators import FrictionKenCarp4
 
 TRANSCENDENTAL = ("cosine", "sine", "exponential", "log-plus-one", "log", "tanh", "power")
 

@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 import bladejax
-from bladejax import _fourier, _harmonic
-from bladejax._cyclic import cyclic_block_solve, inverse
+from bladejax._solvers import _fourier, _harmonic
+from bladejax._solvers._cyclic import cyclic_block_solve, inverse
 from helpers import SOFT
 
 
@@ -57,7 +57,7 @@ def test_options_round_trip_and_lookup():
     hb = bladejax.HarmonicBalance(harmonics=7, samples_per_period=64, continuation=(5.0,))
     options = bladejax.SolveOptions(solver=hb)
     assert bladejax.SolveOptions.from_attributes(options.attributes()) == options
-    assert bladejax._solve.solver_named("HarmonicBalance") == bladejax.HarmonicBalance()
+    assert bladejax._engine._solve.solver_named("HarmonicBalance") == bladejax.HarmonicBalance()
     assert bladejax.Status.NOT_CONVERGED.message.startswith("harmonic balance")
     assert bladejax.STATUS_MESSAGES[bladejax.Status.TRUNCATED] == (
         "harmonic balance: truncation above the accuracy criterion")
@@ -137,9 +137,9 @@ def test_solve_program_calls_no_lapack():
     options = bladejax.SolveOptions(solver=hb, window_periods=2, samples_per_period=16)
 
     def one(depth, seed):
-        system = bladejax._batch._case_system(bladejax._solve.traced_disk(disk), depth, 0.065,
+        system = bladejax._engine._batch._case_system(bladejax._engine._solve.traced_disk(disk), depth, 0.065,
                                               seed, 0)
-        return bladejax._solve.solve_window(system, jnp.zeros((5, 4)), float(disk.period),
+        return bladejax._engine._solve.solve_window(system, jnp.zeros((5, 4)), float(disk.period),
                                             options)
 
     text = jax.jit(jax.vmap(one)).lower(jnp.zeros(4), jnp.arange(4)).as_text()

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 import bladejax
-from bladejax import _fourier, _harmonic
+from bladejax._solvers import _fourier, _harmonic
 from helpers import SOFT
 
 CRACK = bladejax.Crack(blade=1, depth=1.3e-3, location=0.065)

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import bladejax as bj
-from bladejax._identify import feature_noise
-from bladejax._surrogate import flexibility
+from bladejax._studies._identify import feature_noise
+from bladejax._studies._surrogate import flexibility
 
 SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
 DISK = bj.Disk()

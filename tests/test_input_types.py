@@ -23,7 +23,10 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 import jax
 
 import bladejax as bj
-from bladejax import _batch, _disk, _harmonic, _solve, cli
+from bladejax import cli
+from bladejax._engine import _batch, _solve
+from bladejax._model import _disk
+from bladejax._solvers import _harmonic
 
 EXAMPLES = 6  # per field: the fields are many, and each example only builds objects
 SETTINGS = settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=True,

@@ -1,4 +1,4 @@
-"""The IMEX integrator `bladejax._integrators.integrate` (KenCarp4, implicit tenon friction).
+"""The IMEX integrator `bladejax._solvers._integrators.integrate` (KenCarp4, implicit tenon friction).
 
 Checked against an independent tight diffrax solve of `bladejax.equations_of_motion` on the
 standard case of issue 5 (the features within max(0.1 %, 1e-5 of 1x)), for its split of the
@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import bladejax
-from bladejax import _dynamics as dynamics
-from bladejax import _integrators as integrators
+from bladejax._model import _dynamics as dynamics
+from bladejax._solvers import _integrators as integrators
 from helpers import SOFT
 
 jax.config.update("jax_enable_x64", True)
@@ -264,7 +264,7 @@ def test_solve_options_defaults_follow_the_solver():
     with pytest.raises(TypeError, match=r"solver = 'rk4' \(str\) has the wrong type"):
         bladejax.SolveOptions(solver="rk4")
     with pytest.raises(ValueError, match="solver = 'Bogus' is not allowed"):
-        bladejax._solve.solver_named("Bogus")
+        bladejax._engine._solve.solver_named("Bogus")
     with pytest.raises(ValueError, match="rtol = -1.0 is out of range"):
         bladejax.SolveOptions(rtol=-1.0)
 

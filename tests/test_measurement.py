@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from bladejax._measurement import (
+from bladejax._readings._measurement import (
     add_white_noise,
     check_probe_layout,
     tip_timing_harmonics,

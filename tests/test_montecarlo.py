@@ -13,9 +13,12 @@ import numpy as np
 import pytest
 
 import bladejax as bj
-from bladejax import _batch, _montecarlo, _sensors, _statistics, cli
-from bladejax._features import Features
-from bladejax._pod import LogLogisticLink
+from bladejax import cli
+from bladejax._engine import _batch
+from bladejax._studies import _montecarlo
+from bladejax._readings import _sensors, _statistics
+from bladejax._solvers._features import Features
+from bladejax._readings._pod import LogLogisticLink
 
 from helpers import amplitude, harmonics, harmonics_lstsq, tip_timing_by_hand, tip_timing_passages
 
@@ -201,7 +204,7 @@ samples_per_period = 32
     cmd = [sys.executable, "-m", "bladejax.cli", "montecarlo", str(config), "--out", str(out),
            "--no-progress"]
     # One device, as the in-process run it is compared with bit for bit (the command line
-    # would otherwise split the chunks over the cores; see bladejax._batch).
+    # would otherwise split the chunks over the cores; see bladejax._engine._batch).
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=1")
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     try:

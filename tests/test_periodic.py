@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import bladejax as bj
-from bladejax._integrators import integrate_stats
+from bladejax._solvers._integrators import integrate_stats
 
 from helpers import LINEAR, linear_steady_state
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import optimize, special, stats
 
-from bladejax._pod import LogLogisticLink, LogNormalLink, PODFit, fit_pod
+from bladejax._readings._pod import LogLogisticLink, LogNormalLink, PODFit, fit_pod
 
 MU_TRUE = math.log(1.0e-3)  # a50 = 1 mm
 SIGMA_TRUE = 0.3

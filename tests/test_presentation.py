@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import bladejax as bj
-from bladejax import _plots
+from bladejax._io import _plots
 
 N = 12
 
@@ -104,7 +104,7 @@ _NOTEBOOK_CELLS = [
     "import sys; sys.path.insert(0, {tests!r})\n"
     "from test_presentation import _sweep_result\nresult = _sweep_result()\nresult",
     # 3: the progress bar of a study is the notebook widget
-    "from bladejax._batch import _progress\nbar = _progress(3, True)\n"
+    "from bladejax._engine._batch import _progress\nbar = _progress(3, True)\n"
     "bar.close()",
     # 4: a figure leaves the notebook's backend alone
     "from bladejax import _plots\nbefore = matplotlib.get_backend()\n"

@@ -20,8 +20,8 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 import bladejax
-from bladejax import _harmonic
-from bladejax._fourier import derivative, project, synthesize
+from bladejax._solvers import _harmonic
+from bladejax._solvers._fourier import derivative, project, synthesize
 from helpers import LINEAR, linear_steady_state
 
 FOLD = dict(n_blades=3, tenon_friction=0.0, shroud_stiffness=0.0, force_amplitude=20.0,
@@ -173,7 +173,7 @@ def test_hill_multipliers_match_the_monodromy_matrix(folding):
         cost = np.abs(hill[:, None] - mu[None, :])
         rows, cols = linear_sum_assignment(cost)
         assert cost[rows, cols].max() <= 1e-2, (name, cost[rows, cols].max())
-        assert (np.abs(mu).max() <= 1 + bladejax._response.STABILITY_MARGIN) == curve.stable[p], name
+        assert (np.abs(mu).max() <= 1 + bladejax._studies._response.STABILITY_MARGIN) == curve.stable[p], name
 
 
 def test_stable_points_match_time_integration_and_an_unstable_one_drifts(folding):

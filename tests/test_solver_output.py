@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import bladejax as bj
-from bladejax import _integrators as integrators
+from bladejax._solvers import _integrators as integrators
 
 from helpers import LINEAR, SOFT, linear_steady_state
 

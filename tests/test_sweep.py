@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import bladejax as bj
-from bladejax import _batch
+from bladejax._engine import _batch
 
 # Reduced size: the physics is the same, the checks are about the batch machinery.
 SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
@@ -133,7 +133,7 @@ def test_failed_case_is_reported_and_does_not_poison_the_batch():
                            healthy.force_amplitude.at[1].set(jnp.nan))  # case 1 gets a NaN force
     options = bj.SolveOptions(**SMALL)
     y0 = jnp.zeros((5, DISK.n_blades))
-    solve = jax.jit(jax.vmap(lambda s: bj._solve.solve_features(s, y0, DISK.period, options)))
+    solve = jax.jit(jax.vmap(lambda s: bj._engine._solve.solve_features(s, y0, DISK.period, options)))
     bad, good = solve(poisoned), solve(healthy)
     assert [int(v) for v in bad.status] == [0, 2, 0]
     assert [int(v) for v in good.status] == [0, 0, 0]

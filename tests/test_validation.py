@@ -235,7 +235,9 @@ def test_public_mechanics_accept_what_fits_also_under_jit_and_vmap():
 
 # --- issue 22.7: what still got through (tolerances, sizes, seeds, precision) ------------------
 
-from bladejax import _batch, _harmonic, _solve, _validate  # noqa: E402
+from bladejax import _validate  # noqa: E402
+from bladejax._engine import _batch, _solve  # noqa: E402
+from bladejax._solvers import _harmonic  # noqa: E402
 
 
 class _Solved(Exception):
@@ -379,7 +381,8 @@ _FLOAT32 = r"""
 import json, time
 import jax
 import bladejax as bj
-from bladejax import _batch, _harmonic, _solve
+from bladejax._engine import _batch, _solve
+from bladejax._solvers import _harmonic
 
 def trap(*args, **kwargs):
     raise SystemExit("a float32 solve got past the precision check")

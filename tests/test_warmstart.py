@@ -23,7 +23,7 @@ def test_warm_start_is_checked():
 
 
 def test_warm_start_with_the_harmonic_balance_is_refused_before_any_solve(monkeypatch):
-    from bladejax import _batch
+    from bladejax._engine import _batch
 
     monkeypatch.setattr(_batch, "run_cases", lambda *a, **k: pytest.fail("a case was solved"))
     with pytest.raises(ValueError, match="warm_start = 2 needs a time integration .*"

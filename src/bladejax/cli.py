@@ -11,18 +11,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ._checkpoint import Interrupted
-from ._devices import compilation_cache
-from ._disk import Disk
+from ._engine._checkpoint import Interrupted
+from ._engine._devices import compilation_cache
+from ._model._disk import Disk
 from ._files import writable_folder
-from ._identify import identify_crack, reading
-from ._montecarlo import montecarlo
-from ._netcdf import LAW_CLASSES
-from ._plots import plot_montecarlo, plot_sweep
-from ._sensors import sensor_from_dict
-from ._solve import SOLVE_FIELDS, SolveOptions, solver_named
-from ._surrogate import crack_surrogate, fit_surrogate
-from ._sweep import sweep
+from ._studies._identify import identify_crack, reading
+from ._studies._montecarlo import montecarlo
+from ._io._netcdf import LAW_CLASSES
+from ._io._plots import plot_montecarlo, plot_sweep
+from ._readings._sensors import sensor_from_dict
+from ._engine._solve import SOLVE_FIELDS, SolveOptions, solver_named
+from ._studies._surrogate import crack_surrogate, fit_surrogate
+from ._studies._sweep import sweep
 from ._validate import folder
 
 DEFAULT_DEPTHS_MM = (0.5, 1.0, 1.5)
@@ -90,7 +90,7 @@ def _scale(args):
     if getattr(args, "workers", None) is None:
         yield kwargs
         return
-    from ._executor import local_cluster
+    from ._engine._executor import local_cluster
 
     client = local_cluster(args.workers, args.devices)
     try:
@@ -398,7 +398,7 @@ def _file_reading(label: str, spec, disk, source: str):
     """A reading from a results file written by bladejax: a sweep's reference of `seed_index`
     (a cracked case with `depth_index` and `location_index`), or a Monte Carlo study's of
     `sensor_index` and `realisation` (read by that sensor)."""
-    from ._results import MonteCarloResult, load
+    from ._io._results import MonteCarloResult, load
 
     if not isinstance(spec, dict) or "file" not in spec or set(spec) - _READING_KEYS:
         raise ValueError(f"{source}: [identify] {label} = {spec!r}: allowed a table with "
@@ -421,8 +421,8 @@ def _identify_config(args) -> int:
     """The `bladejax identify CONFIG.toml` command; returns the exit code."""
     import jax
 
-    from ._disk import Crack
-    from ._simulate import simulate
+    from ._model._disk import Crack
+    from ._engine._simulate import simulate
 
     source = str(args.config)
     config = tomllib.loads(Path(args.config).read_text())
@@ -448,11 +448,11 @@ def _identify_config(args) -> int:
                          "[simulate] table, not both and not neither.")
     t0 = time.perf_counter()
     if "file" in built:
-        from ._results import load
+        from ._io._results import load
 
         surrogate = fit_surrogate(load(Path(built["file"])))
     elif (out / "surrogate_sweep.nc").exists():
-        from ._results import load
+        from ._io._results import load
 
         surrogate = fit_surrogate(load(out / "surrogate_sweep.nc"))
     else:
@@ -508,8 +508,8 @@ _RESPONSE_KEYS = {"frequency_range", "rpm_range", "seed", "step", "min_step", "m
 def response_kwargs(config: dict, source: str = "config") -> tuple:
     """(disk, crack or None, keyword arguments of `frequency_response`) from a parsed TOML
     config."""
-    from ._disk import Crack
-    from ._harmonic import HarmonicBalance
+    from ._model._disk import Crack
+    from ._solvers._harmonic import HarmonicBalance
 
     unknown = set(config) - {"disk", "response", "crack", "harmonic_balance", "output"}
     if unknown:
@@ -539,8 +539,8 @@ def response_kwargs(config: dict, source: str = "config") -> tuple:
 def _response_config(args) -> int:
     """The `bladejax response CONFIG.toml` command; returns the exit code (1 if a curve
     did not reach its range)."""
-    from ._plots import plot_response
-    from ._response import frequency_response, summary
+    from ._io._plots import plot_response
+    from ._studies._response import frequency_response, summary
 
     config = tomllib.loads(Path(args.config).read_text())
     disk, crack, kwargs = response_kwargs(config, str(args.config))

@@ -1,0 +1,2 @@
+"""Results: summaries, figures, netCDF, and the result objects with their files.
+"""
