@@ -29,7 +29,7 @@ FOLD = dict(n_blades=3, tenon_friction=0.0, shroud_stiffness=0.0, force_amplitud
 FOLD_HB = bladejax.HarmonicBalance(harmonics=5, samples_per_period=64, continuation=(),
                                    truncation_check=False)
 # The linear-limit curves: FOLD_HB's sizes on 3 blades, at a tighter tolerance (an input of
-# the compiled corrector): every curve of this file but the speed sweep shares its programs.
+# the compiled corrector): every curve of this file, the speed sweep's too, shares its programs.
 LINEAR_HB = bladejax.HarmonicBalance(harmonics=5, samples_per_period=64, continuation=(),
                                      truncation_check=False, tolerance=1e-12)
 STEPS = 1000  # RK4 steps per period of the references (1000 and 2000 agree to 1e-10)

@@ -35,7 +35,9 @@ from jaxtyping import Array, Float
 
 from .._model._disk import Crack, Disk, one_case
 from .._model._dynamics import BladedDiskSystem, _assemble, equations_of_motion
-from .._solvers._fourier import derivative, derivative_matrix, n_coefficients, product_block, synthesize
+from .._engine._solve import traced_disk
+from .._solvers._fourier import (derivative, derivative_matrix, n_coefficients, product_block,
+                                 synthesize)
 from .._solvers._harmonic import (HarmonicBalance, _block_solve, _march, _residual_and_jacobian,
                         residual, solve_periodic)
 from .._status import Status
@@ -48,43 +50,28 @@ STOPS = ("range reached", "point budget", "corrector failure", "first point not 
 STABILITY_MARGIN = 1e-6
 
 
-class AbstractSweep(eqx.Module):
-    """What the system is at excitation frequency ω (rad/s): the continuation's parameter."""
+class Sweep(eqx.Module):
+    """What the system is at excitation frequency ω (rad/s), the continuation's parameter.
 
-    def at(self, omega) -> BladedDiskSystem:
-        raise NotImplementedError
+    A frequency sweep (`follows_speed` False) changes ω alone: the rotating stiffness k_r
+    stays that of the disk's own rpm. A speed sweep (True) sets ω = E0·Ω and re-assembles the
+    system at Ω (k_r(Ω) = k_0 + ξ·m_b·Ω², the damping c_b = 2ζ√(k_r m_b), MODEL.md §2) at every
+    point. One class for both, the kind and the disk's values arrays: frequency and speed
+    sweeps of any disk of the same sizes and laws share one compiled corrector."""
 
-    def rpm(self, omega):
-        raise NotImplementedError
-
-
-class FrequencySweep(AbstractSweep):
-    """ω alone changes; the rotating stiffness k_r stays that of the disk's own rpm."""
-
-    system: BladedDiskSystem
-    speed_rpm: Array
-
-    def at(self, omega):
-        return eqx.tree_at(lambda s: s.frequency, self.system, jnp.asarray(omega))
-
-    def rpm(self, omega):
-        return self.speed_rpm
-
-
-class SpeedSweep(AbstractSweep):
-    """The speed changes: ω = E0·Ω, and the system is re-assembled at Ω (k_r(Ω) = k_0 +
-    ξ·m_b·Ω², the damping c_b = 2ζ√(k_r m_b), MODEL.md §2) at every point."""
-
-    disk: Disk
+    disk: Disk  # its values arrays (`traced_disk`)
     crack: Crack
     seed: Array
-
-    def at(self, omega):
-        disk = eqx.tree_at(lambda d: d.rpm, self.disk, self.rpm(omega))
-        return _assemble(disk, self.crack, self.seed)
+    follows_speed: Array  # bool, 0-d
 
     def rpm(self, omega):
-        return omega / self.disk.engine_order * 60.0 / (2.0 * math.pi)
+        return jnp.where(self.follows_speed,
+                         omega / self.disk.engine_order * 60.0 / (2.0 * math.pi), self.disk.rpm)
+
+    def at(self, omega) -> BladedDiskSystem:
+        disk = eqx.tree_at(lambda d: d.rpm, self.disk, self.rpm(omega))
+        system = _assemble(disk, self.crack, self.seed)
+        return eqx.tree_at(lambda s: s.frequency, system, jnp.asarray(omega))
 
 
 class FrequencyResponse(eqx.Module):
@@ -176,7 +163,7 @@ class FrequencyResponse(eqx.Module):
 
 
 # ---------------------------------------------------------------------------------------------
-# The corrector (jitted, one compile per disk size, H, M and sweep kind)
+# The corrector (jitted, one compile per disk size and laws, H and M)
 
 
 def _omega_derivative(sweep, c, omega, hb):
@@ -184,7 +171,7 @@ def _omega_derivative(sweep, c, omega, hb):
 
 
 @eqx.filter_jit
-def _correct(sweep: AbstractSweep, hb: HarmonicBalance, c_pred, w_pred, t_c, t_w, c_ref, w_ref,
+def _correct(sweep: Sweep, hb: HarmonicBalance, c_pred, w_pred, t_c, t_w, c_ref, w_ref,
              tolerance, max_iterations):
     """Newton on the bordered system from the predictor (c_pred, w_pred); tangent (t_c, t_w)
     in scaled units. Returns (c, ω, max|R|/f0, evaluations, converged, b = −J⁻¹R_ω at the last
@@ -219,7 +206,7 @@ def _correct(sweep: AbstractSweep, hb: HarmonicBalance, c_pred, w_pred, t_c, t_w
 
 
 @eqx.filter_jit
-def _first_point(sweep: AbstractSweep, hb: HarmonicBalance, omega):
+def _first_point(sweep: Sweep, hb: HarmonicBalance, omega):
     return solve_periodic(sweep.at(omega), hb)
 
 
@@ -228,7 +215,7 @@ def _first_point(sweep: AbstractSweep, hb: HarmonicBalance, omega):
 
 
 @eqx.filter_jit
-def _hill_matrix(sweep: AbstractSweep, hb: HarmonicBalance, c, omega):
+def _hill_matrix(sweep: Sweep, hb: HarmonicBalance, c, omega):
     """The first-order Hill matrix H_A − I⊗D (5N·K square, 1/s) about the periodic state, and
     max|A| over the period of every state's row and column (to drop inert states)."""
     system = sweep.at(omega)
@@ -386,11 +373,10 @@ def frequency_response(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     per_rev = 2.0 * math.pi * disk.engine_order / 60.0
     if rpm_range is None:
         kind, (w_start, w_end) = "frequency", (2 * math.pi * span[0], 2 * math.pi * span[1])
-        sweep = FrequencySweep(system=_assemble(disk, crack_arr, jnp.asarray(seed)),
-                               speed_rpm=jnp.asarray(disk.rpm, dtype))
     else:
         kind, (w_start, w_end) = "rpm", (per_rev * span[0], per_rev * span[1])
-        sweep = SpeedSweep(disk=disk, crack=crack_arr, seed=jnp.asarray(seed))
+    sweep = Sweep(disk=traced_disk(disk), crack=crack_arr, seed=jnp.asarray(seed),
+                  follows_speed=jnp.asarray(rpm_range is not None))
     sign = 1.0 if w_end > w_start else -1.0
     w_ref = abs(w_end - w_start)
     n, k = disk.n_blades, n_coefficients(hb.harmonics)
@@ -426,8 +412,9 @@ def frequency_response(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
             c_prev, w_prev = points[-1][0], points[-1][1]
             t_c, t_w = tangent
             c_pred, w_pred = c_prev + ds * t_c * c_ref, w_prev + ds * t_w * w_ref
-            c, w, top, it, ok, b = _correct(sweep, hb, jnp.asarray(c_pred), jnp.asarray(w_pred),
-                                            jnp.asarray(t_c), jnp.asarray(t_w, dtype), *refs,
+            c, w, top, it, ok, b = _correct(sweep, hb, jnp.asarray(c_pred, dtype),
+                                            jnp.asarray(w_pred, dtype),
+                                            jnp.asarray(t_c, dtype), jnp.asarray(t_w, dtype), *refs,
                                             hb.tolerance, max_iterations)
             new_tangent = _tangent(np.asarray(b), c_ref, w_ref, tangent) if bool(ok) else None
             # A turn of more than `max_turn` between tangents: the step jumped over a bend
