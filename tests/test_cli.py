@@ -13,7 +13,9 @@ import xarray as xr
 import bladejax as bj
 from bladejax import cli
 
-SMALL = ["--transient-periods", "5", "--window-periods", "2", "--samples-per-period", "32",
+#: test_sweep.SMALL: 6 + 2 periods, 64 samples/period, so that the command line's programs are
+#: those test_sweep.py compiles (its two-device subprocess, its one-device sweeps).
+SMALL = ["--transient-periods", "6", "--window-periods", "2", "--samples-per-period", "64",
          "--no-progress"]
 
 
@@ -36,7 +38,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np
 import bladejax as bj
 assert len(jax.devices()) == 2, jax.devices()
-small = dict(transient_periods=5, window_periods=2, samples_per_period=32)
+small = dict(transient_periods=6, window_periods=2, samples_per_period=64)
 out = {}
 for name, crack in (("ref", None), ("40", bj.Crack(blade=0, depth=1.3e-3, location=0.040)),
                     ("65", bj.Crack(blade=0, depth=1.3e-3, location=0.065))):
@@ -105,7 +107,7 @@ def test_run_writes_readable_results_and_figures(tmp_path):
     assert ds["depth"].attrs["units"] == "m" and ds["location"].attrs["units"] == "m"
     assert ds["seed"].values.tolist() == [0] and ds.attrs["crack_blade"] == 0
     assert ds["amplitude"].shape == (1, 2, 1, 12)
-    assert ds.attrs["options.transient_periods"] == 5 and ds.attrs["options.window_periods"] == 2
+    assert ds.attrs["options.transient_periods"] == 6 and ds.attrs["options.window_periods"] == 2
     assert np.all(ds["status"].values == 0) and np.all(ds["reference_status"].values == 0)
     np.testing.assert_array_equal(ds["delta_harmonics"].values,
                                   ds["harmonics"].values - ds["reference_harmonics"].values[None, None])
@@ -137,12 +139,6 @@ def test_run_writes_readable_results_and_figures(tmp_path):
 
 # ---- in process, on the shapes test_sweep.py compiles (one device, no new compile) --------
 
-#: test_sweep.SMALL: 6 + 2 periods, 64 samples/period; with chunks of 4 cases and one device
-#: these runs reuse the programs test_sweep.py compiles (jit cache, same process).
-SWEEP_SMALL = ["--transient-periods", "6", "--window-periods", "2", "--samples-per-period", "64",
-               "--no-progress"]
-
-
 @pytest.fixture
 def in_process(monkeypatch):
     """Run `bladejax.cli.main` in this process: jax's backend is started first (one device,
@@ -161,7 +157,7 @@ def test_run_results_are_the_cracks_asked_for(tmp_path, in_process, capsys):
     numbers are those of `simulate` of a crack at that many metres (one case at a time)."""
     out = tmp_path / "out"
     code = in_process(["run", "--depths-mm", "1.3", "--locations-mm", "35,65,85", "--seeds", "0",
-                       "--chunk-size", "4", "--out", str(out), *SWEEP_SMALL])
+                       "--chunk-size", "4", "--out", str(out), *SMALL])
     stdout = capsys.readouterr().out
     assert code == 0
     ds = xr.load_dataset(out / "results.nc")
@@ -255,23 +251,28 @@ def test_missing_config_file_exits_2_naming_it(tmp_path, in_process, capsys):
     assert str(missing) in capsys.readouterr().err
 
 
-def test_sweep_config(tmp_path):
+def test_sweep_config(tmp_path, in_process):
+    """`bladejax sweep CONFIG.toml` (in this process: `cli.main`, what the entry point calls;
+    the entry point itself runs in test_run_writes_readable_results_and_figures and
+    test_bad_config_names_the_field): the TOML's disk, law (a non-default value of its own
+    table), grid and sizes reach the results file and its checkpoint. test_sweep.py's sizes and
+    2 cases on one device: its compiled program, no new compile (a law's values are inputs)."""
     config = tmp_path / "tiny.toml"
     config.write_text(
-        '[disk]\nmistuning_std = 0.02\n[disk.shroud_law]\ntype = "MemorylessFriction"\n'
+        '[disk]\nmistuning_std = 0.02\n[disk.tenon_law]\ntype = "MacroslipFriction"\n'
+        'slip_velocity = 3.0e-5\n'
         '[sweep]\ndepths = [1.0e-3]\nlocations = [0.05]\nseeds = [2]\n'
         f'checkpoint_dir = "{(tmp_path / "ckpt").as_posix()}"\n'
-        '[solve]\ntransient_periods = 5\nwindow_periods = 2\nsamples_per_period = 32\n')
-    proc = _bladejax("sweep", str(config), "--out", str(tmp_path / "o"), "--no-progress")
-    assert proc.returncode == 0, proc.stderr
+        '[solve]\ntransient_periods = 6\nwindow_periods = 2\nsamples_per_period = 64\n')
+    assert in_process(["sweep", str(config), "--out", str(tmp_path / "o"), "--no-progress"]) == 0
     result = bj.load(tmp_path / "o" / "results.nc")
     assert result.disk.mistuning_std == 0.02
-    assert isinstance(result.disk.shroud_law, bj.MemorylessFriction)
+    assert result.disk.tenon_law == bj.MacroslipFriction(slip_velocity=3.0e-5)
     assert list(result.seeds) == [2]
     np.testing.assert_allclose(result.depths, [1.0e-3], rtol=1e-12)  # [sweep] is in m
     np.testing.assert_allclose(result.locations, [0.05], rtol=1e-12)
     assert (result.options.transient_periods, result.options.window_periods,
-            result.options.samples_per_period) == (5, 2, 32)
+            result.options.samples_per_period) == (6, 2, 64)
     assert result.ok.all() and np.all(np.isfinite(result.delta_harmonics))
     assert any((tmp_path / "ckpt").glob("cases_*.npz"))
 
@@ -302,8 +303,10 @@ def test_bad_config_names_the_field(tmp_path, in_process, capsys):
     assert "Disk.rpm = -5.0 rev/min is out of range" in capsys.readouterr().err
 
 
-def test_help_documents_the_commands():
-    proc = _bladejax("--help")
+def test_help_documents_the_commands(in_process, capsys):
+    proc = _bladejax("--help")  # through the installed entry point
     assert proc.returncode == 0 and "run" in proc.stdout and "sweep" in proc.stdout
-    proc = _bladejax("run", "--help")
-    assert "--depths-mm" in proc.stdout and "--out" in proc.stdout
+    with pytest.raises(SystemExit) as done:  # argparse's own exit, in this process
+        in_process(["run", "--help"])
+    out = capsys.readouterr().out
+    assert done.value.code == 0 and "--depths-mm" in out and "--out" in out

@@ -210,13 +210,20 @@ def test_zero_tenon_friction_gives_zero_friction_force():
     np.testing.assert_array_equal(np.asarray(bladejax.forces(0.0, y, system).tenon_friction), 0.0)
 
 
-def test_sharp_jenkins_element_does_not_stall_the_solver():
-    """Regression guard (no physics reference): with exponent 200 a trial step overshooting
-    |P| = μN made |P/μN|^n explode and the step size collapse (status 1 after < 1000 accepted
-    steps); the Jenkins law itself is checked against the exact elastic–perfectly-plastic loop
-    above."""
-    disk = bladejax.Disk(shroud_law=bladejax.JenkinsElement(exponent=200.0))
-    result = bladejax.simulate(disk, None, seed=2, transient_periods=10, window_periods=2,
-                               max_steps=60_000)
-    assert int(result.status) == 0
-    assert int(result.num_steps) < 30_000
+def test_sharp_jenkins_element_caps_an_overshooting_trial_state():
+    """A trial step of the integrator can overshoot |P| = μN; |P/μN|^n with the default n = 400
+    would then be ~1e70 (at 1.5 μN) and stall the step-size control (the old explicit solver
+    collapsed to status 1). The law caps the ratio at 1: past the limit the slider's rate is
+    the loading rate ½(ḋ + |ḋ| sgn P) exactly, at most |ḋ|, in `force` and in the fast path
+    `slider_rate` alike, whose slope is 0 there. (A solve does not show it: the implicit
+    friction Newton of today's IMEX does not stall even without the cap.)"""
+    law = bladejax.JenkinsElement()
+    stiffness, limit, d_dot = 2.0e6, 10.0, jnp.asarray([-3e-3, 3e-3])
+    for overshoot in (1.5, 1.0 + 1e-9, 40.0):
+        d = jnp.full(2, overshoot * limit / stiffness)  # P = overshoot · μN > 0
+        _, w_dot = law.force(d, d_dot, jnp.zeros(2), stiffness, limit)
+        rate, slope = law.slider_rate(d, d_dot, jnp.zeros(2), stiffness, limit)
+        loading = 0.5 * (d_dot + jnp.abs(d_dot))  # P > 0: ḋ when loading, 0 when unloading
+        np.testing.assert_array_equal(np.asarray(w_dot), np.asarray(loading))
+        np.testing.assert_array_equal(np.asarray(rate), np.asarray(loading))
+        np.testing.assert_array_equal(np.asarray(slope), 0.0)

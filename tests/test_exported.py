@@ -18,8 +18,8 @@ from helpers import count_calls
 
 # The sweep sizes of test_sweep.py / test_devices.py: the suite compiles these programs once.
 SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
-CASES = dict(depths=[0.8e-3, 1.3e-3, 0.0], locations=[0.065] * 3, seeds=[0, 3, 3],
-             blades=[0, 0, 0])
+CASES = dict(depths=[0.8e-3, 1.3e-3, 0.0, 1.0e-3], locations=[0.065] * 4, seeds=[0, 3, 3, 0],
+             blades=[0, 0, 0, 0])
 FIELDS = tuple(bj.Features.__dataclass_fields__)
 
 
