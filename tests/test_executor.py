@@ -55,9 +55,8 @@ def _chunk_files(folder):
 
 def test_local_cluster_gives_the_in_process_numbers_and_survives_a_killed_worker(
         tmp_path, cluster, in_process):
-    _same(bj.sweep(DISK, executor=cluster, checkpoint_dir=tmp_path / "a", **SWEEP), in_process)
-
-    # A second study; kill a worker while it solves a chunk.
+    # Kill a worker while it solves a chunk: the study's numbers are still the in-process
+    # ones (the cluster gives them, and loses nothing of the killed worker's).
     folder = tmp_path / "b"
     out = {}
     thread = threading.Thread(target=lambda: out.setdefault("r", bj.sweep(
@@ -114,10 +113,16 @@ def test_worker_cores_are_disjoint_blocks_that_wrap_round():
     assert worker_cores(0, n + 3) == cores  # never more cores than there are
 
 
-def test_wrong_scheduler_address_fails_within_seconds():
+def test_wrong_scheduler_address_fails_within_seconds(monkeypatch):
+    # The connect timeout at 1 s instead of its 5 s (the mechanism, not the number: the slow
+    # test below checks the message of the real one through the command line).
+    from bladejax._engine import _executor
+
+    monkeypatch.setattr(_executor, "CONNECT_TIMEOUT_S", 1.0)
     start = time.monotonic()
     with pytest.raises(ValueError,
-                       match="executor = 'tcp://127.0.0.1:9': no Dask scheduler answered"):
+                       match="executor = 'tcp://127.0.0.1:9': no Dask scheduler answered "
+                             "within 1 s"):
         bj.sweep(DISK, executor="tcp://127.0.0.1:9", **SWEEP)
     assert time.monotonic() - start < 15
     with pytest.raises(ValueError, match="executor = 3 is not allowed"):
