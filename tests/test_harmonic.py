@@ -23,6 +23,8 @@ import numpy as np
 import pytest
 
 import bladejax
+from bladejax import cli
+from bladejax._io import _netcdf
 from bladejax._solvers import _fourier, _harmonic
 from bladejax._solvers._cyclic import cyclic_block_solve, inverse
 from helpers import SOFT
@@ -56,14 +58,16 @@ def test_validation_names_field_value_and_range():
 def test_options_round_trip_and_lookup():
     hb = bladejax.HarmonicBalance(harmonics=7, samples_per_period=64, continuation=(5.0,))
     options = bladejax.SolveOptions(solver=hb)
-    assert bladejax.SolveOptions.from_attributes(options.attributes()) == options
-    assert bladejax._engine._solve.solver_named("HarmonicBalance") == bladejax.HarmonicBalance()
+    assert _netcdf.config_from_attributes(_netcdf.config_attributes(options, "options"),
+                                          "options", bladejax.SolveOptions) == options
+    assert cli.solver_from_name("HarmonicBalance") == bladejax.HarmonicBalance()
     assert bladejax.Status.NOT_CONVERGED.message.startswith("harmonic balance")
     assert bladejax.STATUS_MESSAGES[bladejax.Status.TRUNCATED] == (
         "harmonic balance: truncation above the accuracy criterion")
     checked = bladejax.HarmonicBalance(harmonics=9, check_fraction=0.3, truncation_check=False)
     options = bladejax.SolveOptions(solver=checked)
-    assert bladejax.SolveOptions.from_attributes(options.attributes()) == options
+    assert _netcdf.config_from_attributes(_netcdf.config_attributes(options, "options"),
+                                          "options", bladejax.SolveOptions) == options
     assert _harmonic.check_harmonics(checked) == 2
     assert _harmonic.check_harmonics(bladejax.HarmonicBalance(harmonics=1)) == 1
 

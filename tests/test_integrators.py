@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 
 import bladejax
+from bladejax import cli
+from bladejax._io import _netcdf
 from bladejax._model import _dynamics as dynamics
 from bladejax._solvers import _integrators as integrators
 from helpers import SOFT
@@ -264,7 +266,7 @@ def test_solve_options_defaults_follow_the_solver():
     with pytest.raises(TypeError, match=r"solver = 'rk4' \(str\) has the wrong type"):
         bladejax.SolveOptions(solver="rk4")
     with pytest.raises(ValueError, match="solver = 'Bogus' is not allowed"):
-        bladejax._engine._solve.solver_named("Bogus")
+        cli.solver_from_name("Bogus")
     with pytest.raises(ValueError, match="rtol = -1.0 is out of range"):
         bladejax.SolveOptions(rtol=-1.0)
 
@@ -276,11 +278,12 @@ def test_solve_options_defaults_follow_the_solver():
     bladejax.SolveOptions(7, 2, 32, diffrax.Dopri8(), 1e-9, 1e-12, 1000),
 ])
 def test_solve_options_round_trip_through_attributes(options):
-    attrs = options.attributes()
+    attrs = _netcdf.config_attributes(options, "options")
     assert all(isinstance(v, (int, float, str)) for v in attrs.values())  # netCDF-able
     # as read back from a netCDF file: numpy scalars
-    again = bladejax.SolveOptions.from_attributes({k: np.asarray(v)[()] if not isinstance(v, str)
-                                                   else v for k, v in attrs.items()})
+    again = _netcdf.config_from_attributes({k: np.asarray(v)[()] if not isinstance(v, str)
+                                            else v for k, v in attrs.items()}, "options",
+                                           bladejax.SolveOptions)
     assert again == options
 
 

@@ -3,7 +3,6 @@ identifications described in TOML files. The top of the package: it imports the 
 
 import argparse
 import contextlib
-import dataclasses
 import sys
 import time
 import tomllib
@@ -11,16 +10,17 @@ from pathlib import Path
 
 import numpy as np
 
+from ._config import TYPE, from_dict, from_name
 from ._engine._checkpoint import Interrupted
 from ._engine._devices import compilation_cache
 from ._model._disk import Disk
 from ._files import writable_folder
 from ._studies._identify import identify_crack, reading
 from ._studies._montecarlo import montecarlo
-from ._io._netcdf import LAW_CLASSES
 from ._io._plots import plot_montecarlo, plot_sweep
-from ._readings._sensors import sensor_from_dict
-from ._engine._solve import SOLVE_FIELDS, SolveOptions, solver_named
+from ._readings._sensors import sensor_from_table
+from ._engine._solve import SOLVE_FIELDS, SolveOptions
+from ._solvers._steady import AbstractSteadyStateSolver
 from ._studies._surrogate import crack_surrogate, fit_surrogate
 from ._studies._sweep import sweep
 from ._validate import folder
@@ -189,32 +189,10 @@ def table_of(config: dict, name: str, source: str = "config") -> dict:
     return dict(value)
 
 
-def law_from_table(key: str, table: dict):
-    """A contact or breathing law from a TOML table: `type` = its class name, then its fields."""
-    table = dict(table)
-    law = table.pop("type", None)
-    if not isinstance(law, str) or law not in LAW_CLASSES:
-        raise ValueError(f"[disk.{key}] type = {law!r}: allowed "
-                         f"{', '.join(sorted(LAW_CLASSES))}.")
-    cls = LAW_CLASSES[law]
-    fields = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(table) - fields
-    if unknown:
-        raise ValueError(f"[disk.{key}] {law} has no field(s) {sorted(unknown)}; allowed "
-                         f"{sorted(fields)}.")
-    return cls(**table)
-
-
 def disk_from_table(table: dict):
-    """A Disk from a TOML table: Disk fields by name; laws as tables with a `type` key. Every
-    value is checked by `Disk` itself (type and range)."""
-    names = {f.name for f in dataclasses.fields(Disk)}
-    kwargs = {}
-    for key, value in table.items():
-        if key not in names:
-            raise ValueError(f"[disk] has no field {key!r}; allowed: {', '.join(sorted(names))}.")
-        kwargs[key] = law_from_table(key, value) if isinstance(value, dict) else value
-    return Disk(**kwargs)
+    """A Disk from a TOML table (`_config.from_dict`): Disk fields by name; laws as tables with
+    a `type` key. Every value is checked by `Disk` itself (type and range)."""
+    return from_dict({TYPE: "Disk", **table}, Disk, where="[disk]")
 
 
 def _solve_table(table: dict, source: str | None = None) -> dict:
@@ -243,7 +221,7 @@ def solver_from_name(name):
     if not isinstance(name, str):
         raise TypeError(f"[solve] solver = {name!r} ({type(name).__name__}) has the wrong type: "
                         "allowed a solver name such as 'IMEX', 'Tsit5' or 'Dopri8'.")
-    return solver_named(name)
+    return from_name(name, AbstractSteadyStateSolver, what="solver")
 
 
 def output_folder(config: dict, args, source: str) -> Path:
@@ -359,7 +337,7 @@ def montecarlo_kwargs(config: dict, source: str = "config") -> tuple:
                 or not all(isinstance(t, dict) for t in sensors)):
             raise TypeError(f"{source}: sensors = {sensors!r} has the wrong type: allowed an "
                             "array of tables [[sensors]].")
-        study["sensors"] = [sensor_from_dict(t) for t in sensors]
+        study["sensors"] = [sensor_from_table(t) for t in sensors]
     return disk, {**study, "options": SolveOptions(**solve)}
 
 
@@ -465,7 +443,7 @@ def _identify_config(args) -> int:
         if set(sim) - {"seed", "blade", "depth", "location", "noise_seed"}:
             raise ValueError(f"{source}: [simulate] allows seed, blade, depth, location, "
                              f"noise_seed; got {sorted(sim)}.")
-        sensor = sensor_from_dict(table_of(config, "sensor", source) or {"type": "exact"})
+        sensor = sensor_from_table(table_of(config, "sensor", source) or {TYPE: "exact"})
         sensor.check(disk, options)
         crack = Crack(blade=sim.get("blade", 0), depth=sim.get("depth", 1.3e-3),
                       location=sim.get("location", 0.065))
@@ -508,9 +486,6 @@ _RESPONSE_KEYS = {"frequency_range", "rpm_range", "seed", "step", "min_step", "m
 def response_kwargs(config: dict, source: str = "config") -> tuple:
     """(disk, crack or None, keyword arguments of `frequency_response`) from a parsed TOML
     config."""
-    from ._model._disk import Crack
-    from ._solvers._harmonic import HarmonicBalance
-
     unknown = set(config) - {"disk", "response", "crack", "harmonic_balance", "output"}
     if unknown:
         raise ValueError(f"{source}: unknown tables {sorted(unknown)}; allowed disk, response, "
@@ -525,15 +500,10 @@ def response_kwargs(config: dict, source: str = "config") -> tuple:
         if key in study:
             study[key] = tuple(study[key]) if isinstance(study[key], list) else study[key]
     crack_table = table_of(config, "crack", source)
-    crack = Crack(**crack_table) if crack_table else None
-    hb_table = table_of(config, "harmonic_balance", source)
-    if isinstance(hb_table.get("continuation"), list):
-        hb_table["continuation"] = tuple(hb_table["continuation"])
-    fields = {f.name for f in dataclasses.fields(HarmonicBalance)}
-    if set(hb_table) - fields:
-        raise ValueError(f"{source}: [harmonic_balance] has unknown keys "
-                         f"{sorted(set(hb_table) - fields)}; allowed {sorted(fields)}.")
-    return disk, crack, {**study, "solver": HarmonicBalance(**hb_table)}
+    crack = from_dict({TYPE: "Crack", **crack_table}, where="[crack]") if crack_table else None
+    solver = from_dict({TYPE: "HarmonicBalance", **table_of(config, "harmonic_balance", source)},
+                       where=f"{source}: [harmonic_balance]")
+    return disk, crack, {**study, "solver": solver}
 
 
 def _response_config(args) -> int:

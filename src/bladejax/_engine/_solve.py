@@ -15,12 +15,11 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._config import register
 from .._model._disk import Crack, Disk
 from .._model._dynamics import BladedDiskSystem
 from .._solvers._features import Features, solve_report, window_features
-from .._solvers._harmonic import HarmonicBalance
 from .._solvers._integrators import IMEX
-from .._solvers._periodic import PeriodicIMEX
 from .._solvers._diffrax_solver import DiffraxSolver
 from .._status import Status
 from .._solvers._steady import AbstractSteadyStateSolver, Window
@@ -42,6 +41,7 @@ RTOL_WHY = ("a relative tolerance above 10 % controls no accuracy; the features 
 ATOL_WHY = "in m and m/s; 1e-3 m is the size of the standard case's whole response"
 
 
+@register
 class SolveOptions(eqx.Module):
     """Options of the time integration (a change of a size, a count or the solver's kind
     compiles anew; of a tolerance, not).
@@ -133,32 +133,6 @@ class SolveOptions(eqx.Module):
                 f"2**40 = {MAX_SAMPLES} (the sample times t must stay resolved in float64: "
                 "at 2**40 one sample interval is 4096 ulps of t).")
 
-    def attributes(self) -> dict:
-        """The options as flat attributes (numbers and strings) for a results file."""
-        solver = self.solver.attributes()
-        attrs = {"transient_periods": self.transient_periods,
-                 "window_periods": self.window_periods,
-                 "samples_per_period": self.samples_per_period,
-                 "solver": solver["solver"], "rtol": self.rtol, "atol": self.atol,
-                 "max_steps": self.max_steps}
-        attrs.update(solver)
-        return attrs
-
-    @classmethod
-    def from_attributes(cls, attrs: dict) -> "SolveOptions":
-        """Inverse of `attributes` (values as read back from a file)."""
-        owner = {"HarmonicBalance": HarmonicBalance, "PeriodicIMEX": PeriodicIMEX}.get(
-            str(attrs["solver"]), IMEX)
-        kinds = {f.name: f.type for f in dataclasses.fields(owner)}
-        cast = {float: float, int: int, bool: lambda v: bool(int(v)),
-                tuple[float, ...]: lambda v: tuple(float(x) for x in str(v).split(",") if x)}
-        settings = {k: cast[kinds[k]](attrs[f"solver.{k}"]) for k in kinds
-                    if f"solver.{k}" in attrs}
-        solver = solver_named(str(attrs["solver"]), **settings)
-        return cls(int(attrs["transient_periods"]), int(attrs["window_periods"]),
-                   int(attrs["samples_per_period"]), solver, float(attrs["rtol"]),
-                   float(attrs["atol"]), int(attrs["max_steps"]))
-
     def window_times(self, period: float) -> np.ndarray:
         """Sample times of the steady window (s)."""
         n = self.window_periods * self.samples_per_period
@@ -220,24 +194,6 @@ def solve_options(options: SolveOptions | None, shortcuts: dict) -> SolveOptions
         raise TypeError(f"options = {options!r} and the keyword shortcuts {sorted(shortcuts)} "
                         "were both given: allowed one of them.")
     return options
-
-
-def solver_named(name: str, **settings) -> IMEX | HarmonicBalance | dfx.AbstractSolver:
-    """The solver called `name`: "IMEX" (any case; `settings` are its fields),
-    "HarmonicBalance" (any case; `settings` are its fields) or the name of a diffrax solver
-    class ("Tsit5", "Dopri8", ...)."""
-    if name.upper() == "IMEX":
-        return IMEX(**settings)
-    if name.lower() == "periodicimex":
-        return PeriodicIMEX(**settings)
-    if name.lower() == "harmonicbalance":
-        return HarmonicBalance(**settings)
-    cls = getattr(dfx, name, None)
-    if not (isinstance(cls, type) and issubclass(cls, dfx.AbstractSolver)) or settings:
-        raise ValueError(f"solver = {name!r} is not allowed: use 'PeriodicIMEX', 'IMEX', "
-                         "'HarmonicBalance' or a "
-                         "diffrax solver class name such as 'Tsit5' or 'Dopri8'.")
-    return cls()
 
 
 def solve_window(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period: float,

@@ -1,23 +1,17 @@
-"""Results at the file boundary: labelled xarray Datasets of Features, the Disk as flat netCDF
-attributes and back, atomic netCDF/zarr writes (used by `_results.py` for every result)."""
+"""Results at the file boundary: labelled xarray Datasets of Features, the configuration (Disk,
+SolveOptions) as flat netCDF attributes and back, atomic netCDF/zarr writes (used by
+`_results.py` for every result)."""
 
-import dataclasses
 import os
 from pathlib import Path
 
 import numpy as np
 
-from .._model import _breathing, _contact
-from .._model._disk import Disk
+from .._config import flatten, from_dict, to_dict, unflatten
 from .._model._dynamics import STATE_ROWS
 from .._solvers._features import N_HARMONICS, Features
 from .._files import atomic_write, writable_folder
 from .._status import STATUS_MESSAGES
-
-LAW_FIELDS = ("tenon_law", "gap_law", "shroud_law", "breathing_law")
-LAW_CLASSES = {cls.__name__: cls for cls in (
-    _contact.MacroslipFriction, _contact.UnilateralSpring, _contact.JenkinsElement,
-    _contact.MemorylessFriction, _breathing.CosineBreathing, _breathing.ResponseBreathing)}
 
 _UNITS = {"amplitude": "m", "harmonics": "m", "tenon_amplitude": "m", "tenon_harmonics": "m",
           "spectrum": "m", "steadiness": "1", "orbit_residual": "1",
@@ -41,44 +35,15 @@ _LONG = {
 }
 
 
-def disk_attributes(disk: Disk) -> dict:
-    """Every Disk parameter as a flat netCDF-safe attribute dict (laws by class and fields)."""
-    attrs = {}
-    for field in dataclasses.fields(disk):
-        value = getattr(disk, field.name)
-        if field.name in LAW_FIELDS:
-            attrs[f"disk.{field.name}"] = type(value).__name__
-            for sub in dataclasses.fields(value):
-                attrs[f"disk.{field.name}.{sub.name}"] = float(getattr(value, sub.name))
-        elif isinstance(value, bool):
-            attrs[f"disk.{field.name}"] = int(value)
-        elif isinstance(value, str):
-            attrs[f"disk.{field.name}"] = value
-        else:
-            attrs[f"disk.{field.name}"] = np.asarray(value).item()
-    return attrs
+def config_attributes(obj, prefix: str) -> dict:
+    """A configuration object (the Disk, the SolveOptions) as the flat netCDF attributes
+    `prefix.<field>` of a results file (`_config.flatten` of `_config.to_dict`)."""
+    return flatten(to_dict(obj), prefix)
 
 
-def disk_from_attributes(attrs: dict) -> Disk:
-    """Rebuild the Disk written by `disk_attributes`."""
-    kwargs = {}
-    for field in dataclasses.fields(Disk):
-        key = f"disk.{field.name}"
-        if key not in attrs:
-            continue
-        if field.name in LAW_FIELDS:
-            cls = LAW_CLASSES[str(attrs[key])]
-            sub = {f.name: float(attrs[f"{key}.{f.name}"]) for f in dataclasses.fields(cls)}
-            kwargs[field.name] = cls(**sub)
-        elif field.name in ("n_blades", "engine_order"):
-            kwargs[field.name] = int(attrs[key])
-        elif field.name == "spin_softening":
-            kwargs[field.name] = bool(attrs[key])
-        elif field.name == "crack_base":
-            kwargs[field.name] = str(attrs[key])
-        else:
-            kwargs[field.name] = float(attrs[key])
-    return Disk(**kwargs)
+def config_from_attributes(attrs: dict, prefix: str, cls: type):
+    """The `cls` object (Disk, SolveOptions) that `config_attributes` wrote under `prefix`."""
+    return from_dict(unflatten(attrs, prefix, cls.__name__), cls, where=f"{prefix} attributes")
 
 
 def features_dataset(features: Features, dims: tuple[str, ...], coords: dict, window_periods: int):

@@ -14,24 +14,23 @@ from jaxtyping import Array, Float, Int
 
 from .._model._disk import Disk
 from .._solvers._features import Features, detection_indicator
+from .._config import TYPE, from_dict, from_name, to_dict
 from ._netcdf import (
-    disk_attributes,
-    disk_from_attributes,
+    config_attributes,
+    config_from_attributes,
     features_dataset,
     open_dataset,
     save_dataset,
 )
 from ._plots import montecarlo_figures, plot_montecarlo, sweep_figures
 from .._readings._pod import AbstractPODLink, LogLogisticLink
-from .._readings._sensors import sensor_from_dict, sensor_to_dict
+from .._readings._sensors import AbstractSensor
 from .._engine._solve import SolveOptions
 from .._status import Status
 from .._readings._statistics import (
     CRITERIA,
     ROC_POINTS,
     MonteCarloStatistics,
-    link_from_name,
-    link_name,
     roc,
     statistics,
 )
@@ -341,8 +340,8 @@ def sweep_to_xarray(result):
     ds["depth"].attrs.update(units="m", long_name="crack depth a")
     ds["location"].attrs.update(units="m", long_name="crack distance from blade tip l_c")
     ds["order"].attrs.update(units="1", long_name="frequency / excitation frequency")
-    ds.attrs.update(disk_attributes(result.disk))
-    ds.attrs.update({f"options.{k}": v for k, v in result.options.attributes().items()})
+    ds.attrs.update(config_attributes(result.disk, "disk"))
+    ds.attrs.update(config_attributes(result.options, "options"))
     ds.attrs.update({"crack_blade": result.crack_blade,
                      "detection_factor": result.detection_factor,
                      # netCDF has no None: -1 = every case from rest
@@ -435,14 +434,14 @@ def montecarlo_to_xarray(res: MonteCarloResult):
     ds = ds.assign_coords(criterion=list(CRITERIA))
     ds["depth"].attrs.update(units="m", long_name="crack depth a")
     ds["location"].attrs.update(units="m", long_name="crack distance from blade tip l_c")
-    ds.attrs.update(disk_attributes(res.disk))
-    ds.attrs.update({f"options.{k}": v for k, v in res.options.attributes().items()})
+    ds.attrs.update(config_attributes(res.disk, "disk"))
+    ds.attrs.update(config_attributes(res.options, "options"))
     ds.attrs.update({
         "kind": "bladejax.MonteCarloResult", "model": "bladejax MODEL.md",
-        "sensors": json.dumps([sensor_to_dict(s) for s in res.sensors]),
+        "sensors": json.dumps([to_dict(s) for s in res.sensors]),
         "false_alarm_target": res.false_alarm_target,
         "threshold": json.dumps(None if res.threshold is None else list(res.threshold)),
-        "detection_factor": res.detection_factor, "pod_link": link_name(res.pod_link),
+        "detection_factor": res.detection_factor, "pod_link": to_dict(res.pod_link)[TYPE],
         "random_blade": int(res.random_blade), "base_seed": res.base_seed,
         "blade_seed": res.blade_seed, "noise_seed": res.noise_seed,
     })
@@ -452,8 +451,7 @@ def montecarlo_to_xarray(res: MonteCarloResult):
 
 
 def _options(ds) -> SolveOptions:
-    return SolveOptions.from_attributes(
-        {k[len("options."):]: v for k, v in ds.attrs.items() if k.startswith("options.")})
+    return config_from_attributes(ds.attrs, "options", SolveOptions)
 
 
 def _sweep_from_dataset(ds) -> SweepResult:
@@ -462,7 +460,7 @@ def _sweep_from_dataset(ds) -> SweepResult:
     return SweepResult(depths=ds["depth"].values, locations=ds["location"].values,
                        seeds=ds["seed"].values, crack_blade=int(ds.attrs["crack_blade"]),
                        cracked=cracked, reference=reference,
-                       disk=disk_from_attributes(ds.attrs), options=_options(ds),
+                       disk=config_from_attributes(ds.attrs, "disk", Disk), options=_options(ds),
                        detection_factor=float(ds.attrs["detection_factor"]),
                        warm_start=_warm_start(ds.attrs.get("warm_start", -1)))
 
@@ -504,11 +502,12 @@ def _montecarlo_from_dataset(ds) -> MonteCarloResult:
         blades=ds["cracked_blade"].values, healthy_seeds=ds["healthy_seed"].values,
         cracked=feats(""), reference=feats("reference_"),
         reference_repeat=feats("reference_repeat_"), healthy=feats("healthy_"),
-        disk=disk_from_attributes(ds.attrs),
-        sensors=tuple(sensor_from_dict(s) for s in json.loads(ds.attrs["sensors"])),
+        disk=config_from_attributes(ds.attrs, "disk", Disk),
+        sensors=tuple(from_dict(s, AbstractSensor, where="sensor")
+                      for s in json.loads(ds.attrs["sensors"])),
         options=options, false_alarm_target=float(ds.attrs["false_alarm_target"]),
         threshold=None if threshold is None else tuple(threshold),
         detection_factor=float(ds.attrs["detection_factor"]),
-        pod_link=link_from_name(str(ds.attrs["pod_link"])),
+        pod_link=from_name(str(ds.attrs["pod_link"]), AbstractPODLink, what="pod_link"),
         random_blade=bool(int(ds.attrs["random_blade"])), base_seed=int(ds.attrs["base_seed"]),
         blade_seed=int(ds.attrs["blade_seed"]), noise_seed=int(ds.attrs["noise_seed"]))

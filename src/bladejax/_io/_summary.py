@@ -7,7 +7,8 @@ and the array axes index them 0 … N−1, so blade k here is index k − 1 ther
 import numpy as np
 
 from .._status import Status
-from .._readings._statistics import CRITERIA, link_name
+from .._config import name_of
+from .._readings._statistics import CRITERIA
 
 
 def sweep_summary(result) -> str:
@@ -93,7 +94,7 @@ def montecarlo_summary(res) -> str:
         for c_i, c in enumerate(CRITERIA):
             for j, loc in enumerate(np.asarray(res.locations)):
                 msg = pod["message"][s, c_i, j]
-                head = f"POD ({link_name(res.pod_link)}, {c} criterion) at {loc * 1e3:.0f} mm: "
+                head = f"POD ({name_of(res.pod_link)}, {c} criterion) at {loc * 1e3:.0f} mm: "
                 if msg != "ok":
                     lines.append(head + f"no fit ({msg})")
                 else:

@@ -5,6 +5,7 @@ import abc
 import equinox as eqx
 import jax.numpy as jnp
 
+from .._config import register
 from .._validate import real
 
 
@@ -21,6 +22,7 @@ class AbstractBreathingLaw(eqx.Module):
         raise NotImplementedError
 
 
+@register
 class CosineBreathing(AbstractBreathingLaw):
     """The paper's force-synchronous law: k(t) = k_i − ½(k_i − k_c)(1 − cos(ωt + φ_i)).
 
@@ -31,6 +33,7 @@ class CosineBreathing(AbstractBreathingLaw):
         return k_intact - 0.5 * (k_intact - k_open) * (1.0 - cos_phase)
 
 
+@register
 class ResponseBreathing(AbstractBreathingLaw):
     """Response-driven law [beyond the paper]: open while the crack side is in tension.
 

@@ -12,9 +12,11 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
+from .._config import register
 from .._validate import host_float, real
 
 
+@register
 class MacroslipFriction(eqx.Module):
     """Tenon–mortise dry friction, macroslip (Coulomb) law F = μN·sgn(v) (MODEL.md §5).
 
@@ -47,6 +49,7 @@ class MacroslipFriction(eqx.Module):
         return limit * jnp.sign(velocity)
 
 
+@register
 class UnilateralSpring(eqx.Module):
     """Compression-only spring closing a gap: F = k·max(u, 0) (MODEL.md §5, tenon coupling).
 
@@ -98,6 +101,7 @@ def _slider_rate_by_jvp(law, d, d_dot, w, stiffness, limit):
                    (jnp.ones_like(w),))
 
 
+@register
 class JenkinsElement(AbstractShroudLaw):
     """Spring k_s in series with a Coulomb slider of limit μ_s·N_s (NLvib's `elasticDryFriction`).
 
@@ -159,6 +163,7 @@ class JenkinsElement(AbstractShroudLaw):
         return rate, drate
 
 
+@register
 class MemorylessFriction(AbstractShroudLaw):
     """The paper's memoryless shroud law: F = k_s·d while |k_s·d| < μN, else μN·sgn(ḋ).
 

@@ -12,6 +12,7 @@ from typing import Literal
 import equinox as eqx
 import numpy as np
 
+from .._config import register
 from ._contact import AbstractShroudLaw, JenkinsElement, MacroslipFriction, UnilateralSpring
 from ._breathing import AbstractBreathingLaw, CosineBreathing
 from .._validate import (boolean, choice, float64_solve, host_bool, host_int, instance, integer,
@@ -46,6 +47,7 @@ _DISK_FIELDS = (
 MAX_BLADES = 10_000
 
 
+@register
 class Disk(eqx.Module):
     """A bladed disk: N blades, each a tenon and a blade trunk (MODEL.md §1, Table 1 defaults).
 
@@ -173,6 +175,7 @@ def _one_value_each(entry: str, owner: str, obj, names, allowed: str) -> None:
                              f"{np.shape(value)}: allowed {allowed}.")
 
 
+@register
 class Crack(eqx.Module):
     """A breathing edge crack in one blade trunk (MODEL.md §3).
 

@@ -29,6 +29,8 @@ import equinox as eqx
 import numpy as np
 from jaxtyping import ArrayLike
 
+from .._config import register
+
 _erfc = np.vectorize(math.erfc, otypes=[float])
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -89,6 +91,8 @@ class AbstractPODLink(eqx.Module):
         return np.exp(self.log_cdf(z))
 
 
+# Written by the names MIL-HDBK-1823A users know (a results file's pod_link attribute).
+@register(name="log-logistic", aliases=("logit",))
 class LogLogisticLink(AbstractPODLink):
     """Log-logistic POD (logit link): F(z) = 1/(1 + e^(−z)); a_p = exp(μ + σ·ln(p/(1−p)))."""
 
@@ -108,6 +112,7 @@ class LogLogisticLink(AbstractPODLink):
         return math.log(p / (1.0 - p))
 
 
+@register(name="log-normal", aliases=("probit",))
 class LogNormalLink(AbstractPODLink):
     """Log-normal POD (probit link): F(z) = Φ(z); a_p = exp(μ + σ·Φ⁻¹(p))."""
 

@@ -8,13 +8,13 @@ inspection, on which the per-disk criterion's false alarms are measured).
 """
 
 import abc
-import dataclasses
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._config import TYPE, from_dict, register
 from .._engine._batch import AbstractMeasurement
 from .._model._disk import Disk
 from .._solvers._features import (
@@ -72,6 +72,7 @@ def _window_features(blade, tenon, window_periods):
             jnp.moveaxis(_spectrum(blade, window_periods), 0, -1))
 
 
+@register(aliases=("exact",))
 class ExactSensor(AbstractSensor):
     """The exact simulated displacements, every sample (the features of `simulate`)."""
 
@@ -86,6 +87,7 @@ class ExactSensor(AbstractSensor):
         return "exact"
 
 
+@register(aliases=("white_noise",))
 class WhiteNoise(AbstractSensor):
     """Gaussian white measurement noise on every sample of the displacement windows.
 
@@ -131,6 +133,7 @@ def _angles(value):
 MAX_PROBES = 1000
 
 
+@register(aliases=("tip_timing",))
 class TipTiming(AbstractSensor):
     """Blade tip timing: fixed probes in the casing see each blade once per revolution.
 
@@ -202,44 +205,21 @@ class TipTiming(AbstractSensor):
         return f"tip timing {len(self.probe_angles)} probes {self.std * 1e6:g} um"
 
 
-_SENSOR_TYPES = {"exact": ExactSensor, "white_noise": WhiteNoise, "tip_timing": TipTiming}
-_SENSOR_CLASSES = {cls.__name__: cls for cls in _SENSOR_TYPES.values()}
-
-
-def sensor_to_dict(sensor: AbstractSensor) -> dict:
-    """A sensor as a JSON-safe dict (`type` = class name, then its fields)."""
-    out = {"type": type(sensor).__name__}
-    for f in dataclasses.fields(sensor):
-        value = getattr(sensor, f.name)
-        out[f.name] = list(value) if isinstance(value, tuple) else value
-    return out
-
-
-def sensor_from_dict(spec: dict) -> AbstractSensor:
-    """Rebuild a sensor from `sensor_to_dict`, or from a TOML table: `type` is a class name or
-    one of "exact", "white_noise", "tip_timing"; tip timing also takes `probes` = a number of
-    equally spaced probes instead of `probe_angles` (rad)."""
-    spec = dict(spec)
-    kind = spec.pop("type", None)
-    cls = (_SENSOR_TYPES.get(kind) or _SENSOR_CLASSES.get(kind)) if isinstance(kind, str) else None
-    if cls is None:
-        raise ValueError(f"sensor type = {kind!r}: allowed "
-                         f"{', '.join(list(_SENSOR_TYPES) + list(_SENSOR_CLASSES))}.")
-    names = {f.name for f in dataclasses.fields(cls)} | ({"probes"} if cls is TipTiming else set())
-    unknown = set(spec) - names
-    if unknown:
-        raise ValueError(f"sensor {kind!r} has no field(s) {sorted(unknown)}; allowed "
-                         f"{sorted(names)}.")
-    if cls is TipTiming and "probes" in spec:
-        if "probe_angles" in spec:
+def sensor_from_table(table: dict) -> AbstractSensor:
+    """A sensor from a TOML-style table (`_config.from_dict`: `type` = "exact",
+    "white_noise", "tip_timing" or a class name, then its fields); tip timing also takes
+    `probes` = a number of equally spaced probes instead of `probe_angles` (rad)."""
+    table = dict(table)
+    if "probes" in table and table.get(TYPE) in ("tip_timing", "TipTiming"):
+        if "probe_angles" in table:
             raise ValueError("tip_timing sensor: give probes or probe_angles, not both.")
-        return TipTiming.equally_spaced(spec.pop("probes"), **spec)
-    return cls(**spec)
+        table["probe_angles"] = TipTiming.equally_spaced(table.pop("probes")).probe_angles
+    return from_dict(table, AbstractSensor, where="sensor")
 
 
 def as_sensors(sensors) -> tuple:
     """The `sensors` argument of a study as a tuple of sensors: None → (exact,); a number →
-    white noise of that std (m); a sensor; a TOML-style dict (`sensor_from_dict`); or a
+    white noise of that std (m); a sensor; a TOML-style dict (`sensor_from_table`); or a
     sequence of them."""
     items = sensors if isinstance(sensors, (list, tuple)) else [sensors]
     out = []
@@ -251,7 +231,7 @@ def as_sensors(sensors) -> tuple:
         elif isinstance(item, (int, float, np.floating, np.integer)) and not isinstance(item, bool):
             out.append(ExactSensor() if float(item) == 0.0 else WhiteNoise(float(item)))
         elif isinstance(item, dict):
-            out.append(sensor_from_dict(item))
+            out.append(sensor_from_table(item))
         else:
             raise TypeError(f"sensors = {item!r} ({type(item).__name__}) has the wrong type: "
                             "allowed None, a std (m), a sensor (ExactSensor, WhiteNoise, "

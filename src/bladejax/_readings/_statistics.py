@@ -21,31 +21,12 @@ import dataclasses
 
 import numpy as np
 
-from ._pod import AbstractPODLink, LogLogisticLink, LogNormalLink, fit_pod
+from ._pod import AbstractPODLink, fit_pod
 from .._status import Status
 from ._study import indicator, located, masked, rate
 
 CRITERIA = ("population", "per_disk")
 ROC_POINTS = 201
-
-_LINKS = {"log-logistic": LogLogisticLink, "logit": LogLogisticLink,
-          "LogLogisticLink": LogLogisticLink, "log-normal": LogNormalLink,
-          "probit": LogNormalLink, "LogNormalLink": LogNormalLink}
-
-
-def link_name(link: AbstractPODLink) -> str:
-    """The name a results file and a summary give a POD link."""
-    return {"LogLogisticLink": "log-logistic", "LogNormalLink": "log-normal"}.get(
-        type(link).__name__, type(link).__name__)
-
-
-def link_from_name(name) -> AbstractPODLink:
-    """The POD link called `name` (log-logistic / logit, log-normal / probit, or class name)."""
-    if name not in _LINKS:
-        raise ValueError(f"pod_link = {name!r}: allowed log-logistic (logit) or log-normal "
-                         "(probit).")
-    return _LINKS[name]()
-
 
 def population_thresholds(reference_indicator, quantile: float) -> np.ndarray:
     """Per sensor, the `quantile` of the finite reference indicators (NaN if there are none)."""

@@ -10,6 +10,7 @@ import diffrax as dfx
 import equinox as eqx
 import jax.numpy as jnp
 
+from .._config import TYPE, register, register_family
 from .._model._dynamics import equations_of_motion
 from .._status import Status
 from ._features import steadiness
@@ -22,6 +23,9 @@ def _pid(options, period):
                              force_dtmin=False)
 
 
+# Written, and read back, by the diffrax class's name alone ("Tsit5"): its settings are
+# diffrax's defaults (what SolveOptions(solver=diffrax.Tsit5()) holds).
+@register(encode=lambda s: {TYPE: type(s.solver).__name__})
 class DiffraxSolver(AbstractTimeIntegrator):
     """A diffrax solver (`solver`, e.g. `diffrax.Dopri8()`) on the whole equations of motion,
     with PID step control over transient and window alike."""
@@ -30,9 +34,6 @@ class DiffraxSolver(AbstractTimeIntegrator):
 
     def default_tolerances(self):
         return 1e-6, 1e-9  # its step is limited by stability, not by the tolerance
-
-    def attributes(self):
-        return {"solver": type(self.solver).__name__}  # rebuilt from its class name alone
 
     def working_bytes(self, n_blades, options):
         return stepper_bytes(n_blades)
@@ -57,3 +58,14 @@ class DiffraxSolver(AbstractTimeIntegrator):
         nan = jnp.full((), jnp.nan, ys.dtype)
         return Window(ys, status, sol.stats["num_accepted_steps"], end,
                       steadiness(ys[:, 1], options.window_periods), nan, nan)
+
+
+def _named(name: str):
+    cls = getattr(dfx, name, None)
+    if (isinstance(cls, type) and issubclass(cls, dfx.AbstractSolver)
+            and not name.startswith("Abstract")):
+        return lambda: DiffraxSolver(cls())
+    return None
+
+
+register_family(DiffraxSolver, _named, "a diffrax solver class name such as Tsit5 or Dopri8")

@@ -41,7 +41,8 @@ from .._model._disk import Crack, Disk, one_disk
 from .._model._dynamics import BladedDiskSystem, _assemble, equations_of_motion
 from .._status import Status
 from ._features import steadiness
-from ._steady import AbstractSteadyStateSolver, Window, flat_fields
+from .._config import register
+from ._steady import AbstractSteadyStateSolver, Window
 from .._validate import (boolean, fits_in_memory, float64_solve, host_float, instance, integer,
                         is_traced, real, seed as check_seed)
 from ._fourier import (amplitudes, derivative, derivative_matrix, n_coefficients, product_block,
@@ -54,6 +55,7 @@ MAX_SLIDER_PERIODS = 100  # the slider march's periods (default 2): a Python loo
 MAX_CONTINUATION = 20  # continuation factors (default 6): one traced Newton solve each
 
 
+@register
 class HarmonicBalance(AbstractSteadyStateSolver):
     """The harmonic balance method with AFT: a solver for the T-periodic steady state.
 
@@ -154,9 +156,6 @@ class HarmonicBalance(AbstractSteadyStateSolver):
     def default_tolerances(self):
         # Not used by the solve (Newton has its own `tolerance`): what SolveOptions records.
         return 1e-6, 1e-9
-
-    def attributes(self):
-        return {"solver": "HarmonicBalance", **flat_fields(self)}
 
     def window(self, system, y0, ts, period, options):
         """The window synthesised from the harmonic balance solution, at the window's times

@@ -47,7 +47,8 @@ from .._model._dynamics import (BladedDiskSystem, excitation, explicit_rhs, impl
                         shroud_kinematics)
 from .._status import Status
 from ._features import steadiness
-from ._steady import AbstractTimeIntegrator, Window, flat_fields, stepper_bytes
+from .._config import register
+from ._steady import AbstractTimeIntegrator, Window, stepper_bytes
 from .._validate import boolean, host_bool, host_float, host_int, integer, real
 
 XT, XB, VT, VB, W = range(5)  # rows of the state (see _dynamics.STATE_ROWS)
@@ -486,6 +487,7 @@ class SteadyWindow(NamedTuple):
     y_final: Array
 
 
+@register
 class IMEX(AbstractTimeIntegrator):
     """The KenCarp4 IMEX integrator of this module as a `SolveOptions.solver` (the default).
 
@@ -550,9 +552,6 @@ class IMEX(AbstractTimeIntegrator):
         # crack's small harmonics missed the accuracy criterion 3.6x; 3e-4 (with the transient
         # at 1e-3) meets it at 0.36 of the allowance (5e-4: 0.83; docs/regularisation.md).
         return 3e-4, 3e-7
-
-    def attributes(self):
-        return {"solver": "IMEX", **flat_fields(self)}
 
     def window(self, system, y0, ts, period, options):
         out = self.steady_window(system, y0, ts, rtol=options.rtol, atol=options.atol,

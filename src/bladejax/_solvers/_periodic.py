@@ -61,7 +61,8 @@ from .._model._dynamics import equations_of_motion
 from ._features import N_HARMONICS, amplitude, harmonics
 from ._integrators import IMPLICIT_SLIDER, NEWTON_ITERATIONS, integrate_stats
 from .._status import Status
-from ._steady import AbstractTimeIntegrator, Window, flat_fields, stepper_bytes
+from .._config import register
+from ._steady import AbstractTimeIntegrator, Window, stepper_bytes
 from .._validate import boolean, host_bool, host_float, host_int, integer, real
 
 #: The features' relative allowance (0.1 % of 1x and of the amplitude, docs/regularisation.md):
@@ -125,6 +126,7 @@ def _spectral_radius(h):
     return jnp.exp((log_c + jnp.log(nrm)) / 32.0)
 
 
+@register
 class PeriodicIMEX(AbstractTimeIntegrator):
     """The periodic steady state by the Anderson-accelerated period map of the IMEX integrator
     (`_periodic.py`), as `SolveOptions(solver=bladejax.PeriodicIMEX())` (not yet the default,
@@ -180,9 +182,6 @@ class PeriodicIMEX(AbstractTimeIntegrator):
 
     def default_tolerances(self):
         return 3e-4, 3e-7  # the window tolerances of IMEX (docs/regularisation.md)
-
-    def attributes(self):
-        return {"solver": "PeriodicIMEX", **flat_fields(self)}
 
     def working_bytes(self, n_blades, options):
         # The stepper, the Anderson history (2 (m + 1) states) and one period's samples.

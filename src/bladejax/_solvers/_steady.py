@@ -2,14 +2,12 @@
 implement `AbstractSolver`): `PeriodicIMEX`, `IMEX`, `HarmonicBalance`, and `DiffraxSolver`, which
 carries any diffrax solver (`_diffrax_solver.py`).
 
-A solver owns everything that depends on its kind: its default tolerances, the attributes a
-results file records for it, the window solve of one case and, for a time integration, the
+A solver owns everything that depends on its kind: its default tolerances, the window solve of one case and, for a time integration, the
 state at the end of the window (warm starts) with the window (`Window`). Callers call these
 methods; none asks which kind of solver it holds.
 """
 
 import abc
-import dataclasses
 from typing import NamedTuple
 
 import equinox as eqx
@@ -50,11 +48,6 @@ class AbstractSteadyStateSolver(eqx.Module):
         """(rtol, atol) of `SolveOptions` when it is given None (atol in m and m/s)."""
 
     @abc.abstractmethod
-    def attributes(self) -> dict:
-        """`{"solver": name, "solver.<field>": value, ...}`: flat netCDF-safe attributes of a
-        results file, from which `_solve.solver_named(name, **fields)` rebuilds the solver."""
-
-    @abc.abstractmethod
     def working_bytes(self, n_blades: int, options) -> int:
         """A lower bound of the bytes one case's solve holds besides its saved window (float64;
         the memory check of `_solve.case_bytes`, before anything is allocated)."""
@@ -72,15 +65,6 @@ class AbstractSteadyStateSolver(eqx.Module):
 class AbstractTimeIntegrator(AbstractSteadyStateSolver):
     """A steady-state solver that integrates the equations of motion in time: its `Window`'s
     `end_state` is a state on the window's orbit, which a warm start starts from."""
-
-
-def flat_fields(solver: eqx.Module) -> dict:
-    """The solver's fields as flat `solver.<name>` attributes. netCDF has no boolean attributes:
-    flags are written as 0/1; tuples (the harmonic balance's continuation factors) as
-    comma-separated text, "" when empty."""
-    return {f"solver.{f.name}": (int(v) if isinstance(v, bool) else
-                                 ",".join(map(repr, v)) if isinstance(v, tuple) else v)
-            for f in dataclasses.fields(solver) for v in [getattr(solver, f.name)]}
 
 
 def stepper_bytes(n_blades: int) -> int:

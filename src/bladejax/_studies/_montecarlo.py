@@ -20,6 +20,7 @@ import os
 import jax
 import numpy as np
 
+from .._config import from_name
 from .._engine._batch import run_cases
 from .._model._disk import Crack, Disk, _host_bound, one_disk
 from .._solvers._features import Features
@@ -27,7 +28,6 @@ from .._readings._pod import AbstractPODLink
 from .._io._results import MonteCarloResult
 from .._readings._sensors import SensorPanel, as_sensors
 from .._engine._solve import SolveOptions, check_memory, solve_options
-from .._readings._statistics import link_from_name
 from .._readings._study import FEATURE_FIELDS, CaseLayout
 from .._validate import (SEED_HIGH, SEED_WHY, boolean, float64_solve, instance, integer, real,
                         real_array, seed as check_seed)
@@ -112,7 +112,7 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, bas
          high_open=True)
     real("detection_factor", detection_factor, low=0.0, low_open=True)
     if isinstance(pod_link, str):
-        link = link_from_name(pod_link)
+        link = from_name(pod_link, AbstractPODLink, what="pod_link")
     else:
         link = instance("pod_link", pod_link, AbstractPODLink,
                         "'log-logistic', 'log-normal' or an AbstractPODLink")
