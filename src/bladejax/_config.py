@@ -128,8 +128,9 @@ def _nested(where: str, field: str) -> str:
 
 
 def _value(value, annotation, where):
-    if isinstance(value, dict):
-        return from_dict(value, annotation if _is_config(annotation) else None, where=where)
+    # A table where a number belongs is left for the class to refuse by the field's name.
+    if isinstance(value, dict) and _is_config(annotation):
+        return from_dict(value, annotation, where=where)
     if isinstance(value, list):
         return tuple(_value(v, None, where) for v in value)
     return value
