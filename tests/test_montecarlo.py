@@ -276,7 +276,7 @@ def test_bad_input_is_rejected_before_solving():
     with pytest.raises(ValueError, match="n_harmonics"):
         bj.TipTiming.equally_spaced(12, n_harmonics=1)
     with pytest.raises(ValueError, match="sensor type"):
-        _sensors.sensor_from_dict({"type": "laser"})
+        _sensors.sensor_from_table({"type": "laser"})
     # 5 probes see 1x and 2x (5 distinct phases): enough for the 2x indicator alone
     bj.TipTiming.equally_spaced(5, n_harmonics=2).check(DISK, bj.SolveOptions(**TINY))
 
