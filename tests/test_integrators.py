@@ -195,12 +195,14 @@ def test_saves_and_status_codes():
 
 def test_steady_window_switches_tolerance_at_the_window():
     ts = jnp.asarray((2 + np.arange(64) / 32) * T)
+    # The transient rtol is an input (a leaf of IMEX): the loose and the tight run share one
+    # compile; diffrax needs max_steps static.
     solve = jax.jit(lambda system, y0, max_steps, transient_rtol: bladejax.IMEX(
         transient_rtol=transient_rtol).steady_window(system, y0, ts, rtol=1e-3, atol=1e-6,
                                                      max_steps=max_steps),
-        static_argnums=(2, 3))  # diffrax needs max_steps static
-    loose = solve(_system(0), _zero(), 100_000, 3e-2)
-    tight = solve(_system(0), _zero(), 100_000, 1e-3)
+        static_argnums=(2,))
+    loose = solve(_system(0), _zero(), 100_000, jnp.asarray(3e-2))
+    tight = solve(_system(0), _zero(), 100_000, jnp.asarray(1e-3))
     assert int(loose.status) == 0 and loose.ys.shape == (64, 2, N)
     assert np.all(np.isfinite(loose.ys))
     assert int(loose.num_accepted) < int(tight.num_accepted)  # a cheaper transient
@@ -219,9 +221,9 @@ def test_steady_window_switches_tolerance_at_the_window():
              for name, run in (("loose", loose), ("tight", tight))}
     assert np.all(error["tight"] < 2e-4), error
     assert np.all(error["loose"] < 3e-2) and np.all(error["loose"] > error["tight"]), error
-    short = solve(_system(0), _zero(), int(loose.num_steps) // 2, 3e-2)
+    short = solve(_system(0), _zero(), int(loose.num_steps) // 2, jnp.asarray(3e-2))
     assert int(short.status) == 1 and int(short.num_steps) == int(loose.num_steps) // 2
-    bad = solve(_system(0), _zero().at[1, 3].set(jnp.nan), 100_000, 3e-2)
+    bad = solve(_system(0), _zero().at[1, 3].set(jnp.nan), 100_000, jnp.asarray(3e-2))
     assert int(bad.status) == 2
 
 

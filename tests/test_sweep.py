@@ -66,7 +66,9 @@ def test_two_locations_against_one_at_a_time(reference_sweep):
 
 
 def test_chunk_size_does_not_change_results(reference_sweep):
-    other = _sweep(chunk_size=1)
+    # Chunks of 2 (each full) against the reference's chunks of 4 (its last one padded): the
+    # width-2 program is the one test_faults.py compiles.
+    other = _sweep(chunk_size=2)
     for name in ("amplitude", "harmonics", "tenon_harmonics", "spectrum", "num_steps"):
         np.testing.assert_array_equal(np.asarray(getattr(other, name)),
                                       np.asarray(getattr(reference_sweep, name)))
