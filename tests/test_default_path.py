@@ -31,7 +31,8 @@ import pytest
 
 import bladejax as bj
 
-from helpers import LINEAR, amplitude, den_hartog_steady_state, harmonics, integrate
+from _references import Stored
+from helpers import LINEAR, amplitude, den_hartog_steady_state, harmonics
 
 SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
 INTACT = bj.Crack(blade=0, depth=0.0, location=0.0)  # ΔC = 0: the intact blade exactly
@@ -150,14 +151,14 @@ def default_from_rest():
     library's integrator) of `bladejax.equations_of_motion` over the same span, saved at the
     same times: (result, reference states (M, 5, N)). Tsit5 is explicit, so its step is set by
     the friction's stiffness (μN/(v_s m_t) = 1.8e7 1/s): 610k steps, far below its tolerance
-    (at rtol 1e-10 the harmonics move by 4e-5 of the allowance, the samples by 3e-9 of 1x)."""
-    disk = bj.Disk()
-    result = bj.simulate(disk, KEY_CRACK, seed=0, **SMALL)
+    (at rtol 1e-10 the harmonics move by 4e-5 of the allowance, the samples by 3e-9 of 1x).
+    The Tsit5 solve is stored (tests/_references.py; tests/test_references.py solves it again,
+    slow)."""
+    result = bj.simulate(bj.Disk(), KEY_CRACK, seed=0, **SMALL)
     assert int(result.status) == 0
-    system = bj.assemble(disk, KEY_CRACK, 0)
-    times = np.asarray(result.time)
-    reference = integrate(system, times[-1], times, rtol=1e-8, atol=1e-11, dt0=1e-8)
-    return result, np.asarray(reference)
+    reference = Stored("tsit5_default_key_crack_small")
+    np.testing.assert_allclose(np.asarray(result.time), reference.time, rtol=1e-14)
+    return result, reference.states
 
 
 def _default_errors(result, reference):

@@ -18,6 +18,7 @@ import pytest
 import bladejax as bj
 from bladejax._solvers import _integrators as integrators
 
+from _references import Stored
 from helpers import LINEAR, SOFT, linear_steady_state
 
 TIGHT = dict(solver=dfx.Dopri8(), rtol=1e-10, atol=1e-13)
@@ -45,7 +46,10 @@ def _sample_error(result, reference):
 def _linear(name, tolerance):
     """`simulate` of the linear-limit disk `name` at standard size, seed 3, with the
     `TOLERANCES[tolerance]` or ("tight") Dopri8, solved once for the module: the tests that read
-    the same solve share it (and its compiled program)."""
+    the same solve share it (and its compiled program). The 12-blade disk's tight Dopri8 is
+    stored (tests/_references.py; tests/test_references.py solves it again, slow)."""
+    if (name, tolerance) == ("table1", "tight"):
+        return Stored("dopri8_linear_standard_seed3")
     options = TIGHT if tolerance == "tight" else TOLERANCES[tolerance]
     return bj.simulate(DISKS[name], None, seed=3, **options)
 
@@ -75,7 +79,7 @@ def test_linear_limit_through_simulate_matches_exact_solve(name):
     exact = linear_steady_state(disk, 3)
     for result, bound in ((_linear(name, "default"), 1e-4), (_linear(name, "tight"), 1e-6)):
         assert int(result.status) == 0
-        window = result.options.window_periods
+        window = bj.SolveOptions().window_periods  # the standard size
         for col, field in enumerate(("tenon_displacement", "blade_displacement")):
             x = np.asarray(getattr(result, field))
             spectrum = np.fft.rfft(x, axis=0) / x.shape[0]
@@ -108,7 +112,8 @@ def test_linear_limit_every_sample_matches_tight_solve(tolerance):
 
 @pytest.fixture(scope="module")
 def standard_tight():
-    return bj.simulate(bj.Disk(**SOFT), bj.Crack(), **TIGHT, **REDUCED)
+    """`simulate(Disk(**SOFT), Crack(), **TIGHT, **REDUCED)`, stored (tests/_references.py)."""
+    return Stored("dopri8_soft_reduced_crack")
 
 
 def _within_feature_tolerance(result, reference):

@@ -1,0 +1,99 @@
+"""Long independent reference solves that default-run tests compare against, kept in tests/data.
+
+Each reference is a solve that shares no code with the library's IMEX integrator (diffrax's
+explicit Dopri8 or Tsit5 on `bladejax.equations_of_motion`) at a tolerance far below what the
+tests check; solving them took a third of test_solver_output.py's and test_default_path.py's
+time in every run. The default run reads the stored arrays; tests/test_references.py (slow)
+solves each again and checks that the stored file still holds these numbers, so a change of the
+model that changes them fails there, and `python tests/_references.py [NAME ...]` writes them
+anew (all of them without a name).
+
+- `dopri8_linear_standard_seed3`: `simulate` of the linear-limit disk (helpers.LINEAR) at the
+  standard size (50 + 16 periods, 256 samples/period), seed 3, intact, with diffrax Dopri8 at
+  rtol 1e-10 / atol 1e-13 (test_solver_output.py's `_linear("table1", "tight")`).
+- `dopri8_soft_reduced_crack`: `simulate(Disk(**helpers.SOFT), Crack())` on the reduced window
+  (10 + 4 periods, 128 samples/period) with the same Dopri8 (test_solver_output.py's
+  `standard_tight`).
+- `tsit5_default_key_crack_small`: the default disk with the key crack (1.3 mm at 65 mm,
+  blade 0, seed 0) from rest, diffrax Tsit5 at rtol 1e-8 / atol 1e-11 (`helpers.integrate`),
+  the states at the window times of `simulate(..., transient_periods=6, window_periods=2,
+  samples_per_period=64)` (test_default_path.py's `default_from_rest`).
+"""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+DATA = Path(__file__).parent / "data"
+TIGHT_DOPRI8 = dict(rtol=1e-10, atol=1e-13)
+SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
+REDUCED = dict(transient_periods=10, window_periods=4, samples_per_period=128)
+KEY_CRACK = dict(blade=0, depth=1.3e-3, location=0.065)
+RESULT_FIELDS = ("blade_displacement", "tenon_displacement", "time", "harmonics",
+                 "tenon_harmonics", "amplitude", "tenon_amplitude", "status")
+
+
+def _result_arrays(result) -> dict:
+    return {k: np.asarray(getattr(result, k)) for k in RESULT_FIELDS}
+
+
+def dopri8_linear_standard_seed3() -> dict:
+    import diffrax as dfx
+
+    import bladejax as bj
+    from helpers import LINEAR
+
+    result = bj.simulate(bj.Disk(**LINEAR), None, seed=3, solver=dfx.Dopri8(), **TIGHT_DOPRI8)
+    return dict(_result_arrays(result), window_periods=result.options.window_periods)
+
+
+def dopri8_soft_reduced_crack() -> dict:
+    import diffrax as dfx
+
+    import bladejax as bj
+    from helpers import SOFT
+
+    result = bj.simulate(bj.Disk(**SOFT), bj.Crack(), solver=dfx.Dopri8(), **TIGHT_DOPRI8,
+                         **REDUCED)
+    return dict(_result_arrays(result), window_periods=result.options.window_periods)
+
+
+def tsit5_default_key_crack_small() -> dict:
+    import bladejax as bj
+    from helpers import integrate
+
+    disk, crack = bj.Disk(), bj.Crack(**KEY_CRACK)
+    options = bj.SolveOptions(**SMALL)
+    times = np.asarray(options.window_times(float(disk.period)))
+    system = bj.assemble(disk, crack, 0)
+    states = integrate(system, times[-1], times, rtol=1e-8, atol=1e-11, dt0=1e-8)
+    return {"time": times, "states": np.asarray(states)}
+
+
+REFERENCES = {f.__name__: f for f in (dopri8_linear_standard_seed3, dopri8_soft_reduced_crack,
+                                      tsit5_default_key_crack_small)}
+
+
+class Stored:
+    """A stored reference with its arrays as attributes (as the `Result` it was made of)."""
+
+    def __init__(self, name: str):
+        with np.load(DATA / f"{name}.npz") as data:
+            for k in data.files:
+                setattr(self, k, data[k])
+
+
+def write(names) -> None:
+    for name in names:
+        np.savez_compressed(DATA / f"{name}.npz", **REFERENCES[name]())
+        print(f"wrote {DATA / name}.npz")
+
+
+if __name__ == "__main__":
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    jax.config.update("jax_num_cpu_devices", 1)  # as the tests: one device
+    sys.path.insert(0, str(Path(__file__).parent))
+    write(sys.argv[1:] or list(REFERENCES))
