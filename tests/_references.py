@@ -14,6 +14,11 @@ anew (all of them without a name).
 - `dopri8_soft_reduced_crack`: `simulate(Disk(**helpers.SOFT), Crack())` on the reduced window
   (10 + 4 periods, 128 samples/period) with the same Dopri8 (test_solver_output.py's
   `standard_tight`).
+- `tsit5_soft_steady_starts`: states on the steady orbits of the SOFT disk (helpers.SOFT) at
+  t = 80 periods from rest (Tsit5 rtol 1e-9 / atol 1e-12, `helpers.integrate`): seed 0 intact
+  (`mistuned_intact`) and with the default `Crack()` (`mistuned_crack`), and the tuned disk
+  (`mistuning_std=0`, `tuned_intact`); test_dynamics.py's energy balance and travelling-wave
+  symmetry start there, and check it (one period returns to the state; the window is steady).
 - `tsit5_default_key_crack_small`: the default disk with the key crack (1.3 mm at 65 mm,
   blade 0, seed 0) from rest, diffrax Tsit5 at rtol 1e-8 / atol 1e-11 (`helpers.integrate`),
   the states at the window times of `simulate(..., transient_periods=6, window_periods=2,
@@ -71,8 +76,28 @@ def tsit5_default_key_crack_small() -> dict:
     return {"time": times, "states": np.asarray(states)}
 
 
+STEADY_PERIODS = 80
+
+
+def tsit5_soft_steady_starts() -> dict:
+    import jax.numpy as jnp
+
+    import bladejax as bj
+    from helpers import SOFT, integrate
+
+    out = {}
+    for name, disk, crack in (("mistuned_intact", bj.Disk(**SOFT), None),
+                              ("mistuned_crack", bj.Disk(**SOFT), bj.Crack()),
+                              ("tuned_intact", bj.Disk(mistuning_std=0.0, **SOFT), None)):
+        t0 = STEADY_PERIODS * disk.period
+        system = bj.assemble(disk, crack, seed=0)
+        out[name] = np.asarray(integrate(system, t0, jnp.array([t0]), rtol=1e-9, atol=1e-12)[0])
+    out["t0"] = np.asarray(t0)
+    return out
+
+
 REFERENCES = {f.__name__: f for f in (dopri8_linear_standard_seed3, dopri8_soft_reduced_crack,
-                                      tsit5_default_key_crack_small)}
+                                      tsit5_default_key_crack_small, tsit5_soft_steady_starts)}
 
 
 class Stored:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import bladejax
+from _references import STEADY_PERIODS, Stored
 from helpers import SOFT, amplitude, harmonics, integrate, solve, window_times, zero_state
 
 N = 12
@@ -344,8 +345,16 @@ def test_tuned_disk_travelling_wave_symmetry():
     disk = bladejax.Disk(mistuning_std=0.0, **SOFT)  # explicit Tsit5: the softer laws
     system = bladejax.assemble(disk, None, seed=0)
     n_window = 4
-    ts = window_times(disk.period, 80, n_window, 20 * N)  # the phase shift is a whole sample count
-    ys = np.asarray(integrate(system, ts[-1], ts, rtol=1e-9, atol=1e-12))
+    # From the tuned disk's state after 80 periods from rest (stored: tests/_references.py),
+    # the window of the next 4; the phase shift is a whole sample count.
+    start = Stored("tsit5_soft_steady_starts")
+    ts = window_times(disk.period, STEADY_PERIODS, n_window, 20 * N)
+    ys = np.asarray(integrate(system, ts[-1], ts, y0=jnp.asarray(start.tuned_intact),
+                              t0=float(start.t0), rtol=1e-9, atol=1e-12))
+    # the stored state is on today's steady orbit: the window's halves agree (a stale state
+    # would start a transient here)
+    first, last = ys[: ys.shape[0] // 2, 1, 0], ys[ys.shape[0] // 2:, 1, 0]
+    assert np.max(np.abs(first - last)) < 1e-6 * np.max(np.abs(first))
     phases = 2 * np.pi * disk.engine_order * np.arange(N) / N
     report = []
     for row, name in ((1, "trunk"), (0, "tenon")):
@@ -372,9 +381,12 @@ def test_energy_balance_over_steady_period(crack):
     disk = bladejax.Disk(**SOFT)
     system = bladejax.assemble(disk, crack, seed=0)
     period = disk.period
-    n_transient = 80
-    t0 = n_transient * period
-    y0 = integrate(system, t0, jnp.array([t0]), rtol=1e-9, atol=1e-12)[0]
+    # The state after 80 periods from rest (stored: tests/_references.py; the periodicity
+    # check at the end says it is still on today's orbit).
+    start = Stored("tsit5_soft_steady_starts")
+    t0 = float(start.t0)
+    assert t0 == pytest.approx(STEADY_PERIODS * period, rel=1e-15)
+    y0 = jnp.asarray(start.mistuned_intact if crack is None else start.mistuned_crack)
 
     def rhs(t, z, system):
         y, _ = z
