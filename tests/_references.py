@@ -19,6 +19,9 @@ anew (all of them without a name).
   (`mistuned_intact`) and with the default `Crack()` (`mistuned_crack`), and the tuned disk
   (`mistuning_std=0`, `tuned_intact`); test_dynamics.py's energy balance and travelling-wave
   symmetry start there, and check it (one period returns to the state; the window is steady).
+- `dopri8_soft_crack_four_periods`: the SOFT disk with the key crack, seed 0, from rest, diffrax
+  Dopri8 at rtol 1e-10 / atol 1e-13, x_t and x_b at t = (2 + j/32)·T, j < 64
+  (test_integrators.py's `test_steady_window_switches_tolerance_at_the_window`).
 - `tsit5_default_key_crack_small`: the default disk with the key crack (1.3 mm at 65 mm,
   blade 0, seed 0) from rest, diffrax Tsit5 at rtol 1e-8 / atol 1e-11 (`helpers.integrate`),
   the states at the window times of `simulate(..., transient_periods=6, window_periods=2,
@@ -79,6 +82,24 @@ def tsit5_default_key_crack_small() -> dict:
 STEADY_PERIODS = 80
 
 
+def dopri8_soft_crack_four_periods() -> dict:
+    import diffrax as dfx
+    import jax.numpy as jnp
+
+    import bladejax as bj
+    from helpers import SOFT
+
+    disk = bj.Disk(**SOFT)
+    ts = (2 + np.arange(64) / 32) * disk.period
+    system = bj.assemble(disk, bj.Crack(**KEY_CRACK), 0)
+    ys = dfx.diffeqsolve(
+        dfx.ODETerm(bj.equations_of_motion), dfx.Dopri8(), 0.0, ts[-1], 1e-6,
+        jnp.zeros((5, disk.n_blades)), args=system,
+        saveat=dfx.SaveAt(ts=jnp.asarray(ts), fn=lambda t, y, args: y[:2]),
+        stepsize_controller=dfx.PIDController(**TIGHT_DOPRI8), max_steps=1_000_000).ys
+    return {"time": ts, "displacements": np.asarray(ys)}
+
+
 def tsit5_soft_steady_starts() -> dict:
     import jax.numpy as jnp
 
@@ -97,6 +118,7 @@ def tsit5_soft_steady_starts() -> dict:
 
 
 REFERENCES = {f.__name__: f for f in (dopri8_linear_standard_seed3, dopri8_soft_reduced_crack,
+                                      dopri8_soft_crack_four_periods,
                                       tsit5_default_key_crack_small, tsit5_soft_steady_starts)}
 
 

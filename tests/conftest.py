@@ -18,6 +18,14 @@ import tempfile
 # process) spin against each other there; jax's CPU eig (the Hill matrix of
 # test_response.py, 165 x 165) took 1.5 s instead of 0.08 s under that load.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# equinox's runtime checks (`eqx.error_if`, in diffrax's solves and the library) as NaN results
+# instead of host callbacks, read by equinox when it is imported (its documented
+# `EQX_ON_ERROR`): a program with a host callback has a new persistent-cache key in every
+# process, so each test that jits the library's internals or diffrax itself compiled again on
+# every run (55 s of a warm run of six files). The chunk programs users run are traced in this
+# mode anyway (`_exported._runtime_checks_as_nan`); test_measurement.py checks the raising
+# default of a user's own jit.
+os.environ.setdefault("EQX_ON_ERROR", "nan")
 
 import jax  # noqa: E402
 

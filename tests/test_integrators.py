@@ -17,6 +17,7 @@ from bladejax import cli
 from bladejax._io import _netcdf
 from bladejax._model import _dynamics as dynamics
 from bladejax._solvers import _integrators as integrators
+from _references import Stored
 from helpers import SOFT
 
 jax.config.update("jax_enable_x64", True)
@@ -196,7 +197,8 @@ def test_saves_and_status_codes():
 def test_steady_window_switches_tolerance_at_the_window():
     ts = jnp.asarray((2 + np.arange(64) / 32) * T)
     # The transient rtol is an input (a leaf of IMEX): the loose and the tight run share one
-    # compile; diffrax needs max_steps static.
+    # trace and compile; diffrax needs max_steps static (a run stopped by max_steps, status 1,
+    # is test_solver_output.py's test_unwritten_samples_are_nan, through the same integrator).
     solve = jax.jit(lambda system, y0, max_steps, transient_rtol: bladejax.IMEX(
         transient_rtol=transient_rtol).steady_window(system, y0, ts, rtol=1e-3, atol=1e-6,
                                                      max_steps=max_steps),
@@ -210,19 +212,15 @@ def test_steady_window_switches_tolerance_at_the_window():
     # whose transient is at the window's rtol 1e-3 is within 2e-4 of each field's largest value
     # (measured 2.5e-5) and the loose transient's error is larger but within its rtol 3e-2
     # (measured 9.3e-3: 2 periods from rest are not enough for it to decay).
-    ref = diffrax.diffeqsolve(
-        diffrax.ODETerm(bladejax.equations_of_motion), diffrax.Dopri8(), 0.0, ts[-1], 1e-6,
-        _zero(), args=_system(0), saveat=diffrax.SaveAt(ts=ts, fn=lambda t, y, args: y[:2]),
-        stepsize_controller=diffrax.PIDController(rtol=1e-10, atol=1e-13),
-        max_steps=1_000_000).ys
-    ref = np.asarray(ref)
+    # (stored: tests/_references.py; the slow tests/test_references.py solves it again)
+    stored = Stored("dopri8_soft_crack_four_periods")
+    np.testing.assert_allclose(np.asarray(ts), stored.time, rtol=1e-15)
+    ref = stored.displacements
     scale = np.max(np.abs(ref), axis=(0, 2))
     error = {name: np.max(np.abs(np.asarray(run.ys) - ref), axis=(0, 2)) / scale
              for name, run in (("loose", loose), ("tight", tight))}
     assert np.all(error["tight"] < 2e-4), error
     assert np.all(error["loose"] < 3e-2) and np.all(error["loose"] > error["tight"]), error
-    short = solve(_system(0), _zero(), int(loose.num_steps) // 2, jnp.asarray(3e-2))
-    assert int(short.status) == 1 and int(short.num_steps) == int(loose.num_steps) // 2
     bad = solve(_system(0), _zero().at[1, 3].set(jnp.nan), 100_000, jnp.asarray(3e-2))
     assert int(bad.status) == 2
 

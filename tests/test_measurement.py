@@ -1,6 +1,9 @@
 """Sensor models: white noise and blade tip timing, against closed-form signals."""
 
 import math
+import os
+import subprocess
+import sys
 
 import equinox as eqx
 import jax
@@ -61,10 +64,24 @@ def test_white_noise_per_sensor_std():
     std = jnp.array([1e-6, 1e-5, 0.0])
     noise = np.asarray(add_white_noise(signal, std, jax.random.key(2)))
     np.testing.assert_allclose(noise.std(axis=0), std, rtol=0.02)
-    with pytest.raises(eqx.EquinoxRuntimeError, match="std must be >= 0"):
-        add_white_noise(signal, -1.0, jax.random.key(0))
-    with pytest.raises(Exception, match="std must be >= 0"):  # also under jit
-        jax.jit(add_white_noise)(signal, std.at[0].set(-1.0), jax.random.key(0))
+    # A negative std raises, also under a user's jit: in equinox's default mode, so in a fresh
+    # interpreter without the suite's EQX_ON_ERROR=nan (conftest.py).
+    script = (
+        "import jax, jax.numpy as jnp, equinox as eqx\n"
+        "from bladejax._readings._measurement import add_white_noise\n"
+        "signal = jnp.zeros((100, 3))\n"
+        "for f in (add_white_noise, jax.jit(add_white_noise)):\n"
+        "    try:\n"
+        "        f(signal, jnp.array([-1.0, 0.0, 0.0]), jax.random.key(0))\n"
+        "    except Exception as err:\n"
+        "        print(type(err).__name__, 'std must be >= 0' in str(err))\n")
+    env = {k: v for k, v in os.environ.items() if k != "EQX_ON_ERROR"}
+    proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    eager, jitted = proc.stdout.splitlines()
+    assert eager == "EquinoxRuntimeError True", proc.stdout
+    assert jitted.endswith(" True"), proc.stdout  # jax's runtime error carries the message
 
 
 @pytest.mark.parametrize("engine_order", [1, 2])
