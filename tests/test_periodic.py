@@ -15,6 +15,7 @@ period map, its certificate, its short window and warm starts.
 
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -72,8 +73,10 @@ def test_the_window_is_the_orbit_through_the_end_state(standard):
     spp = standard.options.samples_per_period
     period = float(disk.period)
     y0 = jnp.asarray(standard.features.end_state)
-    sol = integrate_stats(system, y0, 0.0, period, jnp.arange(spp) * (period / spp),
-                          rtol=1e-9, atol=1e-12, max_steps=2_000_000)
+    # One jitted program (eagerly, diffrax's loop and the ops around it compiled ~100 programs).
+    sol = jax.jit(lambda s, y, ts: integrate_stats(s, y, 0.0, period, ts, rtol=1e-9, atol=1e-12,
+                                                   max_steps=2_000_000))(
+        system, y0, jnp.arange(spp) * (period / spp))
     tight = np.asarray(sol.ys)
     for row, name in ((1, "blade_displacement"), (0, "tenon_displacement")):
         window = np.asarray(getattr(standard, name))
