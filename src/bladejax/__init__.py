@@ -95,6 +95,13 @@ from ._studies._response import (
 )
 from ._engine._solve import Result as Result, SolveOptions as SolveOptions
 from ._status import STATUS_MESSAGES as STATUS_MESSAGES, Status as Status
+from ._engine._run import (
+    AbstractExecutor as AbstractExecutor,
+    Checkpoint as Checkpoint,
+    DaskExecutor as DaskExecutor,
+    LocalDevices as LocalDevices,
+    Run as Run,
+)
 from ._engine._batch import AbstractMeasurement as AbstractMeasurement, run_cases as run_cases
 from ._engine._simulate import simulate as simulate
 from ._readings._sensors import (

@@ -13,6 +13,7 @@ import numpy as np
 from ._config import TYPE, from_dict, from_name
 from ._engine._checkpoint import Interrupted
 from ._engine._devices import compilation_cache
+from ._engine._run import Checkpoint, DaskExecutor, LocalDevices, Run
 from ._model._disk import Disk
 from ._files import writable_folder
 from ._studies._identify import identify_crack, reading
@@ -77,28 +78,44 @@ def _add_scale_flags(p: argparse.ArgumentParser, executor: bool = True) -> None:
 
 
 @contextlib.contextmanager
-def _scale(args):
-    """The `devices`/`executor` keywords of the study from the flags; a --workers cluster
-    lives as long as the study."""
+def _executor(args):
+    """The executor the flags ask for (--devices, --scheduler, --workers): `LocalDevices`, or a
+    `DaskExecutor`; a --workers cluster lives as long as the study."""
     if getattr(args, "no_compile_cache", False):
         compilation_cache(False)
-    kwargs = {}
-    if getattr(args, "devices", None) is not None:
-        kwargs["devices"] = args.devices
+    devices = getattr(args, "devices", None)
     if getattr(args, "scheduler", None) is not None:
-        kwargs["executor"] = args.scheduler
+        yield DaskExecutor(args.scheduler, devices_per_worker=devices)
+        return
     if getattr(args, "workers", None) is None:
-        yield kwargs
+        yield LocalDevices(devices)
         return
     from ._engine._executor import local_cluster
 
-    client = local_cluster(args.workers, args.devices)
+    client = local_cluster(args.workers, devices)
     try:
-        yield {**kwargs, "executor": client}
+        yield DaskExecutor(client, devices_per_worker=devices)
     finally:
         cluster = client.cluster
         client.close()
         cluster.close()
+
+
+def _run_of(args, table: dict) -> Run:
+    """The one map from the command line to a `Run`: the study table's `chunk_size` and
+    `checkpoint_dir` (taken out of `table`), with --chunk-size, --no-progress,
+    --recompute-stale and the executor of the flags (`_executor`) over them."""
+    chunk_size = table.pop("chunk_size", 64)
+    checkpoint_dir = table.pop("checkpoint_dir", None)
+    if getattr(args, "chunk_size", None) is not None:
+        chunk_size = args.chunk_size
+    checkpoint = None if folder("checkpoint_dir", checkpoint_dir) is None else Checkpoint(
+        checkpoint_dir, recompute_stale=bool(getattr(args, "recompute_stale", False)))
+    return Run(chunk_size=chunk_size, progress=not getattr(args, "no_progress", False),
+               executor=getattr(args, "executor", None) or LocalDevices(),
+               checkpoint=checkpoint)
+
+
 # --- end scale hook ---
 
 
@@ -236,11 +253,10 @@ def output_folder(config: dict, args, source: str) -> Path:
     return writable_folder(out, "output folder")
 
 
-def _execute(disk, sweep_kwargs: dict, options: SolveOptions, out: Path, progress: bool,
-             scale_kwargs: dict) -> int:
+def _execute(disk, sweep_kwargs: dict, options: SolveOptions, out: Path, run: Run) -> int:
     writable_folder(out, "output folder")  # refused now, not after the solve
     t0 = time.perf_counter()
-    result = sweep(disk, progress=progress, **sweep_kwargs, options=options, **scale_kwargs)
+    result = sweep(disk, **sweep_kwargs, options=options, run=run)
     elapsed = time.perf_counter() - t0
     result.save(out / "results.nc")
     figures = plot_sweep(result, out / "figures")
@@ -258,10 +274,7 @@ def _run(args) -> int:
     sweep_kwargs = {"depths": [d * 1e-3 for d in args.depths_mm],
                     "locations": [v * 1e-3 for v in args.locations_mm],
                     "seeds": args.seeds, "crack_blade": args.crack_blade}
-    if args.chunk_size is not None:
-        sweep_kwargs["chunk_size"] = args.chunk_size
-    return _execute(Disk(), sweep_kwargs, _solve_options(args), args.out, not args.no_progress,
-                    getattr(args, "scale", {}))
+    return _execute(Disk(), sweep_kwargs, _solve_options(args), args.out, _run_of(args, {}))
 
 
 def _sweep_config(args) -> int:
@@ -278,13 +291,9 @@ def _sweep_config(args) -> int:
     if set(sweep_kwargs) - allowed or not {"depths", "locations"} <= set(sweep_kwargs):
         raise ValueError(f"{source}: [sweep] needs depths and locations (m) and may have "
                          f"{sorted(allowed)}; got {sorted(sweep_kwargs)}.")
-    if args.chunk_size is not None:
-        sweep_kwargs["chunk_size"] = args.chunk_size
-    if args.recompute_stale:
-        sweep_kwargs["recompute_stale"] = True
+    run = _run_of(args, sweep_kwargs)
     options = _solve_options(args, table_of(config, "solve", source))
-    return _execute(disk, sweep_kwargs, options, output_folder(config, args, source),
-                    not args.no_progress, getattr(args, "scale", {}))
+    return _execute(disk, sweep_kwargs, options, output_folder(config, args, source), run)
 
 
 # ---- bladejax montecarlo CONFIG.toml ---------------------------------------------------------
@@ -345,14 +354,10 @@ def _montecarlo_config(args) -> int:
     """The `bladejax montecarlo CONFIG.toml` command; returns the exit code."""
     config = tomllib.loads(Path(args.config).read_text())
     disk, kwargs = montecarlo_kwargs(config, str(args.config))
-    if getattr(args, "chunk_size", None) is not None:
-        kwargs["chunk_size"] = args.chunk_size
-    if getattr(args, "recompute_stale", False):
-        kwargs["recompute_stale"] = True
+    run = _run_of(args, kwargs)
     out = output_folder(config, args, str(args.config))  # writable, checked before the solve
     t0 = time.perf_counter()
-    result = montecarlo(disk, progress=not args.no_progress, **kwargs,
-                        **getattr(args, "scale", {}))  # scale hook: devices, executor
+    result = montecarlo(disk, **kwargs, run=run)
     elapsed = time.perf_counter() - t0
     result.save(out / "results.nc")
     figures = plot_montecarlo(result, out / "figures")
@@ -434,8 +439,7 @@ def _identify_config(args) -> int:
 
         surrogate = fit_surrogate(load(out / "surrogate_sweep.nc"))
     else:
-        surrogate = crack_surrogate(disk, options=options, progress=not args.no_progress,
-                                    **built)
+        surrogate = crack_surrogate(disk, options=options, run=_run_of(args, {}), **built)
         surrogate.sweep.save(out / "surrogate_sweep.nc")
     precompute = time.perf_counter() - t0
     truth = None
@@ -540,7 +544,7 @@ def main(argv: list[str] | None = None) -> int:
     handlers = {"run": _run, "sweep": _sweep_config, "montecarlo": _montecarlo_config,
                 "identify": _identify_config, "response": _response_config}
     try:
-        with _scale(args) as args.scale:  # scale hook
+        with _executor(args) as args.executor:  # scale hook
             return handlers[args.command](args)
     except Interrupted as err:  # SIGTERM: the finished chunks are kept
         print(f"bladejax {args.command}: {err}", file=sys.stderr)

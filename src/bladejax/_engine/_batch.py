@@ -2,14 +2,14 @@
 
 A case is (crack depth, crack location, mistuning seed, cracked blade). Chunks have a fixed size
 (the last one is padded with copies of its last case, then trimmed) so a sweep compiles once.
-With a `checkpoint_dir`, every finished chunk is written to disk at once (`_checkpoint.py`: atomic
+With a checkpoint (`Run(checkpoint=Checkpoint(folder))`), every finished chunk is written to disk at once (`_checkpoint.py`: atomic
 files, sha256 per chunk, the code's version and source hash, one run at a time, SIGTERM); a rerun
 with the same arguments loads those chunks instead of solving them again, so an interrupted sweep
 loses nothing it had computed, and a different chunk size or a resume gives the same numbers.
 
 With several local devices (GPUs, or CPU cores exposed as host devices: `import bladejax` does
 it before jax starts, see `_devices.py`; or `XLA_FLAGS=--xla_force_host_platform_device_count=N`)
-each chunk is split evenly over them (`jax.shard_map`): each device runs the same vmapped solve
+each chunk is split evenly over them (`Run(executor=LocalDevices(n))`, `_run.py`) (`jax.shard_map`): each device runs the same vmapped solve
 on its share. XLA compiles that program differently from the one-device program, so the numbers
 then agree with a one-device run to the solver's tolerance, not to the last bit; for a given
 number of devices they do not depend on the chunk size, and `simulate` (`solve_case`: the same
@@ -23,24 +23,24 @@ it is kept once per machine (`_exported.py`), so a new process loads it instead 
 
 import abc
 import contextlib
+import functools
 import hashlib
-import os
-from pathlib import Path
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checkpoint import Checkpoint, keyed_folder
+from ._checkpoint import CheckpointStore, chunk_name, keyed_folder
 from .._model._disk import Crack, Disk, _host_bound, one_disk
 from .._model._dynamics import _assemble
 from ._devices import resolve_devices
 from ._exported import call, static_text
+from ._run import Run, as_run, refuses_removed_keywords
 from .._solvers._features import SOLVE_FIELDS, Features, solve_report, window_features
 from ._solve import SolveOptions, check_memory, solve_window, traced_disk, zero_state
-from .._validate import (SEED_HIGH, SEED_WHY, boolean, float64_solve, folder, instance, integer,
-                        real, real_array, seed as check_seed)
+from .._validate import (SEED_HIGH, SEED_WHY, float64_solve, instance, real, real_array,
+                        seed as check_seed)
 
 
 MIN_WIDTH = 2
@@ -305,34 +305,10 @@ def solve_case(disk: Disk, depth: float, location: float, seed: int, blade: int,
     return Features(*(a[0] for a in out[:len(FIELDS)])), out[len(FIELDS)][0]
 
 
-def _save_chunk(path: Path, piece: Features) -> None:
-    # A name of this process's own: two workers given the same chunk (a worker presumed dead
-    # that was not) never write into one file; os.replace then makes the chunk appear whole.
-    tmp = path.with_suffix(f".{os.getpid()}.partial.npz")
-    np.savez(tmp, **{k: getattr(piece, k) for k in Features.__dataclass_fields__})
-    os.replace(tmp, path)  # atomic: a killed run never leaves a half chunk
-
-
-def _chunk_task(disk, chunk, options, measurement, measurement_seed, n_devices, x64, path):
-    """One chunk on a Dask worker: the same solve as in process, on `n_devices` of its local
-    devices; writes the chunk's checkpoint (if `path`) before returning it.
-
-    `x64` is the client's `jax_enable_x64` (a worker process starts with jax's default,
-    float32): the chunk is solved inside `jax.enable_x64(x64)`, jax's public scoped setting,
-    so the worker's own global configuration is left as it was, for this and any other task."""
-    with jax.enable_x64(x64):
-        piece = solve_chunk(disk, chunk, options, measurement, measurement_seed,
-                            resolve_devices(n_devices))
-    if path is not None:
-        _save_chunk(Path(path), piece)
-    return piece
-
-
+@refuses_removed_keywords
 def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOptions,
-              chunk_size: int = 64, progress: bool = True,
-              checkpoint_dir: str | os.PathLike | None = None, measurement=None,
-              measurement_seed: int = 0, recompute_stale: bool = False, devices=None,
-              executor=None, y0=None) -> Features:
+              run: Run | None = None, measurement=None, measurement_seed: int = 0,
+              y0=None) -> Features:
     """Solve a flat list of cases and return their Features with a leading case axis.
 
     **Arguments:**
@@ -340,38 +316,84 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     - `depths` (m, each in [0, H)), `locations` (m, each in [0, L]), `seeds` (integers in
       [0, 2**63)),
       `blades` (integers in [0, N)): 1-D arrays (or lists) of one length, one entry a case.
-    - `options`: SolveOptions. `chunk_size`: cases per vmapped solve (bounds memory); with
-      several devices, best a multiple of their number (a chunk is padded to one).
-    - `progress`: show a progress bar (cases done, time left).
-    - `checkpoint_dir`: folder for finished chunks (resumable), or None. It must be writable
-      (checked, with a probe file, before anything is solved); see `_checkpoint.py` for what
-      survives a kill, a full disk, a damaged chunk and a second run on the same folder.
-      With an `executor`, a folder every worker can write (a shared file system). A path
-      with `{fingerprint}` in it is keyed by the study: that text is replaced by the first 16
-      hex digits of the study's fingerprint (`_checkpoint.keyed_folder`), one folder per study.
+    - `options`: SolveOptions.
+    - `run`: how the study runs, a `Run` (None: `Run()`): cases per chunk, the progress bar,
+      the executor (`LocalDevices()`, every local device, or a `DaskExecutor`; the numbers
+      depend on the number of devices, not on which, nor on the chunk size) and a
+      `Checkpoint` (resumable; see `_checkpoint.py` for what survives a kill, a full disk, a
+      damaged chunk and a second run on the same folder).
     - `measurement`: None (`ExactMeasurement`: the features of the exact windows, inside the
       vmapped solve), or an `AbstractMeasurement`
       applied to the windows inside the batched solve, before the features (static, part of
       the fingerprint; e.g. `bladejax.SensorPanel`, the sensors of `montecarlo`).
     - `measurement_seed`: case i gets the key `fold_in(PRNGKey(measurement_seed), i)`, i its
       index in the flat case list: a chunk size or a resume does not change the noise.
-    - `devices`: the devices every chunk is split over: None (every local device; bladejax
-      exposes each CPU core as one when imported before jax starts), a count n (the first n),
-      or a sequence of jax devices. The numbers depend on how many (not on which). With an
-      `executor`: None or a count, per worker.
-    - `executor`: None (this process), or a `dask.distributed.Client` or a scheduler address
-      ("tcp://host:8786"): each chunk is then a task on the cluster's workers; the result is
-      the same as in process on the same number of devices (`_executor.py`).
     - `y0`: None (every case from rest), or each case's initial state, shape (cases, 5, N)
       (rows x_t, x_b (m), v_t, v_b (m/s), w (m); a warm start, `_warmstart.py`).
-    - `recompute_stale`: a `checkpoint_dir` written by other code (another bladejax version or
-      source) is refused unless this is True; then its chunks are discarded and solved again.
 
     **Raises** TypeError/ValueError for bad input (and for a chunk or a study that cannot fit
     in this machine's memory, `_solve.check_memory`), RuntimeError if jax is in float32
     (`jax_enable_x64` off), OSError for a folder that cannot be written,
     `bladejax._checkpoint.Interrupted` after a SIGTERM (the finished chunks are kept).
     """
+    run = as_run(run)
+    cases = _checked_cases(disk, depths, locations, seeds, blades, options, run, measurement,
+                           measurement_seed, y0)
+    n = len(cases["depth"])
+    chunk_size = int(min(run.chunk_size, max(n, 1)))
+    spans = [(start, min(start + chunk_size, n)) for start in range(0, n, chunk_size)]
+    job = functools.partial(solve_chunk, disk, options=options, measurement=measurement,
+                            measurement_seed=measurement_seed)
+    with run.executor.connect() as (handle, n_devices):
+        # Once, after the executor says how many devices a chunk is split over (part of it).
+        fingerprint = _fingerprint(disk, cases, options, measurement, measurement_seed,
+                                   n_devices)
+        # Before any solve: the folder is writable, not in use, and holds this study or nothing.
+        store = None if run.checkpoint is None else CheckpointStore(
+            keyed_folder(run.checkpoint.folder, fingerprint), fingerprint, n,
+            recompute_stale=run.checkpoint.recompute_stale)
+        # Every device gets the same share of at least MIN_WIDTH cases (the chunk padded if
+        # needed): XLA compiles a batch of one differently (other reduction order in the
+        # step-size controller), and batched results must not depend on the batch.
+        width = max(chunk_size, MIN_WIDTH * n_devices)
+        width = -(-width // n_devices) * n_devices
+        bar = _progress(n, run.progress)
+        pieces = {}
+        with store if store is not None else contextlib.nullcontext():
+            pending = {}
+            for start, stop in spans:
+                saved = None if store is None else store.load(chunk_name(start, stop), FIELDS,
+                                                             stop - start)
+                if saved is None:
+                    pending[start] = _chunk_cases(cases, start, stop, width)
+                else:
+                    pieces[start] = Features(**saved)
+                    _advance(bar, stop - start)
+            # The one loop over finished chunks, whatever solves them: save, progress, stop.
+            for start, piece in run.executor.solve(
+                    handle, job, pending, tag=fingerprint[:16],
+                    folder=None if store is None else store.folder):
+                stop = start + pending[start]["n"]
+                pieces[start] = piece
+                if store is not None:
+                    store.save(chunk_name(start, stop), {k: getattr(piece, k) for k in FIELDS})
+                _advance(bar, stop - start)
+                if store is not None:
+                    store.stop_if_asked(stop, n)
+        if bar is not None:
+            bar.close()
+    return jax.tree.map(lambda *xs: np.concatenate(xs, axis=0),
+                        *(pieces[start] for start in sorted(pieces)))
+
+
+def _advance(bar, cases: int) -> None:
+    if bar is not None:
+        bar.update(cases)
+
+
+def _checked_cases(disk, depths, locations, seeds, blades, options, run, measurement,
+                   measurement_seed, y0) -> dict:
+    """`run_cases`' input checked, before anything is solved: the flat case arrays."""
     float64_solve("run_cases")
     instance("disk", disk, Disk, "a bladejax.Disk")
     one_disk("run_cases", disk)
@@ -389,116 +411,19 @@ def run_cases(disk: Disk, *, depths, locations, seeds, blades, options: SolveOpt
     if any(len(v) != n for v in cases.values()):
         raise ValueError("depths, locations, seeds and blades must have one length; got "
                          + ", ".join(f"{len(v)} {k}s" for k, v in cases.items()) + ".")
-    integer("chunk_size", chunk_size, low=1)
-    boolean("progress", progress)
-    checkpoint_dir = folder("checkpoint_dir", checkpoint_dir)
     if measurement is not None:
         instance("measurement", measurement, AbstractMeasurement,
                  "None or an AbstractMeasurement (e.g. the sensor panel of montecarlo)")
     check_seed("measurement_seed", measurement_seed)
-    boolean("recompute_stale", recompute_stale)
-    dtype = jnp.result_type(float)
-    chunk_size = int(min(chunk_size, max(n, 1)))
+    width = max(min(run.chunk_size, max(n, 1)), MIN_WIDTH)
     # Before any chunk is made: a chunk of at least MIN_WIDTH cases solved at once (its
     # windows kept for a measurement), and every case's Features on the host.
-    check_memory("run_cases", disk.n_blades, options, width=max(chunk_size, MIN_WIDTH),
-                 n_cases=n, cases="len(depths)",
-                 windows=0 if measurement is None else max(chunk_size, MIN_WIDTH))
+    check_memory("run_cases", disk.n_blades, options, width=width, n_cases=n,
+                 cases="len(depths)", windows=0 if measurement is None else width)
     if y0 is not None:  # part of the cases (and so of the fingerprint) only when given
         real("y0", y0, "m, m/s", arrays=True)
         cases["y0"] = np.asarray(y0, dtype=float)
         if cases["y0"].shape != (n, 5, disk.n_blades):
             raise ValueError(f"y0 has shape {cases['y0'].shape}; allowed ({n}, 5, "
                              f"{disk.n_blades}) (cases, state rows, blades).")
-
-    # --- scale hook: where the chunks run (_devices.py, _executor.py) ---
-    client = owned = None
-    if executor is None:
-        devices = resolve_devices(devices)
-        n_devices = len(devices)
-    else:
-        from ._executor import connect, devices_per_worker
-
-        if devices is not None and (isinstance(devices, bool) or not isinstance(
-                devices, (int, np.integer))):
-            raise ValueError(f"devices = {devices!r} is not allowed with an executor: None or "
-                             "a number of devices per worker.")
-        client, owned = connect(executor)
-        try:
-            n_devices = devices_per_worker(client, None if devices is None else int(devices))
-        except BaseException:
-            if owned:
-                client.close()
-            raise
-    # --- end scale hook ---
-
-    store = None
-    if checkpoint_dir is not None:
-        # Before any solve: the folder is writable, not in use, and holds this study or nothing.
-        fingerprint = _fingerprint(disk, cases, options, measurement, measurement_seed,
-                                   n_devices)
-        store = Checkpoint(keyed_folder(checkpoint_dir, fingerprint), fingerprint, n,
-                           recompute_stale=recompute_stale)
-
-    # Every device gets the same share of at least MIN_WIDTH cases (padding the chunk if needed).
-    # The width is at least MIN_WIDTH: XLA compiles a batch of one differently (other reduction
-    # order in the step-size controller), and batched results must not depend on the batch.
-    width = max(chunk_size, MIN_WIDTH * n_devices)
-    width = -(-width // n_devices) * n_devices
-    bar = _progress(n, progress)
-    fields = tuple(Features.__dataclass_fields__)
-    pieces, todo = {}, {}
-    with store if store is not None else contextlib.nullcontext():
-        for start in range(0, n, chunk_size):
-            stop = min(start + chunk_size, n)
-            # Chunks are named by their case range; a resume with another chunk size recomputes.
-            name = f"cases_{start:08d}_{stop:08d}.npz"
-            saved = None if store is None else store.load(name, fields, stop - start)
-            if saved is not None:
-                pieces[start] = Features(**saved)
-                if bar is not None:
-                    bar.update(stop - start)
-            else:
-                todo[start] = (stop, name)
-
-        if client is None:
-            for start, (stop, name) in todo.items():
-                pieces[start] = solve_chunk(disk, _chunk_cases(cases, start, stop, width),
-                                            options, measurement, measurement_seed, devices)
-                if store is not None:
-                    store.save(name, {k: getattr(pieces[start], k) for k in fields})
-                if bar is not None:
-                    bar.update(stop - start)
-                if store is not None:
-                    store.stop_if_asked(stop, n)
-        else:
-            from ._executor import map_chunks
-
-            x64 = dtype == jnp.float64
-            tag = _fingerprint(disk, cases, options, measurement, measurement_seed,
-                               n_devices)[:16]
-            # Workers write their chunk files too (atomically), so a killed client resumes
-            # from them (the checkpoint adopts a whole chunk the manifest does not list yet).
-            tasks = {f"bladejax-{tag}-{start}-{stop}": (
-                disk, _chunk_cases(cases, start, stop, width), options, measurement,
-                measurement_seed, n_devices, x64,
-                None if store is None else str(store.folder / name))
-                for start, (stop, name) in todo.items()}
-            starts = {k: start for k, start in zip(tasks, todo)}
-            try:
-                for k, piece in map_chunks(client, _chunk_task, tasks):
-                    start = starts[k]
-                    pieces[start] = piece
-                    if store is not None:
-                        store.save(todo[start][1], {f: getattr(piece, f) for f in fields})
-                    if bar is not None:
-                        bar.update(todo[start][0] - start)
-                    if store is not None:
-                        store.stop_if_asked(todo[start][0], n)
-            finally:
-                if owned:
-                    client.close()
-    if bar is not None:
-        bar.close()
-    return jax.tree.map(lambda *xs: np.concatenate(xs, axis=0),
-                        *(pieces[start] for start in sorted(pieces)))
+    return cases

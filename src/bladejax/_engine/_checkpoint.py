@@ -1,5 +1,6 @@
 """Checkpoint folders of the batch engine: chunks that survive kills, full disks, damage and
-concurrent runs (used by `run_cases`; docs/reliability.md lists the faults tested).
+concurrent runs (`CheckpointStore`, used by `run_cases`
+for a `Run(checkpoint=Checkpoint(folder))`; docs/reliability.md lists the faults tested).
 
 A folder holds `manifest.json` and one `cases_<start>_<stop>.npz` per finished chunk. The
 manifest records
@@ -13,6 +14,7 @@ manifest records
 Rules:
 
 - Every file is replaced atomically (`_files.atomic_write`): a kill never leaves half a file.
+  Chunk files have one writer, `write_chunk`, for the client and the Dask workers alike.
 - A chunk is trusted only if its bytes hash to the manifest's sha256 and it reads back with the
   expected arrays and rows. A missing, truncated or corrupted chunk is named in a warning and its
   cases are solved again. A chunk the manifest does not list yet (the run was killed in the
@@ -99,7 +101,25 @@ def _sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-class Checkpoint:
+def chunk_name(start: int, stop: int) -> str:
+    """The file of the chunk of cases [start, stop): named by its case range, so a resume with
+    another chunk size recomputes instead of mixing ranges."""
+    return f"cases_{start:08d}_{stop:08d}.npz"
+
+
+def write_chunk(path: str | os.PathLike, arrays: dict) -> str:
+    """Write a chunk's arrays to `path` (npz) atomically, through `_files.atomic_write_bytes`
+    (a temporary name that no `cases_*.npz` glob matches, then one rename); return the sha256
+    of its bytes. The one writer of chunk files: the client's `CheckpointStore.save` and the
+    Dask workers' tasks (`_executor._chunk_task`) both call it."""
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    data = buffer.getvalue()
+    atomic_write_bytes(path, data, "checkpoint chunk")
+    return _sha256(data)
+
+
+class CheckpointStore:
     """One run's hold on a checkpoint folder: use as a context manager around the chunk loop.
 
     Creating it checks the folder (writable, not in use, manifest intact and from this code and
@@ -240,11 +260,7 @@ class Checkpoint:
 
     def save(self, name: str, arrays: dict) -> None:
         """Write chunk `name` atomically and record its sha256 in the manifest."""
-        buffer = io.BytesIO()
-        np.savez(buffer, **arrays)
-        data = buffer.getvalue()
-        atomic_write_bytes(self.folder / name, data, "checkpoint chunk")
-        self._manifest["chunks"][name] = _sha256(data)
+        self._manifest["chunks"][name] = write_chunk(self.folder / name, arrays)
         self._write_manifest()
 
     # ---- SIGTERM -------------------------------------------------------------------------

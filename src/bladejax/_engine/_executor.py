@@ -14,7 +14,9 @@ Dask is an optional dependency (`pip install "bladejax[dask]"`).
 
 import os
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
+from ._checkpoint import chunk_name, write_chunk
 from ._devices import local_cores
 
 CONNECT_TIMEOUT_S = 5.0
@@ -145,6 +147,46 @@ def map_chunks(client, fn: Callable, tasks: dict, on_done: Callable | None = Non
             future.release()
     finally:
         client.cancel(list(futures))
+
+
+def _chunk_task(job: Callable, chunk: dict, n_devices: int, x64: bool, path: str | None):
+    """One chunk on a Dask worker: `job(chunk, devices=...)` (the same solve as in process) on
+    `n_devices` of its local devices; writes the chunk's file (if `path`) by the checkpoint's
+    one writer, `_checkpoint.write_chunk`, before returning the Features.
+
+    `x64` is the client's `jax_enable_x64` (a worker process starts with jax's default,
+    float32): the chunk is solved inside `jax.enable_x64(x64)`, jax's public scoped setting,
+    so the worker's own global configuration is left as it was, for this and any other task."""
+    import jax
+
+    from ._devices import resolve_devices
+
+    with jax.enable_x64(x64):
+        piece = job(chunk, devices=resolve_devices(n_devices))
+    if path is not None:
+        write_chunk(path, {k: getattr(piece, k) for k in piece.__dataclass_fields__})
+    return piece
+
+
+def solve_chunks(client, job: Callable, pending: dict, n_devices: int, *, tag: str,
+                 folder: Path | None) -> Iterator:
+    """`DaskExecutor.solve`: each pending chunk `{start: chunk}` a task named
+    `bladejax-<tag>-<start>-<stop>` (a resumed client resubmits the same task); yields
+    `(start, Features)` as each ends. Workers write their chunk files into `folder` too, so a
+    killed client resumes from them (the checkpoint adopts a whole chunk its manifest does
+    not list yet)."""
+    import jax.numpy as jnp
+
+    x64 = jnp.result_type(float) == jnp.float64  # the client's precision, for every worker
+    tasks, starts = {}, {}
+    for start, chunk in pending.items():
+        stop = start + chunk["n"]
+        key = f"bladejax-{tag}-{start}-{stop}"
+        path = None if folder is None else str(Path(folder) / chunk_name(start, stop))
+        tasks[key] = (job, chunk, n_devices, x64, path)
+        starts[key] = start
+    for key, piece in map_chunks(client, _chunk_task, tasks):
+        yield starts[key], piece
 
 
 def local_cluster(n_workers: int, devices_per_worker: int | None = None):

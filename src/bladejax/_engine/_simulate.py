@@ -12,14 +12,16 @@ from jaxtyping import Array, Float
 
 from ._batch import MIN_WIDTH, solve_case
 from ._devices import resolve_devices
+from ._run import LocalDevices, refuses_removed_keywords
 from .._model._disk import Crack, Disk, one_case
 from ._solve import Result, SolveOptions, check_memory, solve_options, zero_state
-from .._validate import real
+from .._validate import instance, real
 
 
+@refuses_removed_keywords
 def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
              y0: Float[Array, "5 blades"] | None = None, options: SolveOptions | None = None,
-             devices=None, **solve) -> Result:
+             executor: LocalDevices | None = None, **solve) -> Result:
     """Simulate one disk to steady state and extract its features (MODEL.md §6–7).
 
     **Arguments:**
@@ -30,9 +32,11 @@ def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
       rest if None.
     - `options`: a `SolveOptions` (None: the defaults), or its fields as keyword shortcuts
       (`transient_periods=…`, `solver=…`, `rtol=…`, …), not both.
-    - `devices`: as for `sweep` (None: every local device). The case is solved by the
-      program a sweep on as many devices uses, so it equals the same case in such a sweep
-      bit for bit; on another device count it agrees to the solver's tolerance.
+    - `executor`: the local devices the case is split over, `LocalDevices(n)` (None:
+      `LocalDevices()`, every local device). The case is solved by the program a sweep on as
+      many devices uses, so it equals the same case in such a sweep bit for bit; on another
+      device count it agrees to the solver's tolerance. (One case has no chunks to hand to
+      Dask workers: a `DaskExecutor` is refused.)
 
     **Returns:** a `Result`. A failed solve is reported in `Result.status`, not raised.
 
@@ -41,7 +45,10 @@ def simulate(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     """
     one_case("simulate", disk, crack, seed)
     options = solve_options(options, solve)
-    devices = resolve_devices(devices)
+    executor = LocalDevices() if executor is None else instance(
+        "executor", executor, LocalDevices, "None or a bladejax.LocalDevices(n) (one case "
+        "runs in this process)")
+    devices = resolve_devices(executor.devices)
     # Before the state at rest or any window is made: the chunk solved (MIN_WIDTH copies of
     # the case on each device) and the Result's window.
     check_memory("simulate", disk.n_blades, options, width=MIN_WIDTH * len(devices), windows=1)

@@ -13,10 +13,13 @@ so each reference is solved once. A reference that failed hands on the state at 
 cracked cases then start cold).
 """
 
+import dataclasses
+
 import jax
 import numpy as np
 
 from .._model._disk import Disk
+from ._run import Run, as_run
 from ._solve import SolveOptions, zero_state
 from .._status import Status
 from .._solvers._steady import AbstractTimeIntegrator
@@ -52,20 +55,24 @@ def check_warm_start(value, options: SolveOptions) -> int | None:
 
 
 def run_warm(disk: Disk, *, n_ref: int, depths, locations, seeds, blades,
-             options: SolveOptions, warm_start: int, checkpoint_dir=None, **run_kwargs):
+             options: SolveOptions, warm_start: int, run: Run | None = None):
     """`run_cases` over a flat case list whose first `n_ref` cases are the references (depth
     0, one per seed): those from rest with `options`, then the others from their seed's
-    reference end state with `warm_start` transient periods. Same order, same Features."""
-    from pathlib import Path
-
+    reference end state with `warm_start` transient periods. Same order, same Features.
+    With a checkpoint, each of the two runs keeps its chunks in a sub-folder of its own
+    (`references`, `warm-<k>`)."""
     from ._batch import run_cases
 
+    run = as_run(run)
+
+    def within(name):
+        checkpoint = None if run.checkpoint is None else run.checkpoint.within(name)
+        return dataclasses.replace(run, checkpoint=checkpoint)
+
     seeds = np.asarray(seeds, dtype=np.int64)
-    folder = (lambda name: None) if checkpoint_dir is None else (
-        lambda name: Path(checkpoint_dir) / name)
     ref = run_cases(disk, depths=depths[:n_ref], locations=locations[:n_ref],
                     seeds=seeds[:n_ref], blades=blades[:n_ref], options=options,
-                    checkpoint_dir=folder("references"), **run_kwargs)
+                    run=within("references"))
     ends = start_states(disk, ref)
     row = {int(s): i for i, s in enumerate(seeds[:n_ref])}
     y0 = ends[[row[int(s)] for s in seeds[n_ref:]]]
@@ -73,5 +80,5 @@ def run_warm(disk: Disk, *, n_ref: int, depths, locations, seeds, blades,
                         options.solver, options.rtol, options.atol, options.max_steps)
     cracked = run_cases(disk, depths=depths[n_ref:], locations=locations[n_ref:],
                         seeds=seeds[n_ref:], blades=blades[n_ref:], options=warm, y0=y0,
-                        checkpoint_dir=folder(f"warm-{warm_start}"), **run_kwargs)
+                        run=within(f"warm-{warm_start}"))
     return jax.tree.map(lambda a, b: np.concatenate([a, b], axis=0), ref, cracked)

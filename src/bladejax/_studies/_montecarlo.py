@@ -15,13 +15,13 @@ healthy disk, on which the per-disk criterion's false-alarm rate is measured. Th
 (`_statistics.py`) are computed once, into the frozen `MonteCarloResult` (`_results.py`).
 """
 
-import os
 
 import jax
 import numpy as np
 
 from .._config import from_name
 from .._engine._batch import run_cases
+from .._engine._run import Run, as_run, refuses_removed_keywords
 from .._model._disk import Crack, Disk, _host_bound, one_disk
 from .._solvers._features import Features
 from .._readings._pod import AbstractPODLink
@@ -43,13 +43,12 @@ def _sensor_first(features: Features, n_lead: int, draw: int) -> Features:
     return Features(**{k: one(getattr(features, k)) for k in FEATURE_FIELDS})
 
 
+@refuses_removed_keywords
 def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, base_seed: int = 0,
                crack_blade: int = 0, random_blade: bool = False, blade_seed: int = 0,
                n_healthy: int = 0, noise_seed: int = 0, false_alarm_target: float = 0.05,
                threshold=None, detection_factor: float = 2.0, pod_link="log-logistic",
-               chunk_size: int = 64, progress: bool = True,
-               checkpoint_dir: str | os.PathLike | None = None, recompute_stale: bool = False,
-               options: SolveOptions | None = None, devices=None, executor=None,
+               options: SolveOptions | None = None, run: Run | None = None,
                **solve) -> MonteCarloResult:
     """A Monte Carlo mistuning study of crack detection, localisation and POD.
 
@@ -75,10 +74,9 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, bas
     - `detection_factor`: factor of the per-disk criterion (as `sweep`).
     - `pod_link`: "log-logistic" (default, MIL-HDBK-1823A) or "log-normal", or an
       `AbstractPODLink`.
-    - `chunk_size`, `progress`, `checkpoint_dir`, `recompute_stale`: see `run_cases`
-      (resumable with a folder).
-    - `devices`, `executor`: where the chunks run (every local device by default; Dask
-      workers with an executor): see `run_cases`.
+    - `run`: how it runs, a `bladejax.Run` (None: `Run()`): chunk size, progress bar, where
+      the chunks are solved (every local device by default, or Dask workers), and a
+      `Checkpoint` to resume from.
     - `options`: a `SolveOptions` (None: the defaults), or its fields as keyword shortcuts
       (`transient_periods=…`, `solver=…`, `rtol=…`, …), not both.
 
@@ -127,14 +125,14 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, bas
             values = np.asarray([real("threshold", threshold, low=0.0, low_open=True)],
                                 dtype=float)
         threshold = tuple(float(t) for t in np.broadcast_to(values, (len(sensors),)))
-    # chunk_size, progress and checkpoint_dir are checked by run_cases before any solve.
+    run = as_run(run)
     options = solve_options(options, solve)
     for sensor in sensors:
         sensor.check(disk, options)
     # Before the case list is built: a chunk solved at once with its windows kept for the
     # sensors, and every case's Features per sensor and draw (two draws each).
     n = n_seeds * (1 + depths.size * locations.size) + n_healthy
-    width = max(min(chunk_size, n) if type(chunk_size) is int else 2, 2)
+    width = max(min(run.chunk_size, n), 2)
     check_memory("montecarlo", disk.n_blades, options, width=width, n_cases=n,
                  cases="n_seeds x (1 + len(depths) x len(locations)) + n_healthy",
                  readings=2 * len(sensors), windows=width)
@@ -151,10 +149,8 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, bas
     layout = CaseLayout(depths=depths, locations=locations, seeds=seeds, blades=blades,
                         extra_seeds=healthy_seeds)
     panel = SensorPanel(sensors=sensors, engine_order=int(disk.engine_order))
-    feats = run_cases(disk, **layout.cases(), options=options, chunk_size=chunk_size,
-                      progress=progress, checkpoint_dir=checkpoint_dir, measurement=panel,
-                      measurement_seed=noise_seed, recompute_stale=recompute_stale,
-                      devices=devices, executor=executor)  # scale hook
+    feats = run_cases(disk, **layout.cases(), options=options, run=run, measurement=panel,
+                      measurement_seed=noise_seed)
     # feats leaves: (case, sensor, draw, ...): the parts get (sensor, ...) of one draw.
     reference, healthy, cracked = layout.split(feats)
     return MonteCarloResult(

@@ -36,6 +36,7 @@ from .._model._beam import mistuning_factors, rotating_stiffness
 from .._model._crack import _crack_compliance
 from .._model._disk import Disk, one_disk
 from .._io._results import SweepResult
+from .._engine._run import Run, refuses_removed_keywords
 from .._engine._solve import SolveOptions
 from ._sweep import sweep
 from .._validate import instance, integer, real, seed as check_seed
@@ -268,10 +269,11 @@ def fit_surrogate(result: SweepResult) -> CrackSurrogate:
                               _natural_spline(u, y) for y in (centre, jac, model_std)))
 
 
+@refuses_removed_keywords
 def crack_surrogate(disk: Disk, *, n_nodes: int = 7, max_depth: float | None = None,
                     n_seeds: int | None = None, base_seed: int = 1000,
-                    options: SolveOptions | None = None, chunk_size: int = 64,
-                    progress: bool = True, **solve) -> CrackSurrogate:
+                    options: SolveOptions | None = None, run: Run | None = None,
+                    **solve) -> CrackSurrogate:
     """Solve the sweep a `CrackSurrogate` is fitted to, and fit it (the one-time precompute
     of `identify_crack`).
 
@@ -283,8 +285,8 @@ def crack_surrogate(disk: Disk, *, n_nodes: int = 7, max_depth: float | None = N
 
     **Arguments:** `disk` (its `mistuning_std` must be > 0); `n_nodes` ΔC nodes, 3 … 50 (the
     first is the intact blade); `max_depth` (m) in (0, H), default 0.6·H; `n_seeds` ≥ N + 2,
-    default 2N + 2; `base_seed` in [0, 2**63); `options` / `**solve`, `chunk_size`, `progress`:
-    as `sweep`. Cost: n_seeds × n_nodes solves.
+    default 2N + 2; `base_seed` in [0, 2**63); `options` / `**solve`, `run` (a `Run`): as
+    `sweep`. Cost: n_seeds × n_nodes solves.
     """
     instance("disk", disk, Disk, "a bladejax.Disk")
     one_disk("crack_surrogate", disk)
@@ -306,6 +308,6 @@ def crack_surrogate(disk: Disk, *, n_nodes: int = 7, max_depth: float | None = N
     depths[-1] = min(depths[-1], max_depth)
     result = sweep(disk, depths=depths, locations=[location],
                    seeds=range(int(base_seed), int(base_seed) + int(n_seeds)), crack_blade=0,
-                   options=options, chunk_size=chunk_size, progress=progress, **solve)
+                   options=options, run=run, **solve)
     return fit_surrogate(result)
 

@@ -1,6 +1,5 @@
 """Sweeps over crack depth × crack location × mistuning seed, against uncracked references."""
 
-import os
 from functools import partial
 
 import numpy as np
@@ -9,22 +8,21 @@ from .._engine._batch import run_cases
 from .._model._disk import Crack, Disk, _host_bound, one_disk
 from .._io._results import SweepResult
 from .._engine._batch import MIN_WIDTH
+from .._engine._run import Run, as_run, refuses_removed_keywords
 from .._engine._solve import SolveOptions, check_memory, solve_options
 from .._readings._study import CaseLayout
 from .._validate import SEED_HIGH, SEED_WHY, float64_solve, instance, integer, real, real_array
 from .._engine._warmstart import check_warm_start, run_warm
 
 
+@refuses_removed_keywords
 def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
-          chunk_size: int = 64, progress: bool = True,
-          checkpoint_dir: str | os.PathLike | None = None, recompute_stale: bool = False,
           detection_factor: float = 2.0, options: SolveOptions | None = None,
-          devices=None, executor=None, warm_start: int | None = None,
-          **solve) -> SweepResult:
+          run: Run | None = None, warm_start: int | None = None, **solve) -> SweepResult:
     """Solve the grid crack depth × crack location × mistuning seed in one vmapped solve.
 
     Every seed's uncracked disk is solved too, as the reference the changes are measured
-    against. All cases go through the same jitted, vmapped solve, in chunks of `chunk_size`.
+    against. All cases go through the same jitted, vmapped solve, in chunks of `run.chunk_size`.
 
     **Arguments:**
 
@@ -33,10 +31,9 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
       (integers in [0, 2**63)). All three are batches: non-empty 1-D lists, tuples, ranges or arrays (a
       single number is refused: write `[1e-3]`).
     - `crack_blade`: index of the cracked blade, in [0, N).
-    - `chunk_size`, `progress`, `checkpoint_dir`, `recompute_stale`: see `run_cases`
-      (resumable when a folder is given).
-    - `devices`, `executor`: where the chunks run (every local device by default; Dask
-      workers with an executor): see `run_cases`.
+    - `run`: how it runs, a `bladejax.Run` (None: `Run()`): chunk size, progress bar, where
+      the chunks are solved (every local device by default, or Dask workers), and a
+      `Checkpoint` to resume from.
     - `warm_start`: None (every case from rest), or k: each cracked case starts from its
       seed's uncracked disk at the end of its window and runs k transient periods (the
       references run `transient_periods` from rest, as always; `_warmstart.py`).
@@ -60,8 +57,7 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
     integer("crack_blade", crack_blade, low=0)
     Crack(blade=crack_blade).validate(disk)  # the bound against the disk, as simulate says it
     real("detection_factor", detection_factor, low=0.0, low_open=True)
-    # chunk_size, progress, checkpoint_dir and recompute_stale are checked by run_cases, also
-    # before anything is solved.
+    run = as_run(run)
     options = solve_options(options, solve)
     warm_start = check_warm_start(warm_start, options)
     # Before the case list is built: the chunks, every case's Features, and (warm starts) the
@@ -69,17 +65,15 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
     n = seeds.size * (1 + depths.size * locations.size)
     check_memory("sweep", disk.n_blades, options, n_cases=n,
                  cases="len(seeds) x (1 + len(depths) x len(locations))", width=max(
-        min(chunk_size, n) if type(chunk_size) is int else MIN_WIDTH, MIN_WIDTH,
+        min(run.chunk_size, n), MIN_WIDTH,
         0 if warm_start is None else seeds.size))
     layout = CaseLayout(depths=depths, locations=locations, seeds=seeds,
                         blades=np.full(seeds.shape, crack_blade),
                         extra_seeds=np.zeros(0, seeds.dtype))
     # --- scale hook: warm starts (_warmstart.py) ---
-    run = run_cases if warm_start is None else partial(run_warm, n_ref=layout.n_uncracked,
-                                                       warm_start=warm_start)
-    features = run(disk, **layout.cases(), options=options, chunk_size=chunk_size,
-                   progress=progress, checkpoint_dir=checkpoint_dir,
-                   recompute_stale=recompute_stale, devices=devices, executor=executor)
+    engine = run_cases if warm_start is None else partial(
+        run_warm, n_ref=layout.n_uncracked, warm_start=warm_start)
+    features = engine(disk, **layout.cases(), options=options, run=run)
     # --- end scale hook ---
     reference, _, cracked = layout.split(features)
     return SweepResult(depths=depths, locations=locations, seeds=seeds, crack_blade=int(crack_blade),
