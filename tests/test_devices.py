@@ -1,4 +1,4 @@
-"""Every core by default, devices=, and the per-user compilation cache (_devices.py)."""
+"""Every core by default, LocalDevices(n), and the per-user compilation cache (_devices.py)."""
 
 import json
 import os
@@ -14,8 +14,7 @@ from bladejax._engine import _devices
 
 # The sweep of test_sweep.py (same sizes and chunk): the suite compiles its programs once.
 SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
-SWEEP = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3], chunk_size=4,
-             progress=False, **SMALL)
+SWEEP = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3], **SMALL)
 FIELDS = ("amplitude", "harmonics", "spectrum", "tenon_harmonics", "num_steps", "status")
 CORES = _devices.local_cores()
 
@@ -26,7 +25,8 @@ jax.config.update("jax_enable_x64", True)
 import bladejax as bj
 out = {{"n_local": len(jax.local_devices())}}
 for name, devices in {runs!r}:
-    r = bj.sweep(bj.Disk(), devices=devices, **{sweep!r})
+    run = bj.Run(chunk_size=4, progress=False, executor=bj.LocalDevices(devices))
+    r = bj.sweep(bj.Disk(), run=run, **{sweep!r})
     f = bj.Features(**{{k: np.concatenate([np.asarray(getattr(r.reference, k)),
                                           np.asarray(getattr(r.cracked, k)).reshape(
                                               (-1,) + getattr(r.cracked, k).shape[3:])])
@@ -82,8 +82,8 @@ def test_import_uses_every_core_and_counts_give_todays_bits(tmp_path):
     assert flagged["n_local"] == CORES
     with np.load(tmp_path / "default.npz") as a, np.load(tmp_path / "flag.npz") as b:
         _same(a, b)
-    # devices=1 there is this one-device process (the suite's) to the last bit ...
-    here = _flat(bj.sweep(bj.Disk(), **SWEEP))
+    # LocalDevices(1) there is this one-device process (the suite's) to the last bit ...
+    here = _flat(bj.sweep(bj.Disk(), run=bj.Run(chunk_size=4, progress=False), **SWEEP))
     assert len(jax.local_devices()) == 1
     with np.load(tmp_path / "one.npz") as one, np.load(tmp_path / "default.npz") as every:
         _same(one, here)
@@ -124,8 +124,12 @@ def test_devices_argument_is_checked():
             _devices.resolve_devices(bad)
     assert _devices.resolve_devices(1) == tuple(jax.local_devices()[:1])
     assert _devices.resolve_devices(jax.local_devices()) == tuple(jax.local_devices())
-    with pytest.raises(ValueError, match="devices = 0 is out of range"):
-        bj.sweep(bj.Disk(), depths=[1e-3], locations=[0.05], progress=False, devices=0, **SMALL)
+    with pytest.raises(ValueError, match="LocalDevices.devices = 0 is out of range"):
+        bj.LocalDevices(0)
+    with pytest.raises(ValueError, match=f"LocalDevices.devices = {n + 1} is out of range: "
+                                         f"allowed 1 to {n}"):
+        bj.sweep(bj.Disk(), depths=[1e-3], locations=[0.05], **SMALL,
+                 run=bj.Run(progress=False, executor=bj.LocalDevices(n + 1)))
 
 
 @pytest.fixture

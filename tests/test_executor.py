@@ -19,10 +19,15 @@ local_cluster = bj.local_cluster
 # The sizes and chunk of test_sweep.py (the suite compiles that program once); 12 cases make
 # 3 chunks of 4.
 SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
-SWEEP = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3, 5, 7], chunk_size=4,
-             progress=False, **SMALL)
+SWEEP = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3, 5, 7], **SMALL)
 FIELDS = ("amplitude", "harmonics", "spectrum", "tenon_harmonics", "num_steps", "status")
 DISK = bj.Disk()
+
+
+def _run(executor, folder=None):
+    """The run of these tests: chunks of 4, quiet, on `executor`, kept in `folder`."""
+    return bj.Run(chunk_size=4, progress=False, executor=executor,
+                  checkpoint=None if folder is None else bj.Checkpoint(folder))
 
 
 def _same(a, b):
@@ -44,7 +49,8 @@ def cluster():
 
 @pytest.fixture(scope="module")
 def in_process():
-    return bj.sweep(DISK, devices=1, **SWEEP)  # this process has 1 device (conftest)
+    # this process has 1 device (conftest)
+    return bj.sweep(DISK, run=_run(bj.LocalDevices(1)), **SWEEP)
 
 
 def _chunk_files(folder):
@@ -60,7 +66,7 @@ def test_local_cluster_gives_the_in_process_numbers_and_survives_a_killed_worker
     folder = tmp_path / "b"
     out = {}
     thread = threading.Thread(target=lambda: out.setdefault("r", bj.sweep(
-        DISK, executor=cluster, checkpoint_dir=folder, **SWEEP)))
+        DISK, run=_run(bj.DaskExecutor(cluster), folder), **SWEEP)))
     pids = cluster.run(os.getpid)
     thread.start()
     killed = None
@@ -83,7 +89,7 @@ def test_local_cluster_gives_the_in_process_numbers_and_survives_a_killed_worker
     # A client that stops resumes from the files: one chunk gone, only it is solved again.
     gone = sorted(after)[1]
     (folder / gone).unlink()
-    _same(bj.sweep(DISK, executor=cluster, checkpoint_dir=folder, **SWEEP), in_process)
+    _same(bj.sweep(DISK, run=_run(bj.DaskExecutor(cluster), folder), **SWEEP), in_process)
     again = _chunk_files(folder)
     assert {k: v for k, v in again.items() if k != gone} == {
         k: v for k, v in after.items() if k != gone}
@@ -121,14 +127,10 @@ def test_wrong_scheduler_address_fails_within_seconds(monkeypatch):
     monkeypatch.setattr(_executor, "CONNECT_TIMEOUT_S", 1.0)
     start = time.monotonic()
     with pytest.raises(ValueError,
-                       match="executor = 'tcp://127.0.0.1:9': no Dask scheduler answered "
-                             "within 1 s"):
-        bj.sweep(DISK, executor="tcp://127.0.0.1:9", **SWEEP)
+                       match="DaskExecutor.scheduler = 'tcp://127.0.0.1:9': no Dask scheduler "
+                             "answered within 1 s"):
+        bj.sweep(DISK, run=_run(bj.DaskExecutor("tcp://127.0.0.1:9")), **SWEEP)
     assert time.monotonic() - start < 15
-    with pytest.raises(ValueError, match="executor = 3 is not allowed"):
-        bj.sweep(DISK, executor=3, **SWEEP)
-    with pytest.raises(ValueError, match="devices = 'x' is not allowed with an executor"):
-        bj.sweep(DISK, executor="tcp://127.0.0.1:9", devices="x", **SWEEP)
 
 
 @pytest.mark.slow  # a fresh interpreter (10-70 s here); the message is checked above
@@ -140,3 +142,33 @@ def test_cli_wrong_scheduler_is_a_clear_error(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
     assert "no Dask scheduler answered within 5 s" in proc.stderr
+
+
+def test_a_worker_writes_its_chunk_through_the_checkpoints_one_writer(tmp_path, monkeypatch):
+    """`_executor._chunk_task` (what a Dask worker runs) writes its chunk file by the one
+    atomic writer (`_files`: a temporary name no `cases_*.npz` glob matches, then a rename),
+    and the client's store adopts that file whole. A stand-in job, no solve."""
+    from bladejax import _files
+    from bladejax._engine import _checkpoint, _executor
+
+    piece = bj.Features(**{k: np.arange(2.0 * (i + 1)).reshape(2, -1)
+                           for i, k in enumerate(bj.Features.__dataclass_fields__)})
+    written, write = [], _files._write
+
+    def recording(path, data):
+        written.append(path.name)
+        write(path, data)
+
+    monkeypatch.setattr(_files, "_write", recording)
+    name = _checkpoint.chunk_name(0, 2)
+    with _checkpoint.CheckpointStore(tmp_path, "f" * 64, 2) as store:
+        written.clear()  # the manifest's first write
+        got = _executor._chunk_task(lambda chunk, devices: piece, {"n": 2}, 1, True,
+                                    str(tmp_path / name))
+        assert got is piece
+        assert len(written) == 1, written
+        assert written[0].startswith(f".{name}.") and written[0].endswith(".partial")
+        assert sorted(p.name for p in tmp_path.glob("cases_*.npz")) == [name]
+        loaded = store.load(name, tuple(bj.Features.__dataclass_fields__), 2)  # adopted whole
+    for k in bj.Features.__dataclass_fields__:
+        np.testing.assert_array_equal(loaded[k], getattr(piece, k))

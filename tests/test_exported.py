@@ -21,6 +21,7 @@ SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
 CASES = dict(depths=[0.8e-3, 1.3e-3, 0.0, 1.0e-3], locations=[0.065] * 4, seeds=[0, 3, 3, 0],
              blades=[0, 0, 0, 0])
 FIELDS = tuple(bj.Features.__dataclass_fields__)
+ONE_DEVICE = bj.Run(chunk_size=4, progress=False, executor=bj.LocalDevices(1))
 
 
 @pytest.fixture
@@ -160,12 +161,12 @@ def test_tolerances_and_law_values_are_inputs_of_one_kept_program(kept):
             **SMALL, solver=bj.IMEX(transient_rtol=1e-4))),
         "slip_velocity": _batch.run_cases(
             bj.Disk(tenon_law=bj.MacroslipFriction(slip_velocity=1e-4)), **CASES,
-            chunk_size=4, progress=False, devices=1, options=bj.SolveOptions(**SMALL)),
+            run=ONE_DEVICE, options=bj.SolveOptions(**SMALL)),
         "smoothing": _batch.run_cases(
-            bj.Disk(gap_law=bj.UnilateralSpring(smoothing=1e-6)), **CASES, chunk_size=4,
-            progress=False, devices=1, options=bj.SolveOptions(**SMALL)),
-        "rpm": _batch.run_cases(bj.Disk(rpm=5500.0), **CASES, chunk_size=4, progress=False,
-                                devices=1, options=bj.SolveOptions(**SMALL))}
+            bj.Disk(gap_law=bj.UnilateralSpring(smoothing=1e-6)), **CASES, run=ONE_DEVICE,
+            options=bj.SolveOptions(**SMALL)),
+        "rpm": _batch.run_cases(bj.Disk(rpm=5500.0), **CASES, run=ONE_DEVICE,
+                                options=bj.SolveOptions(**SMALL))}
     assert len(list(kept.glob("chunk-*.bin"))) == 1
     for name, f in variants.items():
         assert np.all(np.asarray(f.status) == 0), name
@@ -174,7 +175,7 @@ def test_tolerances_and_law_values_are_inputs_of_one_kept_program(kept):
 
 
 def _features(options=None, **kw):
-    return _batch.run_cases(bj.Disk(), **CASES, chunk_size=4, progress=False, devices=1,
+    return _batch.run_cases(bj.Disk(), **CASES, run=ONE_DEVICE,
                             options=options or bj.SolveOptions(**SMALL), **kw)
 
 
@@ -208,7 +209,8 @@ _batch.solve_window = counting
 panel = bj.SensorPanel(sensors=(bj.ExactSensor(), bj.WhiteNoise(std=1e-7)))
 out = {{}}
 for name, m in (("exact", None), ("panel", panel)):
-    f = _batch.run_cases(bj.Disk(), **{cases!r}, chunk_size=4, progress=False, devices=2,
+    run = bj.Run(chunk_size=4, progress=False, executor=bj.LocalDevices(2))
+    f = _batch.run_cases(bj.Disk(), **{cases!r}, run=run,
                          measurement=m, measurement_seed=5, options=bj.SolveOptions(**{small!r}))
     out.update({{name + "_" + k: np.asarray(getattr(f, k)) for k in bj.Features.__dataclass_fields__}})
 np.savez(sys.argv[1], **out)

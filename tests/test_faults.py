@@ -25,14 +25,16 @@ from bladejax import _files, _version, cli
 from bladejax._engine import _checkpoint
 
 SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
-ARGS = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3], progress=False,
-            chunk_size=2, **SMALL)  # 6 cases (2 references first), 3 chunks
+ARGS = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3],
+            **SMALL)  # 6 cases (2 references first), 3 chunks of 2
 DISK = bj.Disk()
 N_CHUNKS = 3
 
 
-def _sweep(folder=None, **kw):
-    return bj.sweep(DISK, checkpoint_dir=folder, **dict(ARGS, **kw))
+def _sweep(folder=None, recompute_stale=False, **kw):
+    checkpoint = None if folder is None else bj.Checkpoint(folder, recompute_stale)
+    run = bj.Run(chunk_size=2, progress=False, checkpoint=checkpoint)
+    return bj.sweep(DISK, run=run, **dict(ARGS, **kw))
 
 
 def _chunks(folder):

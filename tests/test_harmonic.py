@@ -166,7 +166,8 @@ cases = dict(depths=np.linspace(0.0, 1.8e-3, 8), locations=np.full(8, 0.065),
              seeds=np.arange(8), blades=np.zeros(8, int))
 out = {}
 for n in (2, 1):
-    f = bj.run_cases(disk, **cases, chunk_size=8, progress=False, devices=n,
+    f = bj.run_cases(disk, **cases, run=bj.Run(chunk_size=8, progress=False,
+                                               executor=bj.LocalDevices(n)),
                      options=bj.SolveOptions(solver=hb, window_periods=2, samples_per_period=32))
     out.update({f"{n}_{k}": np.asarray(getattr(f, k)) for k in bj.Features.__dataclass_fields__})
 np.savez(sys.argv[1], **out)
@@ -347,7 +348,8 @@ def test_sweep_with_harmonic_balance_saves_and_loads(tmp_path):
     disk = bladejax.Disk(tenon_friction=0.0, gap_left=1.0, gap_right=1.0, shroud_stiffness=0.0)
     hb = bladejax.HarmonicBalance(harmonics=3, samples_per_period=16, continuation=())
     result = bladejax.sweep(disk, depths=[0.0], locations=[0.05], seeds=[3], solver=hb,
-                            window_periods=2, samples_per_period=16, progress=False)
+                            window_periods=2, samples_per_period=16,
+                            run=bladejax.Run(progress=False))
     path = tmp_path / "hb.nc"
     result.save(path)
     loaded = bladejax.load(path)

@@ -25,7 +25,8 @@ N = DISK.n_blades
 
 @pytest.fixture(scope="module")
 def surrogate():
-    return bj.crack_surrogate(DISK, n_nodes=4, n_seeds=N + 2, chunk_size=4, progress=False,
+    return bj.crack_surrogate(DISK, n_nodes=4, n_seeds=N + 2,
+                              run=bj.Run(chunk_size=4, progress=False),
                               **SMALL)
 
 

@@ -298,6 +298,8 @@ SIMULATE = {"disk": st.one_of(st.none(), _WORDS, st.just({}), st.just(bj.Crack()
                                st.just(bj.Crack(depth=np.array([1e-3, 2e-3])))),
             "seed": BAD_SEED,
             "options": st.one_of(_WORDS, st.just({}), st.just(bj.IMEX()), st.just(TINY)),
+            "executor": st.one_of(_WORDS, st.integers(), st.just(bj.Run()),
+                                  st.just(bj.DaskExecutor("tcp://127.0.0.1:9"))),
             "y0": st.one_of(_WORDS, st.just([[0.0] * 12] * 5), st.just(np.zeros((5, 11))),
                             st.just(np.full((5, 12), np.nan)), st.just(np.zeros((5, 12), complex)),
                             st.just(np.zeros((5, 12), bool))),
@@ -327,17 +329,19 @@ def test_simulate_refuses_invalid_values(field, data, invalid_inputs):
 
 BAD_SEEDS = st.one_of(bad_batch(integers=True), st.just([0, 2**63]),
                       st.just(range(2**63 - 1, 2**63 + 1)), st.just(range(10**15)))
-DEVICES = st.one_of(st.sampled_from([0, -1, 1.5, True, 10**6, [], [0], "cpu"]), st.none().map(
-    lambda _: jax.devices() * 2))  # a device twice
+DEVICES = st.sampled_from([0, -1, 1.5, True, 10**6, [], [0], "cpu", jax.devices()])
+QUIET = bj.Run(progress=False)
+# run= of an entry point: a Run or None; its parts are checked by their own classes (below).
+BAD_RUN = st.one_of(_WORDS, st.integers(), st.just({"chunk_size": 4}), st.just(bj.LocalDevices()),
+                    st.just(bj.Checkpoint("ckpt")))
 SWEEP = {"depths": bad_batch(0.0, high=H, high_open=True),
          "locations": bad_batch(0.0, high=L),
-         "seeds": BAD_SEEDS, "devices": DEVICES,
+         "seeds": BAD_SEEDS, "run": BAD_RUN,
          "warm_start": st.one_of(st.integers(max_value=-1), st.floats(0, 5), st.booleans(),
                                  _WORDS, st.just([2])),
          "options": st.one_of(_WORDS, st.just({}), st.just(bj.IMEX()), st.just(TINY)),
          "crack_blade": st.one_of(bad_int(0), st.integers(12, 100)),
-         "chunk_size": bad_int(1), "progress": BAD_BOOL, "checkpoint_dir": FOLDER,
-         "recompute_stale": BAD_BOOL, "detection_factor": bad_real(0.0, low_open=True),
+         "detection_factor": bad_real(0.0, low_open=True),
          **OPTIONS}
 
 
@@ -345,14 +349,14 @@ SWEEP = {"depths": bad_batch(0.0, high=H, high_open=True),
 @SETTINGS
 @given(data=st.data())
 def test_sweep_refuses_invalid_values(field, data, invalid_inputs):
-    kwargs = _entry_kwargs(dict(depths=[1e-3], locations=[0.05], seeds=[0], progress=False),
+    kwargs = _entry_kwargs(dict(depths=[1e-3], locations=[0.05], seeds=[0], run=QUIET),
                            field, data.draw(SWEEP[field]))
     _refused(lambda: bj.sweep(bj.Disk(), **kwargs), field, *ALSO, counter=invalid_inputs,
              group="sweep")
 
 
 def test_a_sweep_of_an_array_disk_is_refused(invalid_inputs):
-    _refused(lambda: bj.sweep(ARRAY_DISK, depths=[1e-3], locations=[0.05], progress=False,
+    _refused(lambda: bj.sweep(ARRAY_DISK, depths=[1e-3], locations=[0.05], run=QUIET,
                               **TINY), "sweep: Disk.rpm", counter=invalid_inputs,
              group="sweep")
 
@@ -362,7 +366,7 @@ MONTECARLO = {
     "locations": bad_batch(0.0, high=L), "n_seeds": st.one_of(bad_int(2), HUGE),
     "n_healthy": st.one_of(bad_int(0), HUGE),
     "base_seed": st.one_of(BAD_SEED, st.just(2**63 - 1)),  # its 2 seeds: the last is 2**63
-    "noise_seed": BAD_SEED, "blade_seed": BAD_SEED, "devices": DEVICES,
+    "noise_seed": BAD_SEED, "blade_seed": BAD_SEED, "run": BAD_RUN,
     "options": st.one_of(_WORDS, st.just({}), st.just(bj.IMEX()), st.just(TINY)),
     "crack_blade": st.one_of(bad_int(0), st.integers(12, 100)), "random_blade": BAD_BOOL,
     "false_alarm_target": bad_real(0.0, low_open=True, high=1.0, high_open=True),
@@ -374,15 +378,14 @@ MONTECARLO = {
     "sensors": st.one_of(_WORDS.filter(bool), st.booleans(), st.floats(max_value=-1e-9),
                        st.just([None, None]), st.just([]), st.just({"type": "laser"}),
                        st.just(bj.TipTiming.equally_spaced(4))),
-    "chunk_size": bad_int(1), "progress": BAD_BOOL, "checkpoint_dir": FOLDER,
-    "recompute_stale": BAD_BOOL, **OPTIONS}
+    **OPTIONS}
 
 
 @pytest.mark.parametrize("field", sorted(MONTECARLO))
 @SETTINGS
 @given(data=st.data())
 def test_montecarlo_refuses_invalid_values(field, data, invalid_inputs):
-    kwargs = _entry_kwargs(dict(depths=[1e-3], locations=[0.05], n_seeds=2, progress=False),
+    kwargs = _entry_kwargs(dict(depths=[1e-3], locations=[0.05], n_seeds=2, run=QUIET),
                            field, data.draw(MONTECARLO[field]))
     names = (field, *ALSO, "sensor", "TipTiming", "WhiteNoise", "seeds")
     _refused(lambda: bj.montecarlo(bj.Disk(), **kwargs), *names, counter=invalid_inputs,
@@ -391,14 +394,13 @@ def test_montecarlo_refuses_invalid_values(field, data, invalid_inputs):
 
 RUN_CASES = {"depths": bad_batch(0.0, high=H, high_open=True), "locations": bad_batch(0.0, high=L),
              "seeds": BAD_SEEDS, "blades": bad_batch(integers=True, high=12),
-             "devices": DEVICES,
+             "run": BAD_RUN,
              "y0": st.one_of(_WORDS, st.just([[0.0]]), st.just(np.zeros((1, 5, 11))),
                              st.just(np.full((1, 5, 12), np.nan)),
                              st.just(np.zeros((1, 5, 12), complex))),
-             "options": st.one_of(st.none(), _WORDS, st.just({})), "chunk_size": bad_int(1),
-             "progress": BAD_BOOL, "checkpoint_dir": FOLDER,
+             "options": st.one_of(st.none(), _WORDS, st.just({})),
              "measurement": st.one_of(_WORDS, st.integers(), st.just(bj.Disk())),
-             "measurement_seed": bad_int(0), "recompute_stale": BAD_BOOL,
+             "measurement_seed": bad_int(0),
              "disk": st.one_of(st.none(), st.just(bj.Crack()), st.just(ARRAY_DISK))}
 
 
@@ -407,10 +409,71 @@ RUN_CASES = {"depths": bad_batch(0.0, high=H, high_open=True), "locations": bad_
 @given(data=st.data())
 def test_run_cases_refuses_invalid_values(field, data, invalid_inputs):
     kwargs = dict(disk=bj.Disk(), depths=[1e-3], locations=[0.05], seeds=[0], blades=[0],
-                  options=bj.SolveOptions(**TINY), progress=False)
+                  options=bj.SolveOptions(**TINY), run=QUIET)
     kwargs[field] = data.draw(RUN_CASES[field])
     _refused(lambda: bj.run_cases(**kwargs), field, "Crack", "Disk.", counter=invalid_inputs,
              group="run_cases")
+
+
+NOT_NONE = bad_int(1).filter(lambda v: v is not None)  # None is the default: every device
+RUN = {(bj.Run, "chunk_size"): bad_int(1), (bj.Run, "progress"): BAD_BOOL,
+       (bj.Run, "executor"): st.one_of(_WORDS, st.integers(), st.none(), st.just(bj.Disk()),
+                                      st.just(bj.Checkpoint("ckpt"))),
+       (bj.Run, "checkpoint"): st.one_of(_WORDS, st.integers(), st.just(bj.LocalDevices())),
+       (bj.LocalDevices, "devices"): st.one_of(NOT_NONE, DEVICES),
+       (bj.DaskExecutor, "scheduler"): st.one_of(st.integers(), st.floats(), st.none(),
+                                                 st.just(""), st.just(["tcp://h:1"])),
+       (bj.DaskExecutor, "devices_per_worker"): NOT_NONE,
+       (bj.Checkpoint, "folder"): st.one_of(FOLDER, st.none()),
+       (bj.Checkpoint, "recompute_stale"): BAD_BOOL}
+# The other arguments of each class, valid.
+RUN_VALID = {bj.Run: dict(progress=False), bj.LocalDevices: {},
+             bj.DaskExecutor: dict(scheduler="tcp://127.0.0.1:9"),
+             bj.Checkpoint: dict(folder="ckpt")}
+
+
+@pytest.mark.parametrize("cls,field", sorted(RUN, key=str))
+@SETTINGS
+@given(data=st.data())
+def test_run_objects_refuse_invalid_values(cls, field, data, invalid_inputs):
+    """Run, its executors and its checkpoint refuse a bad value naming `Class.field`, when
+    built, or (a device count beyond this machine's) when the sweep starts, before a solve."""
+    value = data.draw(RUN[(cls, field)])
+
+    def build_and_run():
+        part = cls(**{**RUN_VALID[cls], field: value})
+        slot = "checkpoint" if cls is bj.Checkpoint else "executor"
+        run = part if cls is bj.Run else bj.Run(progress=False, **{slot: part})
+        bj.sweep(bj.Disk(), depths=[1e-3], locations=[0.05], run=run, **TINY)
+
+    _refused(build_and_run, f"{cls.__name__}.{field}", counter=invalid_inputs, group="Run")
+
+
+@pytest.mark.parametrize("entry", ["sweep", "montecarlo", "run_cases", "crack_surrogate",
+                                   "simulate"])
+def test_removed_run_keywords_name_their_replacement(entry):
+    """The six keywords `Run` replaced are refused by every entry point that took them, with a
+    TypeError that names the replacement (one helper: `_run.refuses_removed_keywords`)."""
+    call = {"sweep": lambda **k: bj.sweep(bj.Disk(), depths=[1e-3], locations=[0.05], **k),
+            "montecarlo": lambda **k: bj.montecarlo(bj.Disk(), depths=[1e-3], locations=[0.05],
+                                                    n_seeds=2, **k),
+            "run_cases": lambda **k: bj.run_cases(bj.Disk(), depths=[1e-3], locations=[0.05],
+                                                  seeds=[0], blades=[0],
+                                                  options=bj.SolveOptions(), **k),
+            "crack_surrogate": lambda **k: bj.crack_surrogate(bj.Disk(), **k),
+            "simulate": lambda **k: bj.simulate(bj.Disk(), **k)}[entry]
+    replaced = {"chunk_size": (4, "run=bj.Run(chunk_size=4)"),
+                "progress": (False, "run=bj.Run(progress=False)"),
+                "checkpoint_dir": ("ckpt", "run=bj.Run(checkpoint=bj.Checkpoint('ckpt'))"),
+                "recompute_stale": (True, "recompute_stale=True))"),
+                "devices": (2, "run=bj.Run(executor=bj.LocalDevices(2))"),
+                "executor": ("tcp://h:1", "run=bj.Run(executor=bj.DaskExecutor('tcp://h:1'))")}
+    if entry == "simulate":  # one case: the executor alone
+        replaced = {"devices": (2, "executor=bj.LocalDevices(2)")}
+    for name, (value, replacement) in replaced.items():
+        with pytest.raises(TypeError, match=f"{entry}\\({name}=...\\) was removed") as err:
+            call(**{name: value})
+        assert replacement in str(err.value), str(err.value)
 
 
 # The harmonic balance's own entry points. A system's shapes (eval_shape: nothing runs).
@@ -510,12 +573,16 @@ TOML_LAWS = {("shroud_law", "JenkinsElement", "exponent"): bad_real(1.0),
              ("shroud_law", "JenkinsElement", "stiffness"): st.just(1.0),  # no such field
              ("shroud_law", None, "type"): st.one_of(_WORDS, st.integers(), st.just(["Jenkins"]))}
 TOML_SWEEP = {k: _toml_values(SWEEP[k]) for k in ("depths", "locations", "seeds", "crack_blade",
-                                                  "chunk_size", "detection_factor")}
-TOML_SWEEP["checkpoint_dir"] = _toml_values(FOLDER)
+                                                  "detection_factor")}
+# The run's keys of a study table (cli._run_of makes the Run): checked by Run and Checkpoint.
+TOML_RUN = {"chunk_size": _toml_values(RUN[(bj.Run, "chunk_size")]),
+            "checkpoint_dir": _toml_values(FOLDER)}
+TOML_SWEEP.update(TOML_RUN)
 TOML_SOLVE = {k: _toml_values(OPTIONS[k]) for k in OPTIONS if k != "solver"}
 TOML_SOLVE["solver"] = st.one_of(st.integers(), st.just("rk4"), st.just(["IMEX"]), st.booleans())
 TOML_MONTECARLO = {k: _toml_values(MONTECARLO[k]) for k in cli._MONTECARLO_KEYS
                    if k in MONTECARLO}
+TOML_MONTECARLO.update(TOML_RUN)
 TOML_MONTECARLO["pod_link"] = st.one_of(_WORDS, st.integers(), st.just(["logit"]))
 TOML_SENSORS = {("white_noise", "std"): bad_real(0.0), ("white_noise", "tenon_std"): bad_real(0.0),
                 ("tip_timing", "probes"): bad_int(1), ("tip_timing", "probe_angles"):
@@ -600,7 +667,8 @@ def test_montecarlo_toml_refuses_invalid_values(key, data, invalid_inputs):
 
     def load_and_run():
         disk, kwargs = cli.montecarlo_kwargs(config, "c.toml")
-        bj.montecarlo(disk, progress=False, **kwargs)
+        run = cli._run_of(argparse.Namespace(no_progress=True), kwargs)
+        bj.montecarlo(disk, run=run, **kwargs)
 
     _refused(load_and_run, key, "Crack", "sensors", counter=invalid_inputs, group="TOML")
 

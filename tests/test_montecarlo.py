@@ -32,7 +32,7 @@ STUDY = dict(depths=[0.5e-3, 1.3e-3], locations=[0.065], n_seeds=3, n_healthy=1,
 
 
 def _study(**kw):
-    args = dict(STUDY, progress=False, chunk_size=4)
+    args = dict(STUDY, run=bj.Run(chunk_size=4, progress=False))
     args.update(kw)
     return bj.montecarlo(DISK, **args)
 
@@ -72,7 +72,7 @@ def test_shapes_and_layout(study):
 
 
 def test_other_chunk_size_and_same_seed_give_identical_results(study):
-    _assert_same_features(_study(chunk_size=3), study)
+    _assert_same_features(_study(run=bj.Run(chunk_size=3, progress=False)), study)
 
 
 def _case_key(index, sensor, draw=0):
@@ -300,7 +300,8 @@ def test_case_list_and_random_blade(monkeypatch, tmp_path):
 
     monkeypatch.setattr(_montecarlo, "run_cases", fake_run_cases)
     kw = dict(depths=[0.5e-3, 1e-3], locations=[0.03, 0.065], n_seeds=5, n_healthy=2,
-              base_seed=10, random_blade=True, blade_seed=3, noise_seed=4, progress=False)
+              base_seed=10, random_blade=True, blade_seed=3, noise_seed=4,
+              run=bj.Run(progress=False))
     a = bj.montecarlo(DISK, **kw)
     expected = np.random.default_rng(3).integers(0, 12, size=5)
     assert a.blades.tolist() == bj.montecarlo(DISK, **kw).blades.tolist() == expected.tolist()
@@ -354,11 +355,11 @@ def test_engine_order_reaches_the_sensors(monkeypatch):
     monkeypatch.setattr(_montecarlo, "run_cases", fake_run_cases)
     probes = np.pi * np.array([0.0, 0.07, 0.18, 0.26, 0.35, 0.47, 0.55, 0.63, 0.74, 0.82, 0.93])
     bj.montecarlo(bj.Disk(engine_order=2), depths=[1e-3], locations=[0.065], n_seeds=2,
-                  sensors=bj.TipTiming(probe_angles=probes), progress=False, **TINY)
+                  sensors=bj.TipTiming(probe_angles=probes), run=bj.Run(progress=False), **TINY)
     assert seen["panel"].engine_order == 2
     with pytest.raises(ValueError, match="6 distinct phases"):  # 12 equally spaced at E0 = 2
         bj.montecarlo(bj.Disk(engine_order=2), depths=[1e-3], locations=[0.065], n_seeds=2,
-                      sensors=bj.TipTiming.equally_spaced(12), progress=False, **TINY)
+                      sensors=bj.TipTiming.equally_spaced(12), run=bj.Run(progress=False), **TINY)
 
 
 def test_fingerprint_tells_measurements_and_device_counts_apart():

@@ -34,8 +34,8 @@ def _features(sizes, **laws):
     f = bj.run_cases(disk, depths=[c.depth for _, c in cases],
                      locations=[c.location for _, c in cases], seeds=[0, 0],
                      blades=[c.blade for _, c in cases],
-                     options=bj.SolveOptions(**TIGHT, **dict(sizes)), progress=False,
-                     devices=1)
+                     options=bj.SolveOptions(**TIGHT, **dict(sizes)),
+                     run=bj.Run(progress=False, executor=bj.LocalDevices(1)))
     assert np.all(np.asarray(f.status) == 0)
     return {name: (np.asarray(f.harmonics)[i], np.asarray(f.amplitude)[i])
             for i, (name, _) in enumerate(cases)}

@@ -84,7 +84,7 @@ def test_fig10_11_stiffness(tmp_path):
 def key_crack():
     """a = 1.3 mm at l_c = 65 mm, seed 0, standard size, against the uncracked disk."""
     r = bladejax.sweep(bladejax.Disk(), depths=[1.3 * MM], locations=[65 * MM], seeds=[0],
-                       chunk_size=2, progress=False)
+                       run=bladejax.Run(chunk_size=2, progress=False))
     assert r.ok.all()
     return r
 

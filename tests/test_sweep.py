@@ -17,15 +17,21 @@ SMALL = dict(transient_periods=6, window_periods=2, samples_per_period=64)
 DISK = bj.Disk()
 
 
+def _kept(chunk_size: int, folder) -> bj.Run:
+    """A quiet run in chunks of `chunk_size` with a checkpoint in `folder`."""
+    return bj.Run(chunk_size=chunk_size, progress=False, checkpoint=bj.Checkpoint(folder))
+
+
 def _sweep(**kw):
-    args = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3], progress=False, **SMALL)
+    args = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3],
+                run=bj.Run(progress=False), **SMALL)
     args.update(kw)
     return bj.sweep(DISK, **args)
 
 
 @pytest.fixture(scope="module")
 def reference_sweep():
-    return _sweep(chunk_size=4)
+    return _sweep(run=bj.Run(chunk_size=4, progress=False))
 
 
 def test_batched_equals_one_at_a_time(reference_sweep):
@@ -46,7 +52,8 @@ def test_two_locations_against_one_at_a_time(reference_sweep):
     """A sweep over two locations and two seeds (chunks of 4, the compiled shape of the module):
     every case is the one-at-a-time `simulate` of that crack and seed, so the location axis
     holds the asked locations in order, each against its own seed's reference."""
-    r = _sweep(depths=[1.3e-3], locations=[0.035, 0.065], chunk_size=4)
+    r = _sweep(depths=[1.3e-3], locations=[0.035, 0.065],
+               run=bj.Run(chunk_size=4, progress=False))
     assert r.harmonics.shape == (1, 2, 2, 12, 5)
     np.testing.assert_array_equal(r.locations, [0.035, 0.065])
     for k, seed in enumerate(r.seeds):
@@ -68,7 +75,7 @@ def test_two_locations_against_one_at_a_time(reference_sweep):
 def test_chunk_size_does_not_change_results(reference_sweep):
     # Chunks of 2 (each full) against the reference's chunks of 4 (its last one padded): the
     # width-2 program is the one test_faults.py compiles.
-    other = _sweep(chunk_size=2)
+    other = _sweep(run=bj.Run(chunk_size=2, progress=False))
     for name in ("amplitude", "harmonics", "tenon_harmonics", "spectrum", "num_steps"):
         np.testing.assert_array_equal(np.asarray(getattr(other, name)),
                                       np.asarray(getattr(reference_sweep, name)))
@@ -98,32 +105,32 @@ def test_interrupted_sweep_resumes_without_recomputing(tmp_path, monkeypatch, re
 
     monkeypatch.setattr(_batch, "_chunk_features", failing_after_two)
     with pytest.raises(KeyboardInterrupt):
-        _sweep(chunk_size=2, checkpoint_dir=tmp_path)
+        _sweep(run=_kept(2, tmp_path))
     assert len(list(tmp_path.glob("cases_*.npz"))) == 2
     monkeypatch.setattr(_batch, "_chunk_features", counting)
     calls["n"] = 0
-    resumed = _sweep(chunk_size=2, checkpoint_dir=tmp_path)
+    resumed = _sweep(run=_kept(2, tmp_path))
     assert calls["n"] == 1  # 6 cases in chunks of 2: only the last chunk was solved again
     np.testing.assert_array_equal(np.asarray(resumed.harmonics),
                                   np.asarray(reference_sweep.harmonics))
     with pytest.raises(ValueError, match="different study"):
-        _sweep(chunk_size=2, checkpoint_dir=tmp_path, seeds=[0, 4])
+        _sweep(run=_kept(2, tmp_path), seeds=[0, 4])
 
 
 def test_checkpoint_folders_keyed_by_the_fingerprint(tmp_path, solves, reference_sweep):
     """`{fingerprint}` in checkpoint_dir: one folder per study, found again by the same study
     (nothing solved), a new one for another study (not refused)."""
     keyed = tmp_path / "grid-{fingerprint}"
-    first = _sweep(chunk_size=4, checkpoint_dir=keyed)
+    first = _sweep(run=_kept(4, keyed))
     folders = sorted(p.name for p in tmp_path.iterdir())
     assert len(folders) == 1 and folders[0].startswith("grid-") and len(folders[0]) == 5 + 16
     np.testing.assert_array_equal(np.asarray(first.harmonics),
                                   np.asarray(reference_sweep.harmonics))
     solves["n"] = 0
-    again = _sweep(chunk_size=4, checkpoint_dir=keyed)
+    again = _sweep(run=_kept(4, keyed))
     assert solves["n"] == 0  # loaded from its folder
     np.testing.assert_array_equal(np.asarray(again.harmonics), np.asarray(first.harmonics))
-    _sweep(chunk_size=4, checkpoint_dir=keyed, seeds=[0, 4])  # another study: its own folder
+    _sweep(run=_kept(4, keyed), seeds=[0, 4])  # another study: its own folder
     assert len(list(tmp_path.iterdir())) == 2
 
 
@@ -145,7 +152,7 @@ def test_failed_case_is_reported_and_does_not_poison_the_batch():
 
 
 def test_max_steps_failure_is_per_case_and_gives_nan_changes():
-    r = bj.sweep(DISK, depths=[1e-3], locations=[0.05], seeds=[0], progress=False,
+    r = bj.sweep(DISK, depths=[1e-3], locations=[0.05], seeds=[0], run=bj.Run(progress=False),
                  max_steps=50, **SMALL)
     assert int(r.status[0, 0, 0]) == 1 and int(r.reference.status[0]) == 1
     assert np.all(np.isnan(r.delta_amplitude)) and int(r.located_by_1x[0, 0, 0]) == -1
@@ -169,15 +176,16 @@ def test_save_and_load_round_trip(tmp_path, reference_sweep):
 
 def test_bad_sweep_input_names_the_value():
     with pytest.raises(ValueError, match=r"Crack.depth = 0.003 m .*\[0, 0.0025\)"):
-        bj.sweep(DISK, depths=[3e-3], locations=[0.05], progress=False, **SMALL)
+        bj.sweep(DISK, depths=[3e-3], locations=[0.05], run=bj.Run(progress=False), **SMALL)
     with pytest.raises(ValueError, match=r"Crack.location = 0.2 m .*\[0, 0.095\]"):
-        bj.sweep(DISK, depths=[1e-3], locations=[0.2], progress=False, **SMALL)
+        bj.sweep(DISK, depths=[1e-3], locations=[0.2], run=bj.Run(progress=False), **SMALL)
     with pytest.raises(ValueError, match="Crack.blade = 12"):
-        bj.sweep(DISK, depths=[1e-3], locations=[0.05], crack_blade=12, progress=False, **SMALL)
+        bj.sweep(DISK, depths=[1e-3], locations=[0.05], crack_blade=12,
+                 run=bj.Run(progress=False), **SMALL)
     with pytest.raises(ValueError, match="window_periods = 0"):
         bj.simulate(DISK, window_periods=0)
     with pytest.raises(ValueError, match="chunk_size = 0"):
-        bj.sweep(DISK, depths=[1e-3], locations=[0.05], chunk_size=0, progress=False, **SMALL)
+        bj.Run(chunk_size=0, progress=False)
 
 
 def test_chunks_split_over_two_host_devices(tmp_path, reference_sweep):
@@ -190,7 +198,7 @@ def test_chunks_split_over_two_host_devices(tmp_path, reference_sweep):
         "out = {}\n"
         "for chunk in (2, 4):\n"
         "    r = bj.sweep(bj.Disk(), depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3],"
-        f" progress=False, chunk_size=chunk, **{SMALL!r})\n"
+        f" run=bj.Run(chunk_size=chunk, progress=False), **{SMALL!r})\n"
         "    out[f'h{chunk}'] = r.harmonics; out[f'r{chunk}'] = r.reference.harmonics\n"
         "    out[f's{chunk}'] = r.num_steps\n"
         f"np.savez({str(tmp_path / 'two.npz')!r}, **out)\n")

@@ -14,11 +14,11 @@ def test_warm_start_is_checked():
                              (1.5, TypeError, r"\(float\) has the wrong type"),
                              (True, TypeError, r"\(bool\) has the wrong type")):
         with pytest.raises(error, match=f"warm_start = {bad!r} {says}"):
-            bj.sweep(DISK, depths=[1e-3], locations=[0.05], progress=False, warm_start=bad,
+            bj.sweep(DISK, depths=[1e-3], locations=[0.05], run=bj.Run(progress=False), warm_start=bad,
                      **SMALL)
     # The harmonic balance has no transient to warm-start: refused before any solve.
     with pytest.raises(ValueError, match="warm_start = 2 needs a time integration"):
-        bj.sweep(DISK, depths=[1e-3], locations=[0.05], progress=False, warm_start=2,
+        bj.sweep(DISK, depths=[1e-3], locations=[0.05], run=bj.Run(progress=False), warm_start=2,
                  solver=bj.HarmonicBalance(), **SMALL)
 
 
@@ -28,14 +28,14 @@ def test_warm_start_with_the_harmonic_balance_is_refused_before_any_solve(monkey
     monkeypatch.setattr(_batch, "run_cases", lambda *a, **k: pytest.fail("a case was solved"))
     with pytest.raises(ValueError, match="warm_start = 2 needs a time integration .*"
                                          "HarmonicBalance has no transient"):
-        bj.sweep(DISK, depths=[1e-3], locations=[0.05], progress=False, warm_start=2,
+        bj.sweep(DISK, depths=[1e-3], locations=[0.05], run=bj.Run(progress=False), warm_start=2,
                  solver=bj.HarmonicBalance(), **SMALL)
 
 
 @pytest.mark.slow  # three programs of its own to compile (~40 s on 2 cores)
 def test_warm_cracked_case_is_simulate_from_the_reference_end_state(tmp_path):
-    kw = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3], chunk_size=4,
-              progress=False, **SMALL)
+    kw = dict(depths=[0.8e-3, 1.3e-3], locations=[0.065], seeds=[0, 3],
+              run=bj.Run(chunk_size=4, progress=False), **SMALL)
     cold = bj.sweep(DISK, **kw)
     warm = bj.sweep(DISK, warm_start=2, **kw)
     # The results say how they were started, also when saved and loaded.

@@ -21,7 +21,7 @@ Rules:
   milliseconds between renaming the chunk and rewriting the manifest) is adopted if it reads
   back whole (the zip's CRC-32 of every array) and is then listed.
 - A damaged manifest, or one written by other code or for another study, is refused with a
-  message that names the folder and what to do; `recompute_stale=True` discards the chunks of
+  message that names the folder and what to do; `Checkpoint(folder, recompute_stale=True)` discards the chunks of
   other code (or of a damaged manifest) and solves everything again in the same folder.
 - One run at a time: an exclusive `fcntl.flock` on `.lock`, held for the whole run and released
   by the kernel when the process ends however it ends (kill -9 included), so a second process
@@ -51,7 +51,7 @@ LOCK = ".lock"
 FORMAT = 2  # format 1 (before the code and the chunk checksums were recorded): other code
 
 
-KEY = "{fingerprint}"  # in a checkpoint_dir path: replaced by the study's fingerprint
+KEY = "{fingerprint}"  # in a Checkpoint's folder path: replaced by the study's fingerprint
 
 
 def keyed_folder(folder: str | os.PathLike, fingerprint: str) -> Path:
@@ -186,8 +186,9 @@ class CheckpointStore:
         fresh = {"format": FORMAT, "fingerprint": fingerprint, "code": code,
                  "n_cases": int(n_cases), "chunks": {}}
         path = self.folder / MANIFEST
-        again = ("Delete the folder, or rerun with recompute_stale=True (command line: "
-                 "--recompute-stale) to discard its chunks and solve every case again in it.")
+        again = ("Delete the folder, or rerun with Checkpoint(folder, recompute_stale=True) "
+                 "(command line: --recompute-stale) to discard its chunks and solve every case "
+                 "again in it.")
         if not path.exists():
             orphans = self._chunk_files()
             if orphans and not recompute_stale:

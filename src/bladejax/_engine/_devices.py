@@ -96,7 +96,8 @@ def _warn_if_cores_unused(n_devices: int) -> None:
         "could not expose the cores as devices. To use every core, import bladejax before any "
         f"jax computation, or set XLA_FLAGS=--{_COUNT_FLAG}={cores} (or "
         f"jax.config.update('jax_num_cpu_devices', {cores})) before jax starts; or pass "
-        "executor= (Dask worker processes).", RuntimeWarning, stacklevel=3)
+        "Run(executor=DaskExecutor(...)) (Dask worker processes).", RuntimeWarning,
+        stacklevel=3)
 
 
 def resolve_devices(devices=None) -> tuple:
@@ -120,7 +121,7 @@ def resolve_devices(devices=None) -> tuple:
         n = int(devices)
         if not 1 <= n <= len(local):
             raise ValueError(
-                f"devices = {n} is out of range: allowed 1 to {len(local)} (the local "
+                f"LocalDevices.devices = {n} is out of range: allowed 1 to {len(local)} (the local "
                 f"{local[0].platform} devices of this process; CPU cores become devices only "
                 "when bladejax is imported before jax starts, or with XLA_FLAGS="
                 f"--{_COUNT_FLAG}=N).")

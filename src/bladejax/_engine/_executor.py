@@ -78,7 +78,7 @@ def _distributed():
     try:
         import distributed
     except ImportError as err:
-        raise ImportError("executor= needs Dask: pip install \"bladejax[dask]\" "
+        raise ImportError("DaskExecutor needs Dask: pip install \"bladejax[dask]\" "
                           "(dask[distributed]).") from err
     return distributed
 
@@ -96,12 +96,13 @@ def connect(executor) -> tuple[object, bool]:
                                       set_as_default=False), True
         except (OSError, TimeoutError, ValueError) as err:
             raise ValueError(
-                f"executor = {address!r}: no Dask scheduler answered within "
+                f"DaskExecutor.scheduler = {address!r}: no Dask scheduler answered within "
                 f"{CONNECT_TIMEOUT_S:g} s ({type(err).__name__}: {err}). Allowed: the address of "
                 "a running scheduler, e.g. 'tcp://10.0.0.5:8786' (printed by `dask scheduler`), "
                 "or a dask.distributed.Client.") from None
-    raise ValueError(f"executor = {executor!r} is not allowed: a dask.distributed.Client or a "
-                     "scheduler address string such as 'tcp://host:8786'.")
+    raise ValueError(f"DaskExecutor.scheduler = {executor!r} is not allowed: a "
+                     "dask.distributed.Client or a scheduler address string such as "
+                     "'tcp://host:8786'.")
 
 
 def _local_device_count() -> int:
@@ -120,12 +121,14 @@ def devices_per_worker(client, requested: int | None) -> int:
     if requested is not None:
         fewest = min(counts.values())
         if not 1 <= requested <= fewest:
-            raise ValueError(f"devices = {requested} is out of range for this cluster: allowed "
+            raise ValueError(f"DaskExecutor.devices_per_worker = {requested} is out of range for "
+                             "this cluster: allowed "
                              f"1 to {fewest} (the fewest local devices of a worker).")
         return int(requested)
     if len(set(counts.values())) > 1:
         raise ValueError(f"the workers have different numbers of local devices ({counts}); "
-                         "pass devices=N (per worker) so every chunk is solved the same way.")
+                         "pass DaskExecutor(..., devices_per_worker=N) so every chunk is solved "
+                         "the same way.")
     return next(iter(counts.values()))
 
 
