@@ -3,7 +3,7 @@
 - `run_library`: `bladejax.run_cases` (the engine of `bladejax.sweep`) on the standard crack for
   a list of mistuning seeds, with a `bladejax.SolveOptions` (`standard_options`: the standard
   case's sizes, the library's default solver `bladejax.IMEX()` unless told otherwise) and the
-  library's own choice of devices (every core, `devices=None`) or `devices=n`.
+  library's own choice of devices (every core, `LocalDevices()`) or `LocalDevices(n)`.
 - `diffrax_solve`/`batched`: a baseline outside the library — plain diffrax Tsit5 with PI step
   control on the public `bladejax.equations_of_motion`, jit(vmap) over cases on one device.
 
@@ -42,8 +42,8 @@ def run_library(disk, seeds, options, *, chunk_size=None, devices=None):
     return bj.run_cases(disk, depths=np.full(b, STANDARD_CRACK["depth"]),
                         locations=np.full(b, STANDARD_CRACK["location"]), seeds=seeds,
                         blades=np.full(b, STANDARD_CRACK["blade"]), options=options,
-                        chunk_size=b if chunk_size is None else chunk_size, progress=False,
-                        devices=devices)
+                        run=bj.Run(chunk_size=b if chunk_size is None else chunk_size,
+                                   progress=False, executor=bj.LocalDevices(devices)))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -91,7 +91,8 @@ def solve_many(cases: list[dict], options, devices=1) -> list[dict]:
     blades, depths, locations = zip(*(c["crack"] for c in cases))
     f = run_cases(disk, depths=list(depths), locations=list(locations),
                   seeds=[c["seed"] for c in cases], blades=list(blades), options=options,
-                  progress=False, devices=devices, chunk_size=len(cases))
+                  run=bj.Run(chunk_size=len(cases), progress=False,
+                             executor=bj.LocalDevices(devices)))
     return [{k: np.asarray(getattr(f, k))[i] for k in f.__dataclass_fields__}
             for i in range(len(cases))]
 

@@ -11,8 +11,8 @@ Methods (rows); the library only through its public API (`import bladejax`):
   bladejax   the library as a user calls it: bladejax.run_cases (the engine of bladejax.sweep)
              on the B cases in one chunk, default SolveOptions (IMEX), on the devices the
              library picks (every core: `import bladejax` exposes each as a jax device);
-             --jax-devices n passes devices=n instead; its steps are accepted steps
-  bladejax-1dev  the same with devices=1 (one core)
+             --jax-devices n passes LocalDevices(n) instead; its steps are accepted steps
+  bladejax-1dev  the same with LocalDevices(1) (one core)
   tsit5      a baseline outside the library: plain diffrax, jit(vmap(diffrax Tsit5 + PID)) over
              cases on bladejax.equations_of_motion, one device (_solvers.diffrax_solve)
   numba      numba njit(parallel) Dormand–Prince 5(4) loop, one case per prange iteration
@@ -67,7 +67,7 @@ def _parse():
     p.add_argument("--scipy-cases", type=int, default=2)
     p.add_argument("--numba-1t-max-batch", type=int, default=32)
     p.add_argument("--jax-devices", type=int, default=None,
-                   help="devices= of the bladejax row (default: the library's, every core)")
+                   help="LocalDevices(n) of the bladejax row (default: the library's, every core)")
     p.add_argument("--json", default=None, help="write the rows to this file")
     p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                    help="time runs by wall clock (default) or by this process's CPU time "

@@ -36,12 +36,13 @@ def cases(batch):
 
 def timed(disk, options, batch):
     t = time.perf_counter()
-    bj.run_cases(disk, **cases(batch), options=options, chunk_size=batch, progress=False)
+    bj.run_cases(disk, **cases(batch), options=options,
+                 run=bj.Run(chunk_size=batch, progress=False))
     first = time.perf_counter() - t
     load = os.getloadavg()[0]
     t = time.perf_counter()
-    feats = bj.run_cases(disk, **cases(batch), options=options, chunk_size=batch,
-                         progress=False)
+    feats = bj.run_cases(disk, **cases(batch), options=options,
+                         run=bj.Run(chunk_size=batch, progress=False))
     run = time.perf_counter() - t
     return dict(s_per_case=run / batch, compile_s=first - run, load=load,
                 steps=float(np.mean(feats.num_steps)),

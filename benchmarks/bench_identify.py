@@ -45,11 +45,11 @@ def main():
         cases = dict(depths=np.full(args.cases, result.depths[-1]),
                      locations=np.full(args.cases, result.locations[0]),
                      seeds=np.arange(args.cases), blades=np.zeros(args.cases, int))
-        bj.run_cases(disk, **cases, options=result.options, chunk_size=args.cases,
-                     progress=False)  # compile
+        bj.run_cases(disk, **cases, options=result.options,
+                     run=bj.Run(chunk_size=args.cases, progress=False))  # compile
         t = time.perf_counter()
-        bj.run_cases(disk, **cases, options=result.options, chunk_size=args.cases,
-                     progress=False)
+        bj.run_cases(disk, **cases, options=result.options,
+                     run=bj.Run(chunk_size=args.cases, progress=False))
         per_case = (time.perf_counter() - t) / args.cases
         rows.append(("precompute: sweep (estimated from per-case time)", n_cases * per_case,
                      f"{n_cases} cases x {per_case:.3g} s, {load()}"))
@@ -58,7 +58,8 @@ def main():
         rows.append(("precompute: fit_surrogate", time.perf_counter() - t, load()))
     else:
         t = time.perf_counter()
-        s = bj.crack_surrogate(disk, n_nodes=4, n_seeds=14, chunk_size=4, progress=False,
+        s = bj.crack_surrogate(disk, n_nodes=4, n_seeds=14,
+                               run=bj.Run(chunk_size=4, progress=False),
                                **SMALL)
         rows.append(("precompute: crack_surrogate (56 small cases, with compile)",
                      time.perf_counter() - t, load()))

@@ -2,9 +2,9 @@
 
 Rows (same run, same cases; every row compiles first, then the rows are timed in turn for
 --repeats rounds and each keeps its minimum):
-  in-process, 1 device        run_cases(devices=1)
+  in-process, 1 device        run_cases(run=Run(executor=LocalDevices(1)))
   in-process, all devices     run_cases() (bladejax's default: one CPU device per core)
-  LocalCluster W x D          run_cases(executor=Client(LocalCluster(W workers, D devices each)))
+  LocalCluster W x D          run_cases(run=Run(executor=DaskExecutor(local_cluster(W, D))))
 and the executor's per-chunk overhead, two ways:
   round trip                  a no-op task given one chunk's arguments (Disk, cases, options)
                               and returning a chunk's Features: submit → result, per task
@@ -77,14 +77,14 @@ def main():
 
     def call(**kw):
         start = time.perf_counter()
-        out = bj.run_cases(disk, options=options, chunk_size=args.chunk, progress=False,
-                           **cases, **kw)
+        out = bj.run_cases(disk, options=options, **cases,
+                           run=bj.Run(chunk_size=args.chunk, progress=False, **kw))
         return time.perf_counter() - start, out
 
     # Every row first compiles (and each cluster starts), then the rows are timed in turn,
     # round after round, and each keeps its minimum: on a shared machine the load drifts
     # faster than a row runs, and interleaving gives every row the same chances.
-    rows = {"in-process, 1 device": dict(devices=1),
+    rows = {"in-process, 1 device": dict(executor=bj.LocalDevices(1)),
             f"in-process, {len(jax.local_devices())} devices": {}}
     devices_of = {"in-process, 1 device": 1,
                   f"in-process, {len(jax.local_devices())} devices": len(jax.local_devices())}
@@ -99,7 +99,7 @@ def main():
         print(f"  LocalCluster {w} x {d}: started in {time.perf_counter() - start:.1f} s",
               flush=True)
         clients.append(client)
-        rows[f"LocalCluster {w} x {d} device(s)"] = dict(executor=client)
+        rows[f"LocalCluster {w} x {d} device(s)"] = dict(executor=bj.DaskExecutor(client))
         devices_of[f"LocalCluster {w} x {d} device(s)"] = d
     first, best, results = {}, {}, {}
     try:

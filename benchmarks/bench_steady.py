@@ -46,7 +46,7 @@ def main():
         for label, options in (("PeriodicIMEX cold", bj.SolveOptions(solver=bj.PeriodicIMEX())),
                                ("IMEX 50+16 cold", bj.SolveOptions(solver=bj.IMEX()))):
             f, seconds = timed(lambda: run_cases(DISK, **cases, options=options,
-                                                 chunk_size=batch, progress=False))
+                                                 run=bj.Run(chunk_size=batch, progress=False)))
             rows[label] = (f, seconds)
             steps = np.asarray(f.num_steps)
             print(f"  {label:20s} status 0: {np.sum(np.asarray(f.status) == 0)}/{batch}  steps "
@@ -55,7 +55,7 @@ def main():
         for label, options in (("PeriodicIMEX warm", bj.SolveOptions(solver=bj.PeriodicIMEX())),):
             s, seconds = timed(lambda: bj.sweep(DISK, depths=[1.3e-3], locations=[0.065],
                                                 seeds=seeds, warm_start=50, options=options,
-                                                chunk_size=batch, progress=False))
+                                                run=bj.Run(chunk_size=batch, progress=False)))
             steps = np.asarray(s.cracked.num_steps).ravel()
             print(f"  {label:20s} status 0: {np.sum(np.asarray(s.cracked.status) == 0)}/{batch}"
                   f"  steps median {np.median(steps):8.0f} max {steps.max():8d} (cracked cases; "

@@ -1,7 +1,7 @@
 """GPU benchmark of the standard case of issue 5 (one prepared script; also runs on a CPU).
 
 Times bladejax on large batches (default 1k, 10k, 100k cases) through its public API:
-`bladejax.run_cases` with `chunk_size=--chunk` (one jitted, vmapped solve per chunk, the last
+`bladejax.run_cases` with `run=Run(chunk_size=--chunk)` (one jitted, vmapped solve per chunk, the last
 padded, split over the local devices), default SolveOptions (`imex`: bladejax.IMEX) or the
 library's explicit route `SolveOptions(solver=diffrax.Tsit5())` at its default tolerances
 (`tsit5`). Prints cases per second and the table of bench_cpu.py. The numba DP5 loop (all CPU

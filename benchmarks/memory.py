@@ -12,7 +12,7 @@ not measured here.)
     python benchmarks/memory.py --cases 400 --quick       # smoke run (2 + 2 periods)
 
 Devices: the library's default (every core, exposed by `import bladejax`), or --jax-devices n
-(passed as `devices=n` to `bladejax.sweep`).
+(passed as `run=Run(executor=LocalDevices(n))` to `bladejax.sweep`).
 """
 
 import argparse
@@ -90,8 +90,11 @@ def main():
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         result = bladejax.sweep(disk, depths=depths, locations=locations, seeds=seeds,
-                                chunk_size=args.chunk_size, checkpoint_dir=os.path.join(tmp, "c"),
-                                progress=True, devices=args.jax_devices, **sizes)
+                                run=bladejax.Run(
+                                    chunk_size=args.chunk_size, progress=True,
+                                    executor=bladejax.LocalDevices(args.jax_devices),
+                                    checkpoint=bladejax.Checkpoint(os.path.join(tmp, "c"))),
+                                **sizes)
         seconds = time.perf_counter() - start
         result.save(os.path.join(tmp, "sweep.nc"))
         file_mb = os.path.getsize(os.path.join(tmp, "sweep.nc")) / 1e6

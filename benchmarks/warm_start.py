@@ -41,9 +41,9 @@ def main():
 
     grid = dict(depths=np.array(args.depths_mm) * 1e-3,
                 locations=np.array(args.locations_mm) * 1e-3,
-                seeds=[int(s) for s in args.seeds.split(",")], progress=False,
+                seeds=[int(s) for s in args.seeds.split(",")],
                 window_periods=args.window, samples_per_period=args.samples,
-                chunk_size=args.chunk)
+                run=bj.Run(chunk_size=args.chunk, progress=False))
     disk = bj.Disk()
     print(f"warm start study {time.strftime('%Y-%m-%d %H:%M:%S')}; {len(jax.local_devices())} "
           f"devices; grid {args.depths_mm} mm x {args.locations_mm} mm x seeds {grid['seeds']};"

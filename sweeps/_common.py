@@ -63,17 +63,18 @@ def cached_sweep(disk, *, depths, locations, seeds=(0,), cache: Path | None, tag
     """`bladejax.sweep` with a checkpoint folder keyed by the study's fingerprint.
 
     The same study asked for by two scripts lands in the same folder, so the second one only
-    loads the finished chunks; another study gets a folder of its own (`run_cases` replaces
+    loads the finished chunks; another study gets a folder of its own (`Checkpoint` replaces
     `{fingerprint}` in the path). Returns (SweepResult, wall seconds).
     """
     depths = np.atleast_1d(np.asarray(depths, float))
     locations = np.atleast_1d(np.asarray(locations, float))
     seeds = np.atleast_1d(np.asarray(seeds, np.int64))
-    checkpoint = None if cache is None else Path(cache) / f"{tag}-{{fingerprint}}"
+    checkpoint = None if cache is None else bladejax.Checkpoint(
+        Path(cache) / f"{tag}-{{fingerprint}}")
+    run = bladejax.Run(chunk_size=chunk_size, progress=progress, checkpoint=checkpoint)
     t0 = time.perf_counter()
     result = bladejax.sweep(disk, depths=depths, locations=locations, seeds=seeds, crack_blade=0,
-                            chunk_size=chunk_size, progress=progress, checkpoint_dir=checkpoint,
-                            **kwargs)
+                            run=run, **kwargs)
     return result, time.perf_counter() - t0
 
 

@@ -133,7 +133,8 @@ def main():
         feats = bj.run_cases(disk, depths=[0.0 if d is None else d for d, _, _ in CASES],
                              locations=[0.0 if l is None else l for _, l, _ in CASES],
                              seeds=[s for _, _, s in CASES], blades=[0] * len(CASES),
-                             options=options, chunk_size=len(CASES), progress=False)
+                             options=options,
+                             run=bj.Run(chunk_size=len(CASES), progress=False))
         seconds = time.time() - t
         for i, (depth, location, seed) in enumerate(CASES):
             ref_h, ref_amp, steady, ref_status = reference(args.cache, shroud, breathing, depth,

@@ -43,7 +43,7 @@ def main():
     if not (out / "surrogate_sweep.nc").exists():
         t = time.perf_counter()
         s = crack_surrogate(disk, n_nodes=args.nodes, n_seeds=args.seeds, options=options,
-                            chunk_size=args.chunk_size)
+                            run=bj.Run(chunk_size=args.chunk_size))
         s.sweep.save(out / "surrogate_sweep.nc")
         print(f"surrogate sweep: {s.n_seeds} seeds x {args.nodes} nodes in "
               f"{time.perf_counter() - t:.1f} s", flush=True)
@@ -59,8 +59,9 @@ def main():
                       locations=np.concatenate([np.zeros(n), locations]),
                       seeds=np.concatenate([seeds, seeds]),
                       blades=np.concatenate([np.zeros(n, np.int64), blades]), options=options,
-                      chunk_size=args.chunk_size, measurement=panel, measurement_seed=27,
-                      checkpoint_dir=out / "chunks_disks")
+                      measurement=panel, measurement_seed=27,
+                      run=bj.Run(chunk_size=args.chunk_size,
+                                 checkpoint=bj.Checkpoint(out / "chunks_disks")))
     print(f"Monte Carlo disks: {2 * n} cases in {time.perf_counter() - t:.1f} s", flush=True)
     np.savez(out / "disks.npz", blades=blades, depths=depths, locations=locations, seeds=seeds,
              amplitude=np.asarray(feats.amplitude), harmonics=np.asarray(feats.harmonics),

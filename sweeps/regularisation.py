@@ -51,7 +51,8 @@ SCANS = {
 
 def solve(disk, sizes, rtol):
     t = time.perf_counter()
-    grid = bj.sweep(disk, depths=DEPTHS, locations=[LOCATION], seeds=[0], progress=False,
+    grid = bj.sweep(disk, depths=DEPTHS, locations=[LOCATION], seeds=[0],
+                    run=bj.Run(progress=False),
                     solver=bj.IMEX(transient_rtol=10 * rtol), rtol=rtol, atol=rtol * 1e-3,
                     **sizes)
     seconds = time.perf_counter() - t

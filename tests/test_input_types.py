@@ -706,7 +706,7 @@ def test_toml_tables_of_the_wrong_kind_are_refused(table, value, name, tmp_path,
 
 
 GROUPS = ("Disk", "laws", "Crack", "SolveOptions", "IMEX", "HarmonicBalance", "sensors",
-          "simulate", "sweep", "montecarlo", "run_cases", "harmonic balance", "TOML")
+          "simulate", "sweep", "montecarlo", "run_cases", "Run", "harmonic balance", "TOML")
 
 
 def test_the_count_of_invalid_inputs(invalid_inputs):
