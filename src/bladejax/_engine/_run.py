@@ -25,7 +25,6 @@ from pathlib import Path
 
 import equinox as eqx
 
-from ._checkpoint import chunk_name, write_chunk
 from ._devices import resolve_devices
 from .._validate import boolean, folder, instance, integer
 
