@@ -22,6 +22,11 @@ anew (all of them without a name).
 - `dopri8_soft_crack_four_periods`: the SOFT disk with the key crack, seed 0, from rest, diffrax
   Dopri8 at rtol 1e-10 / atol 1e-13, x_t and x_b at t = (2 + j/32)·T, j < 64
   (test_integrators.py's `test_steady_window_switches_tolerance_at_the_window`).
+- `imex_default_steady_starts`: states on the steady orbits of the default disk (seed 0) at
+  the default laws, healthy (ΔC = 0) and with the default `Crack()`: the end states of a tight
+  IMEX solve from rest (rtol 1e-5, transient 1e-4; 60 + 2 periods), test_regularisation.py's
+  start for the Jenkins exponent's convergence. Not a reference but a start: the test checks
+  the features it reads, not this state.
 - `tsit5_default_key_crack_small`: the default disk with the key crack (1.3 mm at 65 mm,
   blade 0, seed 0) from rest, diffrax Tsit5 at rtol 1e-8 / atol 1e-11 (`helpers.integrate`),
   the states at the window times of `simulate(..., transient_periods=6, window_periods=2,
@@ -117,8 +122,21 @@ def tsit5_soft_steady_starts() -> dict:
     return out
 
 
+def imex_default_steady_starts() -> dict:
+    import bladejax as bj
+
+    f = bj.run_cases(bj.Disk(), depths=[0.0, bj.Crack().depth],
+                     locations=[0.0, bj.Crack().location], seeds=[0, 0], blades=[0, 0],
+                     options=bj.SolveOptions(solver=bj.IMEX(transient_rtol=1e-4), rtol=1e-5,
+                                             atol=1e-8, transient_periods=60, window_periods=2,
+                                             samples_per_period=128),
+                     run=bj.Run(progress=False, executor=bj.LocalDevices(1)))
+    assert np.all(np.asarray(f.status) == 0)
+    return {"healthy": np.asarray(f.end_state)[0], "cracked": np.asarray(f.end_state)[1]}
+
+
 REFERENCES = {f.__name__: f for f in (dopri8_linear_standard_seed3, dopri8_soft_reduced_crack,
-                                      dopri8_soft_crack_four_periods,
+                                      dopri8_soft_crack_four_periods, imex_default_steady_starts,
                                       tsit5_default_key_crack_small, tsit5_soft_steady_starts)}
 
 

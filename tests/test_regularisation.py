@@ -8,8 +8,8 @@ errors these tests measure. The slip-velocity and gap tests use the reduced wind
 samples/period): its features differ from the standard size's, their sensitivity to the
 regularisation does not (the healthy 2x floor rose 7.2 % from 1e-3 to 3e-4 m/s at this size,
 7.8 % at the standard size). A law's slip velocity and smoothing are inputs of the compiled
-solve, so the reduced-size runs share one program; the Jenkins exponent selects code (static),
-so 1600 compiles its own.
+solve, and the start a per-case input, so the reduced-size runs share one program; the Jenkins
+exponent selects code (static), so 1600 compiles its own.
 """
 
 import functools
@@ -19,6 +19,8 @@ import numpy as np
 import bladejax as bj
 from bladejax import detection_indicator
 
+from _references import Stored
+
 REDUCED = dict(transient_periods=10, window_periods=4, samples_per_period=128)
 TIGHT = dict(solver=bj.IMEX(transient_rtol=1e-4), rtol=1e-5, atol=1e-8)
 HEALTHY = bj.Crack(blade=0, depth=0.0, location=0.0)  # ΔC = 0: the intact blade exactly
@@ -26,17 +28,27 @@ CRACKED = bj.Crack()  # 1.3 mm at 65 mm from the tip
 
 
 @functools.lru_cache(maxsize=None)
-def _features(sizes, **laws):
+def _features(sizes, on_orbit=False, **laws):
     """The healthy and the cracked disk of seed 0, one batch of two (the batch engine's chunk
-    of two cases is what `simulate` solves for each alone: its numbers, in half the work)."""
+    of two cases is what `simulate` solves for each alone: its numbers, in half the work),
+    from rest or (`on_orbit`) from the default laws' steady orbits (stored:
+    tests/_references.py). The start is a per-case input either way, so every run at one size
+    and one Jenkins exponent shares one compiled program."""
     disk = bj.Disk(**laws)
     cases = (("healthy", HEALTHY), ("cracked", CRACKED))
+    if on_orbit:
+        starts = Stored("imex_default_steady_starts")
+        y0 = np.stack([starts.healthy, starts.cracked])
+    else:
+        y0 = np.zeros((2, 5, disk.n_blades))
     f = bj.run_cases(disk, depths=[c.depth for _, c in cases],
                      locations=[c.location for _, c in cases], seeds=[0, 0],
-                     blades=[c.blade for _, c in cases],
+                     blades=[c.blade for _, c in cases], y0=y0,
                      options=bj.SolveOptions(**TIGHT, **dict(sizes)),
                      run=bj.Run(progress=False, executor=bj.LocalDevices(1)))
     assert np.all(np.asarray(f.status) == 0)
+    if on_orbit:  # the stored start is on today's orbit: the window is steady from its start
+        assert np.max(np.asarray(f.steadiness)) < 2e-4, np.asarray(f.steadiness)
     return {name: (np.asarray(f.harmonics)[i], np.asarray(f.amplitude)[i])
             for i, (name, _) in enumerate(cases)}
 
@@ -92,14 +104,17 @@ def test_default_slip_velocity_is_within_one_percent_of_its_limit():
 
 def test_default_jenkins_exponent_is_converged():
     """From the default exponent 400 to 1600 every feature (each blade's 1x–5x, amplitude, floor,
-    indicator) moves less than the 1 % of issue 16 (measured 0.53 % here, 0.52 % at the
-    standard size; from the old default 50 to 400 up to 10 %). 30 + 8 periods: the 10 + 4
-    window is not steady enough for this law (there 400 vs 1600 moves 1.6 %, and 50 vs 200 the
-    floor 3.6 % against 0.11 % at the standard size); 30 + 8 is the POD study's size."""
+    indicator) moves less than the 1 % of issue 16 (measured here 0.71 %; 0.53 % on 30 + 8
+    periods from rest, 0.52 % at the standard size; from the old default 50 to 400 up to
+    10 %). From rest the 10 + 4 window is not steady enough for this law (there 400 vs 1600
+    moves 1.6 %), so both start on the default laws' steady orbits (stored) and run 10 + 4
+    periods from there; both windows are steady (1x halves within 2e-4). What is left of
+    1600's transient adds to the change (0.71 against 0.52 %): the check errs on the safe
+    side."""
     assert bj.JenkinsElement().exponent == 400.0
-    sizes = tuple(dict(transient_periods=30, window_periods=8, samples_per_period=128).items())
-    default = _features(sizes)
-    sharp = _features(sizes, shroud_law=bj.JenkinsElement(exponent=1600.0))
+    sizes = tuple(REDUCED.items())
+    default = _features(sizes, on_orbit=True)
+    sharp = _features(sizes, on_orbit=True, shroud_law=bj.JenkinsElement(exponent=1600.0))
     error = _worst_relative(default, sharp)
     print(f"\nJenkins exponent 400 vs 1600: worst feature change {error:.2e}")
     assert error < 1e-2, error
