@@ -5,8 +5,8 @@ tenon's friction is a damper of rate μN/(v_s·m_t) ≈ 2e7 1/s, so the explicit
 loop of `_numpy_model.py` is stability-limited to millions of steps per case. A numba user
 facing a stiff problem would write an IMEX method; this is the library's own
 (`bladejax._solvers._integrators.integrate_stats` as `bladejax.IMEX().steady_window` calls it, read
-from there, not imported): the additive Kennedy–Carpenter ARK4(3)6L[2]SA tableau (read from
-diffrax's `KenCarp4`, as the library does), the tenon friction −F_t(v_t)/m_t implicit (a
+from there, not imported, but for its tableau): the additive Kennedy–Carpenter ARK4(3)6L[2]SA
+tableau (`_integrators.KENCARP4`, diffrax's `KenCarp4`), the tenon friction −F_t(v_t)/m_t implicit (a
 scalar Newton per tenon and stage, safeguarded by the bracket |F_t| ≤ μN, a fixed number of
 iterations, the step rejected if the last correction exceeds the tolerance), everything else
 explicit (the shroud slider too: the library's default `implicit_slider=False`), PI control
@@ -24,30 +24,24 @@ interpolated (its derivative is the state's v_b row, so the Hermite needs no f).
 
 import math
 
-import diffrax
 import numba
 import numpy as np
 
 import _numpy_model as nm
+from bladejax._solvers._integrators import KENCARP4
 from _numpy_model import (C_CB, C_CT, C_EX, C_F0, C_GAP, C_ILS, C_IMB, C_IMT, C_ISM, C_IVS,
                           C_KGS, C_KS, C_KT, C_LT, C_OM, FASTMATH, NS, SOFTPLUS_CUT, _constants,
                           _ipow, _tanh)
 
 
 def _kencarp4():
-    """(a_explicit, a_implicit, b, b_error, c, γ) of diffrax's KenCarp4 as float64 arrays, read
-    as the library reads them (`_integrators._from_diffrax`): the explicit and ESDIRK tableaux
-    share b, b̂ and c; the first stage is explicit."""
-    explicit, implicit = diffrax.KenCarp4.tableau.tableaus
-    s = len(explicit.b_sol)
-    ae, ai = np.zeros((s, s)), np.zeros((s, s))
-    for i in range(1, s):
-        ae[i, :i] = explicit.a_lower[i - 1]
-        ai[i, :i] = implicit.a_lower[i - 1]
-        ai[i, i] = implicit.a_diagonal[i]
-    c = np.concatenate([[0.0], np.asarray(explicit.c, float)])
-    return (ae, ai, np.asarray(explicit.b_sol, float), np.asarray(explicit.b_error, float), c,
-            float(implicit.a_diagonal[1]))
+    """(a_explicit, a_implicit, b, b_error, c, γ) of diffrax's KenCarp4 as float64 arrays: the
+    tableau the library integrates with (`_integrators.KENCARP4`, read from diffrax), so both
+    loops take the same steps; the first stage is explicit."""
+    t = KENCARP4
+    return (np.asarray(t.a_explicit, float), np.asarray(t.a_implicit, float),
+            np.asarray(t.b, float), np.asarray(t.b_error, float), np.asarray(t.c, float),
+            float(t.gamma))
 
 
 # Module globals: numba freezes them into the kernel as constants.
