@@ -21,7 +21,7 @@ exclude_docs: |
   /tutorials/*.ipynb
 
 hooks:
-  - docs/_hooks.py       # adds REPRODUCTION.md, STUDIES.md and benchmarks/RESULTS.md as pages
+  - docs/_hooks.py       # adds REPRODUCTION.md, STUDIES.md, benchmarks/RESULTS.md and LOG.md as pages
 
 markdown_extensions:
   - admonition
@@ -99,4 +99,5 @@ nav:
       - Sensors and POD: api/sensors.md
       - Scale and caches: api/scale.md
   - Architecture: architecture.md
+  - Benchmark results: benchmarks.md
   - Benchmark log (history): benchmarks-log.md

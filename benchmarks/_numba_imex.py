@@ -14,7 +14,7 @@ explicit (the shroud slider too: the library's default `implicit_slider=False`),
 step, the RMS norm of err/(atol + rtol·max(|y_n|, |y_n+1|)), FSAL, cubic Hermite output with
 at most 2 save points per step, and the transient/window tolerance switch at save_ts[0].
 
-Written as the explicit kernel (RESULTS.md 2026-12-17): nopython, `_numpy_model.FASTMATH`
+Written as the explicit kernel (LOG.md 2026-12-17): nopython, `_numpy_model.FASTMATH`
 (no nnan/ninf, so a non-finite step is still caught), the one-exp tanh, every gap and shroud
 force once, no allocation in the step loop, one case per `prange` iteration. Differences from
 the jax loop that change no result: f_E and f_I at the new state are evaluated only for an

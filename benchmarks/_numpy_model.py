@@ -143,7 +143,7 @@ def solve_scipy(row, save_ts, method="RK45", rtol=1e-6, atol=1e-9):
 # ----------------------------------------------------------------------------------------------
 # numba: Dormand–Prince 5(4) with PI step-size control and 4th-order dense output
 #
-# Written for speed as a user would (profile in benchmarks/archive/profile_numba.py, RESULTS.md): the
+# Written for speed as a user would (profile in benchmarks/archive/profile_numba.py, LOG.md): the
 # right-hand side computes each gap force F_L,i (= F_R,i−1) and each shroud force P_i once, not
 # from both sides; tanh is one exp (`_tanh`; libm's tanh spends an expm1, and tanh was 3/4 of the
 # right-hand side's time); the Jenkins power |P/μN|^n is a product chain when n is an integer

@@ -22,7 +22,7 @@ import bladejax as bj
 from _numpy_model import N_TRANSIENT, N_WINDOW, SAMPLES_PER_PERIOD
 
 # Tolerances (rtol; atol = 1e-3·rtol, i.e. rtol relative to a 1 mm displacement) found by
-# archive/scan_tolerances.py to be the loosest meeting the accuracy check of issue 5 (RESULTS.md).
+# archive/scan_tolerances.py to be the loosest meeting the accuracy check of issue 5 (LOG.md).
 TSIT5_RTOL = 1e-4
 ATOL_PER_RTOL = 1e-3
 STANDARD_CRACK = dict(depth=1.3e-3, location=0.065, blade=0)

@@ -1,7 +1,7 @@
 """Warm start: how many transient periods a cracked case needs when it starts from its seed's
 uncracked steady state instead of from rest.
 
-Criterion (the accuracy check of benchmarks/RESULTS.md): every blade's 1x–5x of the cracked
+Criterion (the accuracy check of benchmarks/LOG.md): every blade's 1x–5x of the cracked
 cases within max(0.1 % of itself, 1e-5 of that blade's 1x) of the cold start with 50 transient
 periods, on a grid depths × locations × seeds (standard case: 16-period window, 256 samples per
 period, default IMEX solver).

@@ -1,7 +1,7 @@
 """mkdocs hooks of the bladejax site (mkdocs.yml `hooks:`).
 
 The reproduction, the studies and the benchmark log live outside docs/ (REPRODUCTION.md,
-STUDIES.md, benchmarks/RESULTS.md at their places in the repository, where the scripts that
+STUDIES.md, benchmarks/RESULTS.md and benchmarks/LOG.md at their places in the repository, where the scripts that
 write them expect them), so they are added as pages here rather than copied. Their links are
 written relative to their place in the repository; each is rewritten relative to its page on
 the site, and a link to a repository file that is not on the site (a script, a test) becomes
@@ -21,7 +21,8 @@ ROOT = Path(__file__).resolve().parent.parent
 EXTERNAL_PAGES = {
     "REPRODUCTION.md": "reproduction.md",
     "STUDIES.md": "studies.md",
-    "benchmarks/RESULTS.md": "benchmarks-log.md",
+    "benchmarks/RESULTS.md": "benchmarks.md",
+    "benchmarks/LOG.md": "benchmarks-log.md",
 }
 _SITE_OF_REPO = {**EXTERNAL_PAGES, "MODEL.md": "model.md", "README.md": "index.md"}
 _REPO_OF_PAGE = {page: repo for repo, page in EXTERNAL_PAGES.items()}

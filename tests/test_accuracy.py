@@ -18,7 +18,7 @@ def test_imex_takes_fewer_steps_than_an_explicit_solver():
     imex = bj.simulate(bj.Disk(**SOFT), bj.Crack(), **REDUCED)
     tsit5 = bj.simulate(bj.Disk(**SOFT), bj.Crack(), solver=dfx.Tsit5(), **REDUCED)
     # Explicit steps are stability-limited (Tsit5: 81k–90k for the standard case at any rtol
-    # from 1e-3 to 1e-5, benchmarks/RESULTS.md); IMEX's are accuracy-limited.
+    # from 1e-3 to 1e-5, benchmarks/LOG.md); IMEX's are accuracy-limited.
     assert 3 * int(imex.num_steps) < int(tsit5.num_steps)
     # ... for the same answer: each is within the allowance of a tight solve
     # (test_solver_output.py for IMEX at this size), so within twice it of each other.

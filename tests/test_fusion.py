@@ -64,7 +64,7 @@ def test_explicit_rhs_rows_are_written_without_transcendentals():
     assert everywhere.count("log-plus-one") == 1
     # Five ops per evaluation that depend on the state and time: cos/sin (one stacked array;
     # in the IMEX step one per step for all stages), the roll of x_b, the softplus, the gap dot,
-    # the rows (2026-12-19: six, cos/sin as a stack and a dot; benchmarks/RESULTS.md, issue 25).
+    # the rows (2026-12-19: six, cos/sin as a stack and a dot; benchmarks/LOG.md, issue 25).
     # One system, closed over: its own divisions fold away.
     system = _assemble(disk, crack, 0)
     one = jax.jit(jax.vmap(lambda t, y: bladejax.explicit_rhs(t, y, system)))
@@ -95,7 +95,7 @@ def _step_program(batch):
 def test_imex_step_thunks():
     # Measured 2026-12-20 (jax 0.10.2, CPU) on this program at batch 2–3: 125 thunks before
     # issue 25's second pass, 110 after (61 with the stacked Newton and gap forces, which cost
-    # more CPU time and were not kept: benchmarks/RESULTS.md); 112 since the laws' values
+    # more CPU time and were not kept: benchmarks/LOG.md); 112 since the laws' values
     # (slip velocity, gap smoothing) are inputs of the compiled solve instead of constants
     # folded into it (two fusions more, measured on both trees: 110 at de54a8d, 112 after).
     thunks = _entry_thunks(_step_program(3))

@@ -191,7 +191,7 @@ def test_run_cases_on_two_devices_finishes_with_the_one_device_numbers(tmp_path)
     """A chunk of 8 harmonic balance cases split over 2 CPU devices (one per core of a 2-core
     machine: the pool XLA's LAPACK kernels wait on had as many threads as devices) finishes,
     with the numbers of the same chunk on one device, every field. Before the fix it hung idle
-    (benchmarks/RESULTS.md, 2026-12-17 afternoon; 3 of 3 runs of this script here, both pool
+    (benchmarks/LOG.md, 2026-12-17 afternoon; 3 of 3 runs of this script here, both pool
     threads in `ParallelBatchMap` under `lapack_dgetrf_ffi`). A hang is told from a slow
     machine by the CPU time: the compile and the solve use it all along, a deadlock none."""
     environ = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}

@@ -138,7 +138,7 @@ class DiffraxIMEX(eqx.Module):
 # ----------------------------------------------------------------------------------------------
 # The hand-written loop that was the library's IMEX until 2026-12-17 (commit 796a14c), read from
 # git so that it can be measured in the same run as the library's diffrax-driven solver that
-# replaced it (attempts 2 and 3 of RESULTS.md, now `bladejax._solvers._integrators.FrictionKenCarp4`).
+# replaced it (attempts 2 and 3 of LOG.md, now `bladejax._solvers._integrators.FrictionKenCarp4`).
 
 HANDWRITTEN_COMMIT = "796a14c"
 

@@ -2,7 +2,7 @@
 
 For each method and rtol (atol = 1e-3·rtol) it solves the standard case for the seeds that have a
 cached reference (benchmarks/.cache, see _reference.py) and prints pass/fail, the worst
-error/allowed ratio and the steps. The results are in RESULTS.md; bench_cpu.py uses them.
+error/allowed ratio and the steps. The results are in LOG.md; bench_cpu.py uses them.
 
     python benchmarks/scan_tolerances.py [--methods tsit5,imex,numba,rk45,dop853] [--seeds 0,1,2,3]
 """

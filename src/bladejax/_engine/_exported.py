@@ -2,7 +2,7 @@
 
 jax's persistent compilation cache (`_devices.py`) keeps what XLA compiled, but a new process
 must still trace the Python of the IMEX solve to find the program it looks up: 6–14 s on a
-loaded 2-core machine against ≈ 1 s of compile (benchmarks/RESULTS.md, 2026-12-16 evening).
+loaded 2-core machine against ≈ 1 s of compile (benchmarks/LOG.md, 2026-12-16 evening).
 So the traced program is also kept, as `jax.export` serialised StableHLO, in the per-user folder
 `platformdirs.user_cache_dir("bladejax")/exported`, one file per `program_key` (everything that
 can change the program: bladejax's source, jax and jaxlib, x64, the backend and device count,

@@ -151,7 +151,7 @@ def _shared(gap: Array) -> tuple[Array, Array]:
     them (tests/test_fusion.py). Measured 2026-12-20 (issue 25): stacking [F_L, roll(F_L)]
     behind an optimisation barrier instead saves the dot's op but evaluates the softplus once
     per row, twice per blade, and `jnp.roll` as a gather (fused, one op less per roll) stops
-    the rows' fusion vectorising: f_E 781 against 404 ns CPU per case (benchmarks/RESULTS.md).
+    the rows' fusion vectorising: f_E 781 against 404 ns CPU per case (benchmarks/LOG.md).
     """
     n = gap.shape[-1]
     m = np.concatenate([np.eye(n), np.roll(np.eye(n), 1, axis=0)], axis=1)  # col n+i: F_L,i+1

@@ -14,7 +14,7 @@ intra-op thread pool (`jax::ParallelBatchMap`) and block until it is done. In a 
 several CPU devices (`_batch.py`, one device per core) each device's program runs on a thread of
 that same pool, one thread per core: when every pool thread is a device waiting inside such a
 call, nobody is left to run the work they wait for, and the process hangs idle for ever
-(jaxlib 0.10.2; the harmonic balance `run_cases` of 8 cases on 2 devices, benchmarks/RESULTS.md
+(jaxlib 0.10.2; the harmonic balance `run_cases` of 8 cases on 2 devices, benchmarks/LOG.md
 2026-12-17 afternoon: both `tf_XLAEigen` threads in `ParallelBatchMap` under `lapack_dgetrf_ffi`
 in the Newton while loop, 0 CPU seconds in minutes; tests/test_harmonic.py has the regression
 test). XLA's own operations never wait on the pool, so the harmonic balance shares a program

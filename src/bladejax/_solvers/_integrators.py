@@ -20,7 +20,7 @@ drives it: diffrax's `PIDController` (here with a fixed-order RMS norm, so each 
 batch steps as when solved alone), `SaveAt` with the solver's cubic Hermite dense output,
 diffrax's result codes and adjoints. Until 2026-12-17 this module held its own loop (PI control,
 Hermite output, equinox's buffered while loop); the two were measured against each other in one
-run (benchmarks/archive/bench_diffrax_imex.py, RESULTS.md): at batch 256 the diffrax-driven solve took
+run (benchmarks/archive/bench_diffrax_imex.py, LOG.md): at batch 256 the diffrax-driven solve took
 0.97× the loop's time per case, both within the accuracy criterion (0.41 and 0.46 of it), so it
 stayed and the loop was deleted (readable at git commit 796a14c).
 
@@ -28,7 +28,7 @@ Use (`IMEX.steady_window`, the library's default solve): for steady-state featur
 the transient at a looser tolerance (rtol 1e-3) and the window at the features' tolerance (rtol
 3e-4) in one `diffeqsolve` (`_TwoTolerances`: a step lands on the window's start); with the
 default laws ≈ 150k steps for the standard case, where an explicit method is limited by the
-friction's stiffness to millions (benchmarks/RESULTS.md, docs/regularisation.md).
+friction's stiffness to millions (benchmarks/LOG.md, docs/regularisation.md).
 
 `integrate` is pure, jittable and vmappable over `system`, `y0` and the times.
 """
@@ -98,7 +98,7 @@ def _newton_friction(base, guess, hg, system, iterations):
     # Measured 2026-12-20 (issue 25): carrying (v, lo, hi) as ONE stacked array behind an
     # optimisation barrier makes each iteration one fusion (3 per stage instead of 11, 91 ops
     # per step instead of ~125), but that fusion evaluates every row on its own, the tanh 3
-    # times per lane: 450 against 167 ns CPU per case and call (benchmarks/RESULTS.md). On
+    # times per lane: 450 against 167 ns CPU per case and call (benchmarks/LOG.md). On
     # this backend the op count and the arithmetic pull against each other; kept: this form.
     a = hg / system.tenon_mass
     limit = system.tenon_limit
