@@ -32,7 +32,7 @@ EXAMPLES = [
                     implicit_slider=True),
     bj.HarmonicBalance(harmonics=7, samples_per_period=64, tolerance=1e-8, max_iterations=30,
                        slider_substeps=2, slider_periods=3, continuation=(5.0, 2.0),
-                       truncation_check=False, check_fraction=0.3),
+                       truncation_check=False, check_fraction=0.3, claimed=3),
     bj.SolveOptions(solver=diffrax.Dopri8()).solver,  # a DiffraxSolver
     bj.SolveOptions(7, 2, 32, bj.PeriodicIMEX(memory=5), 1e-4, 1e-8, 1000),
     bj.ExactSensor(),

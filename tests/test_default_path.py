@@ -221,6 +221,16 @@ def _trunk_amplitudes(coefficients, n=5):
     return np.hypot(c[..., 1:n + 1], c[..., h + 1:h + 1 + n])
 
 
+def _trunk_orbit_amplitudes(coefficients, m):
+    """(max − min)/2 of every trunk's orbit synthesised at m points a period, (..., N)."""
+    c = np.asarray(coefficients)[..., 1, :, :]
+    h = (c.shape[-1] - 1) // 2
+    theta = 2 * np.pi * np.arange(m) / m
+    x = c[..., :1] + sum(c[..., [k]] * np.cos(k * theta) + c[..., [h + k]] * np.sin(k * theta)
+                         for k in range(1, h + 1))
+    return np.ptp(x, axis=-1) / 2
+
+
 @pytest.mark.slow  # two harmonic balance programs (H = 10 checked, H = 5) and two tight
 # solves: 721 s at load 8 with the programs cached; their first compiles 770 s and 271 s
 def test_harmonic_balance_at_default_laws_1x_and_truncation_status():
@@ -239,8 +249,11 @@ def test_harmonic_balance_at_default_laws_1x_and_truncation_status():
     import jax
     import jax.numpy as jnp
 
-    hb = bj.HarmonicBalance()
+    # The defaults but for the claim: 1x–5x asked for, so the check judges all five (and the
+    # amplitudes); the default claims the 1x and the amplitude alone.
+    hb = bj.HarmonicBalance(claimed=5)
     assert (hb.harmonics, hb.samples_per_period, hb.truncation_check) == (10, 4096, True)
+    assert bj.HarmonicBalance().claimed == 1
     check = bj.HarmonicBalance(harmonics=5, truncation_check=False)  # H_c = ⌊0.5·H⌋
 
     def solve(cases, solver):
@@ -259,6 +272,10 @@ def test_harmonic_balance_at_default_laws_1x_and_truncation_status():
         estimate = np.max(np.abs(a_full - a_low) / np.maximum(1e-3 * a_full,
                                                               1e-5 * a_full[..., :1]),
                           axis=(-2, -1))
+        amp_full, amp_low = (_trunk_orbit_amplitudes(s.coefficients, 4096)
+                             for s in (solution, low))
+        estimate = np.maximum(estimate, np.max(np.abs(amp_full - amp_low) / (1e-3 * amp_full),
+                                               axis=-1))
         np.testing.assert_allclose(np.asarray(solution.truncation), estimate, rtol=1e-9,
                                    atol=1e-9)
         converged = np.asarray(solution.residual) <= hb.tolerance

@@ -301,7 +301,11 @@ def test_linear_limit_matches_frequency_domain_solve():
     exact = _linear_reference(disk, 3)
     np.testing.assert_allclose(result.harmonics[:, 0], np.abs(exact[1]), rtol=1e-8)
     np.testing.assert_allclose(result.tenon_harmonics[:, 0], np.abs(exact[0]), rtol=1e-8)
-    assert np.all(result.harmonics[:, 1:] < 1e-12 * result.harmonics[:, :1])
+    # 2x–5x are not claimed (HarmonicBalance.claimed = 1): NaN in the features, and the
+    # window (every harmonic of the solution) has none of them
+    assert np.all(np.isnan(result.harmonics[:, 1:])) and np.all(np.isnan(result.tenon_harmonics[:, 1:]))
+    window = np.abs(np.fft.rfft(np.asarray(result.blade_displacement), axis=0))
+    assert np.all(window[[4, 6, 8, 10]] < 1e-12 * window[2])
     # the phases too: the window is Re(X e^{iωt}) sample by sample
     t = np.asarray(result.time)
     expected = np.real(exact[1][None, :] * np.exp(1j * disk.excitation_frequency * t[:, None]))
@@ -309,12 +313,54 @@ def test_linear_limit_matches_frequency_domain_solve():
                                atol=1e-8 * np.abs(exact[1]).max())
 
 
+def test_the_truncation_check_judges_what_the_result_claims():
+    """`truncation_estimate` on coefficients made by hand (no solve): a solution whose 3x is
+    1e-4 of its 1x against a check without it. Claimed 1x and amplitude (the default): the
+    amplitude moves 1e-4 < 0.1 %, within the criterion (≤ 1, status 0); claimed 1x–3x: the 3x
+    misses it by 10× (status 6). A 1x off by 0.2 % fails either way."""
+    h, n = 3, 2
+    c = np.zeros((2, n, 2 * h + 1))
+    c[1, :, 1] = 1e-3  # trunk 1x cos amplitude (m)
+    c_check = c[..., [0, 1, 4]].copy()  # H_c = 1: the mean, cos 1x, sin 1x (zero here)
+    c[1, :, 3] = 1e-7  # trunk 3x cos: 1e-4 of the 1x, absent from the check
+    estimate = lambda claimed, a=c, b=c_check: float(_harmonic.truncation_estimate(  # noqa: E731
+        jnp.asarray(a), jnp.asarray(b), claimed, 64))
+    assert estimate(1) <= 1.0
+    assert estimate(3) == pytest.approx(10.0, rel=1e-6)
+    worse = c_check.copy()
+    worse[1, :, 1] *= 1.002
+    assert estimate(1, b=worse) > 1.0
+    # the features of a result: the unclaimed harmonics NaN (and the spectrum above 1.5x)
+    from bladejax._solvers._features import claimed_only
+
+    f = bladejax.Features(*(jnp.ones(s) for s in ((n,), (n, 5), (n,), (n, 5), (n, 13), (), (),
+                                                   ())), jnp.zeros((), int), jnp.zeros((), int),
+                          jnp.ones((5, n)))
+    kept = claimed_only(f, 1, 2)
+    assert np.isnan(kept.harmonics[:, 1:]).all() and not np.isnan(kept.harmonics[:, 0]).any()
+    assert np.isnan(kept.spectrum[:, 3:]).all() and not np.isnan(kept.spectrum[:, :3]).any()
+    assert claimed_only(f, 5, 2) is f
+
+
+def test_a_study_refuses_a_solver_that_does_not_report_the_2x():
+    """The crack criterion of `sweep` and `montecarlo` is the 2x: a harmonic balance that
+    claims the 1x alone (the default) is refused before anything is solved."""
+    for study in (lambda **kw: bladejax.sweep(bladejax.Disk(), depths=[1e-3], locations=[0.05],
+                                              **kw),
+                  lambda **kw: bladejax.montecarlo(bladejax.Disk(), depths=[1e-3],
+                                                   locations=[0.05], n_seeds=2, **kw)):
+        with pytest.raises(ValueError, match="the crack criterion needs the 2x"):
+            study(solver=bladejax.HarmonicBalance())
+    with pytest.raises(ValueError, match=r"HarmonicBalance.claimed = 6 is out of range"):
+        bladejax.HarmonicBalance(claimed=6)
+
+
 def _truncated_case():
     disk = bladejax.Disk(n_blades=4, **SOFT)
     crack = bladejax.Crack(blade=1, depth=1.3e-3, location=0.065)
     system = bladejax.assemble(disk, crack, 0)
     hb = bladejax.HarmonicBalance(harmonics=3, samples_per_period=64, slider_substeps=4,
-                                  continuation=())
+                                  continuation=(), claimed=3)  # 2x and 3x asked for
     return system, hb, jax.jit(_harmonic.solve_periodic, static_argnums=1)(system, hb)
 
 
@@ -338,15 +384,23 @@ def test_truncation_check_flags_a_case_outside_the_criterion():
     a_low = np.zeros((4, 5))
     a_low[:, 0] = np.hypot(c_low[:, 1], c_low[:, 2])
     allowed = np.maximum(1e-3 * a, 1e-5 * a[:, :1])
-    np.testing.assert_allclose(float(checked.truncation), np.max(np.abs(a - a_low) / allowed),
-                               rtol=1e-6)
+    # claimed 1x–3x: those harmonics and the trunks' amplitudes (orbits synthesised at M = 64)
+    theta = 2 * np.pi * np.arange(64) / 64
+    orbit = lambda x, h: x[:, :1] + sum(  # noqa: E731
+        x[:, [k]] * np.cos(k * theta) + x[:, [h + k]] * np.sin(k * theta) for k in range(1, h + 1))
+    amp = np.ptp(orbit(c, 3), axis=1) / 2
+    amp_low = np.ptp(orbit(c_low, 1), axis=1) / 2
+    expected = max(np.max(np.abs(a - a_low)[:, :3] / allowed[:, :3]),
+                   np.max(np.abs(amp - amp_low) / (1e-3 * amp)))
+    np.testing.assert_allclose(float(checked.truncation), expected, rtol=1e-6)
 
 
 @pytest.mark.slow
 def test_sweep_with_harmonic_balance_saves_and_loads(tmp_path):
     """`sweep` accepts the solver, and its results file round-trips the solver's settings."""
     disk = bladejax.Disk(tenon_friction=0.0, gap_left=1.0, gap_right=1.0, shroud_stiffness=0.0)
-    hb = bladejax.HarmonicBalance(harmonics=3, samples_per_period=16, continuation=())
+    hb = bladejax.HarmonicBalance(harmonics=3, samples_per_period=16, continuation=(),
+                                  claimed=2)  # the 2x criterion of a sweep needs the 2x
     result = bladejax.sweep(disk, depths=[0.0], locations=[0.05], seeds=[3], solver=hb,
                             window_periods=2, samples_per_period=16,
                             run=bladejax.Run(progress=False))

@@ -240,6 +240,7 @@ HARMONIC_BALANCE = {
     "tolerance": bad_real(0.0, low_open=True, high=1e-3),
     "check_fraction": bad_real(0.0, low_open=True, high=1.0, high_open=True),
     "truncation_check": BAD_BOOL,
+    "claimed": bad_int(1, 5),
     "continuation": st.one_of(_WORDS, st.none(), st.just([10.0]), st.just((3.0, 10.0)),
                               st.just((1.0,)), st.just((math.nan,)), st.just((True,)),
                               st.just((5.0, 5.0)), st.just(tuple(range(40, 10, -1))))}

@@ -37,7 +37,8 @@ from .._model._dynamics import _assemble
 from ._devices import resolve_devices
 from ._exported import call, static_text
 from ._run import Run, as_run, refuses_removed_keywords
-from .._solvers._features import SOLVE_FIELDS, Features, solve_report, window_features
+from .._solvers._features import (SOLVE_FIELDS, Features, claimed_only, solve_report,
+                                 window_features)
 from ._solve import SolveOptions, check_memory, solve_window, traced_disk, zero_state
 from .._validate import (SEED_HIGH, SEED_WHY, float64_solve, instance, real, real_array,
                         seed as check_seed)
@@ -209,6 +210,8 @@ def _chunk_outputs(disk, depths, locations, seeds, blades, y0, index, seed, peri
 
     def read(period, index, seed, *kept):
         out = reading.chunk_features(kept, index, seed, period=period, options=options)
+        # What the solver does not claim (a harmonic balance's 2x–5x by default) is NaN.
+        out = claimed_only(out, options.solver.claimed_harmonics(), options.window_periods)
         return tuple(getattr(out, k) for k in FIELDS) + reading.passed_on(kept)
 
     if len(devices) == 1:

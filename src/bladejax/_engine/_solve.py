@@ -18,7 +18,7 @@ from jaxtyping import Array, Float
 from .._config import register
 from .._model._disk import Crack, Disk
 from .._model._dynamics import BladedDiskSystem
-from .._solvers._features import Features, solve_report, window_features
+from .._solvers._features import Features, claimed_only, solve_report, window_features
 from .._solvers._integrators import IMEX
 from .._solvers._diffrax_solver import DiffraxSolver
 from .._status import Status
@@ -196,6 +196,18 @@ def solve_options(options: SolveOptions | None, shortcuts: dict) -> SolveOptions
     return options
 
 
+def check_claims_the_2x(entry: str, options: SolveOptions) -> None:
+    """The crack criterion of a study (MODEL.md §7) is the 2x: refuse, before any solve, a
+    solver whose results do not report it (a harmonic balance claims the 1x alone unless
+    asked, `HarmonicBalance.claimed`), rather than give every case a NaN indicator."""
+    if options.solver.claimed_harmonics() < 2:
+        raise ValueError(
+            f"{entry}: the crack criterion needs the 2x, and solver = {options.solver!r} "
+            "reports the 1x alone (HarmonicBalance.claimed = 1). Allowed: a time integration "
+            "(IMEX, PeriodicIMEX, a diffrax solver) or HarmonicBalance(claimed=2…5), whose "
+            "2x–5x carry Status.TRUNCATED where they miss the accuracy criterion.")
+
+
 def solve_window(system: BladedDiskSystem, y0: Float[Array, "5 blades"], period: float,
                  options: SolveOptions) -> Window:
     """Solve one case: its `Window` (the window of [x_t, x_b] (m), status, steps, end state,
@@ -212,8 +224,9 @@ def solve_features(system: BladedDiskSystem, y0: Float[Array, "5 blades"], perio
                    options: SolveOptions) -> Features:
     """Integrate one case and reduce its window to Features (vmappable like `solve_window`)."""
     window = solve_window(system, y0, period, options)
-    return window_features(window.ys[:, 1], window.ys[:, 0], options.window_periods,
-                           solve_report(window))
+    return claimed_only(window_features(window.ys[:, 1], window.ys[:, 0], options.window_periods,
+                                        solve_report(window)),
+                        options.solver.claimed_harmonics(), options.window_periods)
 
 
 class Result(eqx.Module):

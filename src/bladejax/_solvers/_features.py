@@ -103,6 +103,21 @@ def window_features(blade: Float[Array, "time blades"], tenon: Float[Array, "tim
     )
 
 
+def claimed_only(features: Features, claimed: int, window_periods: int) -> Features:
+    """The features with the harmonics a solver does not claim (k > `claimed`, of trunk and
+    tenon) NaN, and the spectrum's bins from (claimed + ½)·window_periods up: what a harmonic
+    balance result reports (`HarmonicBalance.claimed`). The features unchanged for 5."""
+    if claimed >= N_HARMONICS:
+        return features
+    nan = jnp.asarray(jnp.nan, features.harmonics.dtype)
+    first_bin = int((claimed + 0.5) * window_periods)
+    return eqx.tree_at(
+        lambda f: (f.harmonics, f.tenon_harmonics, f.spectrum), features,
+        (features.harmonics.at[..., claimed:].set(nan),
+         features.tenon_harmonics.at[..., claimed:].set(nan),
+         features.spectrum.at[..., first_bin:].set(nan)))
+
+
 def detection_indicator(harmonics: Float[Array, "... blades harmonics"]) -> Float[Array, "..."]:
     """The 2x indicator of a disk: the largest 2x/1x ratio over its blades (dimensionless).
 

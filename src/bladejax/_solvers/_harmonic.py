@@ -80,10 +80,18 @@ class HarmonicBalance(AbstractSteadyStateSolver):
     - `slider_substeps`: RK4 steps of the shroud slider march per AFT interval, ≥ 1.
     - `slider_periods`: periods the slider is marched (the last one is used), in [2, 100].
     - `truncation_check`: solve the case a second time with H_c = ⌊`check_fraction`·H⌋
-      harmonics (same continuation) and give it `Status.TRUNCATED` where the two solutions'
-      trunk 1x…5x differ by more than the accuracy criterion max(0.1 % of itself, 1e-5 of the
-      trunk's 1x) (`solve_periodic`); bool.
+      harmonics (same continuation) and give it `Status.TRUNCATED` where the two solutions
+      differ by more than the accuracy criterion in what the result claims: each trunk's
+      claimed harmonics (max(0.1 % of itself, 1e-5 of the trunk's 1x)) and its amplitude
+      (0.1 %) (`solve_periodic`); bool.
     - `check_fraction`: H_c / H of that check, in (0, 1).
+    - `claimed`: how many of 1x…5x the result reports as features, in [1, 5]. The
+      default 1 reports the 1x and the amplitude, what the method is for (its 2x–5x fall only
+      as H^-1.4 at the default laws: docs/harmonic_balance.md); the unclaimed harmonics are
+      NaN in the features (and the spectrum above the last claimed one), never a number
+      outside the criterion. Asked for (2 … 5), they are reported and judged by the check,
+      and a case whose 2x–5x miss the criterion is `Status.TRUNCATED`. The crack criterion
+      (2x) of `sweep` and `montecarlo` needs at least 2.
     """
 
     # Defaults from the truncation study at the default laws (docs/harmonic_balance.md,
@@ -103,6 +111,7 @@ class HarmonicBalance(AbstractSteadyStateSolver):
                                                 static=True)
     truncation_check: bool = eqx.field(default=True, static=True)
     check_fraction: float = eqx.field(default=0.5, static=True)
+    claimed: int = eqx.field(default=1, static=True)
 
     def __check_init__(self):
         # Upper bounds (issue 22): Newton counts its iterations in int32; the slider periods
@@ -116,6 +125,8 @@ class HarmonicBalance(AbstractSteadyStateSolver):
         integer("HarmonicBalance.slider_periods", self.slider_periods, low=2,
                 high=MAX_SLIDER_PERIODS, why="each period is one more march in the program")
         boolean("HarmonicBalance.truncation_check", self.truncation_check)
+        integer("HarmonicBalance.claimed", self.claimed, low=1, high=CHECKED_HARMONICS,
+                why="the features are 1x…5x")
         real("HarmonicBalance.check_fraction", self.check_fraction, low=0.0, high=1.0,
              low_open=True, high_open=True)
         real("HarmonicBalance.tolerance", self.tolerance, low=0.0, high=MAX_TOLERANCE,
@@ -136,6 +147,9 @@ class HarmonicBalance(AbstractSteadyStateSolver):
             raise ValueError(f"HarmonicBalance.continuation = {steps!r} has {len(steps)} "
                              f"factors: allowed at most {MAX_CONTINUATION} (each is a Newton "
                              "solve of its own in the traced program).")
+
+    def claimed_harmonics(self) -> int:
+        return self.claimed
 
     def check_options(self, options):
         # Before any solve (SolveOptions.__check_init__; the window checks again).
@@ -435,15 +449,22 @@ def _block_solve(jac, rhs):
     return jnp.transpose(step.reshape(n, 2, k), (1, 0, 2))
 
 
-def truncation_estimate(c: Float[Array, "2 blades K"], c_check: Float[Array, "2 blades Kc"]
-                        ) -> Float[Array, ""]:
+def truncation_estimate(c: Float[Array, "2 blades K"], c_check: Float[Array, "2 blades Kc"],
+                        claimed: int, samples: int) -> Float[Array, ""]:
     # c_check: the check's coefficients (any number of harmonics)
-    """Worst |A_k − A_k,check| / max(10⁻³·A_k, 10⁻⁵·A_1) over trunks and k = 1 … 5
-    (dimensionless, the accuracy criterion's units: > 1 fails), A the trunk amplitudes (m)."""
-    a = amplitudes(c[1], CHECKED_HARMONICS)
-    a_check = amplitudes(c_check[1], CHECKED_HARMONICS)
+    """The worst difference between a solution and its check in what the result claims, in the
+    accuracy criterion's units (dimensionless: > 1 fails): |A_k − A_k,check| / max(10⁻³·A_k,
+    10⁻⁵·A_1) over the trunks and k = 1 … `claimed` (A the trunk harmonic amplitudes, m), and
+    |a − a_check| / (10⁻³·a) of every trunk's amplitude a = (max − min)/2 of its orbit
+    synthesised at `samples` points a period."""
+    a = amplitudes(c[1], claimed)
+    a_check = amplitudes(c_check[1], claimed)
     allowance = jnp.maximum(1e-3 * a, 1e-5 * a[:, :1])
-    return jnp.max(jnp.abs(a - a_check) / allowance)
+    orbit, orbit_check = synthesize(c[1], samples), synthesize(c_check[1], samples)
+    amp = 0.5 * (orbit.max(axis=0) - orbit.min(axis=0))
+    amp_check = 0.5 * (orbit_check.max(axis=0) - orbit_check.min(axis=0))
+    return jnp.maximum(jnp.max(jnp.abs(a - a_check) / allowance),
+                       jnp.max(jnp.abs(amp - amp_check) / (1e-3 * amp)))
 
 
 def check_harmonics(hb) -> int:
@@ -481,10 +502,11 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
     **Truncation check** (`hb.truncation_check`): the case is solved a second time, from
     c = 0 through the same continuation, with H_c = ⌊`check_fraction`·H⌋ harmonics
     (`check_harmonics`; a start from the truncated H solution does not converge at the default
-    laws: measured, docs/harmonic_balance.md). The difference of the two solutions' trunk
-    1x…5x over the accuracy criterion's allowance (`truncation_estimate`) estimates the
-    truncation error of the H solution (from above while the error falls with H; validated
-    against the true error in docs/harmonic_balance.md). Above 1, or if the check's solve does
+    laws: measured, docs/harmonic_balance.md). The difference of the two solutions in what the
+    result claims (every trunk's 1x…`claimed`x and amplitude) over the accuracy
+    criterion's allowance (`truncation_estimate`) estimates the truncation error of the H
+    solution (from above while the error falls with H; validated against the true error in
+    docs/harmonic_balance.md). Above 1, or if the check's solve does
     not converge, the case gets `Status.TRUNCATED`: its numbers are not within the
     criterion, and a sweep reports it as a failed case. Its evaluations are counted in
     `iterations`; the returned coefficients are the H solution's.
@@ -519,7 +541,8 @@ def solve_periodic(system: BladedDiskSystem, hb: HarmonicBalance,
         c_low = jnp.zeros((2, n, n_coefficients(low.harmonics)), c.dtype)
         c_low, top_low, it = _continued(fixed, c_low, low, warm)
         total = total + it
-        estimate = jnp.where(top_low <= hb.tolerance, truncation_estimate(c, c_low), jnp.inf)
+        estimate = jnp.where(top_low <= hb.tolerance, truncation_estimate(
+            c, c_low, hb.claimed, hb.samples_per_period), jnp.inf)
         estimate = jnp.where(jnp.isnan(estimate), jnp.inf, estimate)
         status = jnp.where((status == Status.OK) & ~(estimate <= 1.0), Status.TRUNCATED, status)
     c = _implicit(hb)(system, c)

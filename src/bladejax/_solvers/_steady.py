@@ -56,6 +56,11 @@ class AbstractSteadyStateSolver(eqx.Module):
         """Host-side checks of the `options` (SolveOptions) against this solver's settings,
         before any solve (SolveOptions.__check_init__): none unless a solver needs them."""
 
+    def claimed_harmonics(self) -> int:
+        """How many of the features' harmonics 1x…5x this solver's results report (the rest
+        are NaN): all five for a time integration (`HarmonicBalance.claimed_harmonics`)."""
+        return 5
+
     @abc.abstractmethod
     def window(self, system, y0, ts, period: float, options) -> Window:
         """The `Window` of one case at the times `ts` (s), from `y0` at t = 0; `options` the

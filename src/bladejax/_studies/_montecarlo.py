@@ -27,7 +27,7 @@ from .._solvers._features import Features
 from .._readings._pod import AbstractPODLink
 from .._io._results import MonteCarloResult
 from .._readings._sensors import SensorPanel, as_sensors
-from .._engine._solve import SolveOptions, check_memory, solve_options
+from .._engine._solve import SolveOptions, check_claims_the_2x, check_memory, solve_options
 from .._readings._study import FEATURE_FIELDS, CaseLayout
 from .._validate import (SEED_HIGH, SEED_WHY, boolean, float64_solve, instance, integer, real,
                         real_array, seed as check_seed)
@@ -127,6 +127,7 @@ def montecarlo(disk: Disk, *, depths, locations, n_seeds: int, sensors=None, bas
         threshold = tuple(float(t) for t in np.broadcast_to(values, (len(sensors),)))
     run = as_run(run)
     options = solve_options(options, solve)
+    check_claims_the_2x("montecarlo", options)
     for sensor in sensors:
         sensor.check(disk, options)
     # Before the case list is built: a chunk solved at once with its windows kept for the

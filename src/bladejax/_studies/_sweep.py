@@ -9,7 +9,7 @@ from .._model._disk import Crack, Disk, _host_bound, one_disk
 from .._io._results import SweepResult
 from .._engine._batch import MIN_WIDTH
 from .._engine._run import Run, as_run, refuses_removed_keywords
-from .._engine._solve import SolveOptions, check_memory, solve_options
+from .._engine._solve import SolveOptions, check_claims_the_2x, check_memory, solve_options
 from .._readings._study import CaseLayout
 from .._validate import SEED_HIGH, SEED_WHY, float64_solve, instance, integer, real, real_array
 from .._engine._warmstart import check_warm_start, run_warm
@@ -59,6 +59,7 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
     real("detection_factor", detection_factor, low=0.0, low_open=True)
     run = as_run(run)
     options = solve_options(options, solve)
+    check_claims_the_2x("sweep", options)
     warm_start = check_warm_start(warm_start, options)
     # Before the case list is built: the chunks, every case's Features, and (warm starts) the
     # references' end states, solved all at once.
