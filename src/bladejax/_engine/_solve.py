@@ -262,29 +262,33 @@ class Result(eqx.Module):
         return Status(int(self.status)).message
 
 
-def traced_disk(disk: Disk) -> Disk:
-    """The disk with its scalar values as arrays, so that jitted solves take them as inputs:
-    disks that differ only in such values (friction, gaps, stiffnesses, and the laws' slip
-    velocities, gap smoothing and breathing scale) share one compiled program instead of
-    compiling one each. What selects code stays a Python value: the static fields (sizes,
-    switches, `JenkinsElement.exponent`, `MemorylessFriction.sharpness`), so a change of
-    those compiles anew."""
+def traced_values(module: eqx.Module) -> eqx.Module:
+    """`module` with its scalar values (non-static float fields, and 0-d arrays) as float64
+    arrays of jax's default float type, so that a jitted function takes them as inputs: modules
+    that differ only in such values share one compiled program. Static fields (what selects
+    code) stay Python values."""
     dtype = jnp.result_type(float)
+    names = [f.name for f in dataclasses.fields(module)
+             if not f.metadata.get("static", False)
+             # 0-d arrays too (a jnp.float32 scalar becomes float64 like every other input).
+             and (isinstance(getattr(module, f.name), (float, np.floating))
+                  or isinstance(getattr(module, f.name), (np.ndarray, jax.Array))
+                  and np.ndim(getattr(module, f.name)) == 0)]
+    return eqx.tree_at(lambda m: [getattr(m, n) for n in names], module,
+                       [jnp.asarray(getattr(module, n), dtype) for n in names])
 
-    def scalars_traced(module):
-        names = [f.name for f in dataclasses.fields(module)
-                 if not f.metadata.get("static", False)
-                 # 0-d arrays too (a jnp.float32 scalar becomes float64 like every other input).
-                 and (isinstance(getattr(module, f.name), (float, np.floating))
-                      or isinstance(getattr(module, f.name), (np.ndarray, jax.Array))
-                      and np.ndim(getattr(module, f.name)) == 0)]
-        return eqx.tree_at(lambda m: [getattr(m, n) for n in names], module,
-                           [jnp.asarray(getattr(module, n), dtype) for n in names])
 
+def traced_disk(disk: Disk) -> Disk:
+    """The disk with its scalar values as arrays (`traced_values`), its laws' too, so that
+    jitted solves take them as inputs: disks that differ only in such values (friction, gaps,
+    stiffnesses, and the laws' slip velocities, gap smoothing and breathing scale) share one
+    compiled program instead of compiling one each. What selects code stays a Python value:
+    the static fields (sizes, switches, `JenkinsElement.exponent`,
+    `MemorylessFriction.sharpness`), so a change of those compiles anew."""
     laws = ("tenon_law", "gap_law", "shroud_law", "breathing_law")
-    disk = scalars_traced(disk)
+    disk = traced_values(disk)
     return eqx.tree_at(lambda d: [getattr(d, n) for n in laws], disk,
-                       [scalars_traced(getattr(disk, n)) for n in laws])
+                       [traced_values(getattr(disk, n)) for n in laws])
 
 
 def zero_state(disk: Disk) -> np.ndarray:

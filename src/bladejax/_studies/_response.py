@@ -35,7 +35,7 @@ from jaxtyping import Array, Float
 
 from .._model._disk import Crack, Disk, one_case
 from .._model._dynamics import BladedDiskSystem, _assemble, equations_of_motion
-from .._engine._solve import traced_disk
+from .._engine._solve import traced_disk, traced_values
 from .._solvers._fourier import (derivative, derivative_matrix, n_coefficients, product_block,
                                  synthesize)
 from .._solvers._harmonic import (HarmonicBalance, _block_solve, _march, _residual_and_jacobian,
@@ -382,9 +382,8 @@ def frequency_response(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     n, k = disk.n_blades, n_coefficients(hb.harmonics)
     # The tolerance as an array: an input of the jitted corrector, not part of its key, so
     # curves at other tolerances share its compile.
-    traced = lambda h: eqx.tree_at(lambda x: x.tolerance, h, jnp.asarray(h.tolerance, dtype))  # noqa: E731
-    first_hb = traced(dataclasses.replace(hb, truncation_check=False))
-    hb = traced(hb)
+    first_hb = traced_values(dataclasses.replace(hb, truncation_check=False))
+    hb = traced_values(hb)
 
     points = []  # (c, ω, residual, evaluations, s)
     first = _first_point(sweep, first_hb, jnp.asarray(w_start, dtype))
