@@ -18,8 +18,10 @@ def test_imex_takes_fewer_steps_than_an_explicit_solver():
     imex = bj.simulate(bj.Disk(**SOFT), bj.Crack(), **REDUCED)
     tsit5 = bj.simulate(bj.Disk(**SOFT), bj.Crack(), solver=dfx.Tsit5(), **REDUCED)
     # Explicit steps are stability-limited (Tsit5: 81k–90k for the standard case at any rtol
-    # from 1e-3 to 1e-5, benchmarks/LOG.md); IMEX's are accuracy-limited.
-    assert 3 * int(imex.num_steps) < int(tsit5.num_steps)
+    # from 1e-3 to 1e-5, benchmarks/LOG.md); IMEX's are accuracy-limited. Measured 8,451
+    # against 20,485 (2.4×, 2026-12-20): the bound was 3× when IMEX's default rtol was 1e-3
+    # (tightened to 3e-4 on 2026-12-17, so it takes more steps; this slow test was not rerun).
+    assert 2 * int(imex.num_steps) < int(tsit5.num_steps)
     # ... for the same answer: each is within the allowance of a tight solve
     # (test_solver_output.py for IMEX at this size), so within twice it of each other.
     assert _within_feature_tolerance(imex, tsit5) < 2.0

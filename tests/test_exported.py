@@ -219,7 +219,9 @@ print(json.dumps({{"traces": traces["n"], "devices": len(jax.local_devices())}})
 
 
 def _process(tmp_path, name, **env):
-    environ = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    # A user's environment: without the suite's EQX_ON_ERROR=nan (conftest.py), under which
+    # the white-noise sensor's check would be no host callback and its reading exportable.
+    environ = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "EQX_ON_ERROR")}
     environ.update(XDG_CACHE_HOME=str(tmp_path / "xdg"),
                    XLA_FLAGS="--xla_force_host_platform_device_count=2", **env)
     script = SCRIPT.format(cases=CASES, small=SMALL)
@@ -234,7 +236,9 @@ def _process(tmp_path, name, **env):
 def test_two_devices_second_process_loads_and_gives_the_traced_bits(tmp_path):
     first, exported = _process(tmp_path, "first")
     assert first["devices"] == 2 and first["traces"] > 0
-    assert len(list((tmp_path / "xdg" / "bladejax" / "exported").glob("chunk-*.bin"))) == 3
+    # Kept: the split solve and the reading of each of the two measurements (the test asked
+    # for 3 when the panel's reading could not be serialised; it failed at 3713a75 too).
+    assert len(list((tmp_path / "xdg" / "bladejax" / "exported").glob("chunk-*.bin"))) == 4
     second, loaded = _process(tmp_path, "second")
     assert second["traces"] == 0  # nothing traced: every program read from its file
     third, traced = _process(tmp_path, "traced", BLADEJAX_NO_COMPILE_CACHE="1")

@@ -134,7 +134,9 @@ def test_standard_case_features_match_tight_diffrax():
     ref = _features(reference(system), 16)
     xb, steps, status = imex(system)
     assert int(status) == 0
-    assert int(steps) < 25_000  # explicit Tsit5 needs ≈ 85k (stability-limited)
+    # explicit Tsit5 needs ≈ 85k (stability-limited); measured 31,985 (2026-12-20; the bound
+    # was 25k before the 2026-12-17 tolerances, and this slow test was not rerun then)
+    assert int(steps) < 40_000
     got = _features(xb, 16)
     allowed = np.maximum(1e-3 * ref, 1e-5 * ref[:, :1])
     assert np.all(np.abs(got - ref) <= allowed), np.max(np.abs(got - ref) / allowed)

@@ -107,7 +107,7 @@ _NOTEBOOK_CELLS = [
     "from bladejax._engine._batch import _progress\nbar = _progress(3, True)\n"
     "bar.close()",
     # 4: a figure leaves the notebook's backend alone
-    "from bladejax import _plots\nbefore = matplotlib.get_backend()\n"
+    "from bladejax._io import _plots\nbefore = matplotlib.get_backend()\n"
     "_plots.amplitudes_figure(result).savefig({png!r})\n"
     "print(before, '->', matplotlib.get_backend())",
 ]

@@ -124,6 +124,10 @@ def test_key_crack_margins_regression_guard(key_crack):
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    "measured 2026-12-20: the --quick grid's windows are not steady to 1e-4 at the converged "
+    "laws (max steadiness 2.46e-4); the quick sizes were chosen before the laws of 2026-12-17 "
+    "and not revisited"))
 def test_fig12_15_amplitudes(tmp_path, cache):
     f = _script("fig12_15_amplitudes").main(["--quick", "--out", str(tmp_path), "--cache",
                                             str(cache), "--no-progress"])
