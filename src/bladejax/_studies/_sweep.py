@@ -59,8 +59,8 @@ def sweep(disk: Disk, *, depths, locations, seeds=(0,), crack_blade: int = 0,
     real("detection_factor", detection_factor, low=0.0, low_open=True)
     run = as_run(run)
     options = solve_options(options, solve)
-    check_claims_the_2x("sweep", options)
     warm_start = check_warm_start(warm_start, options)
+    check_claims_the_2x("sweep", options)
     # Before the case list is built: the chunks, every case's Features, and (warm starts) the
     # references' end states, solved all at once.
     n = seeds.size * (1 + depths.size * locations.size)
