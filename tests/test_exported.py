@@ -152,7 +152,8 @@ def test_the_key_changes_with_what_changes_the_program():
 
 def test_tolerances_and_law_values_are_inputs_of_one_kept_program(kept):
     """Solves at another rtol, transient tolerance, slip velocity, gap smoothing or speed (the
-    period sets the sample times) run the one kept chunk program (its inputs, not its text),
+    period sets the sample times), and from given starts (a warm start: every chunk carries a
+    start per case, rest included), run the one kept chunk program (its inputs, not its text),
     and each value takes effect: the steps and the features change with it."""
     base = _features()
     variants = {
@@ -166,7 +167,9 @@ def test_tolerances_and_law_values_are_inputs_of_one_kept_program(kept):
             bj.Disk(gap_law=bj.UnilateralSpring(smoothing=1e-6)), **CASES, run=ONE_DEVICE,
             options=bj.SolveOptions(**SMALL)),
         "rpm": _batch.run_cases(bj.Disk(rpm=5500.0), **CASES, run=ONE_DEVICE,
-                                options=bj.SolveOptions(**SMALL))}
+                                options=bj.SolveOptions(**SMALL)),
+        # every trunk displaced by 10 um at t = 0 (the uncracked orbit's 1x is ~1.4 mm)
+        "y0": _features(y0=np.zeros((4, 5, 12)) + 1e-5 * (np.arange(5) == 1)[None, :, None])}
     assert len(list(kept.glob("chunk-*.bin"))) == 1
     for name, f in variants.items():
         assert np.all(np.asarray(f.status) == 0), name

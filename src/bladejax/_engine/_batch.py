@@ -156,11 +156,6 @@ def _case_system(disk, depth, location, seed, blade):
     return _assemble(disk, Crack(blade=blade, depth=depth, location=location), seed)
 
 
-def _y0_axis(y0):
-    """0 if every case has its own initial state (a warm start), None if they share one."""
-    return 0 if y0.ndim == 3 else None
-
-
 def _chunk_features(disk, depths, locations, seeds, blades, y0, index, seed, period, options,
                     reading, devices) -> Features:
     """The Features of a chunk of cases (`_chunk_outputs` without what a reading passes on)."""
@@ -193,8 +188,9 @@ def _chunk_outputs(disk, depths, locations, seeds, blades, y0, index, seed, peri
     values, option_tree = jax.tree.flatten(options)
     values = [jnp.asarray(v, jnp.result_type(float)) for v in (*values, period)]
     n_disk, n_fixed = len(disk_leaves), len(disk_leaves) + len(values)
+    # Every case has its own initial state, (chunk, 5, N), from rest too: a cold sweep and a
+    # warm-started one (or a simulate from a given y0) share one program.
     cases = (depths, locations, seeds, blades, y0)
-    y0_axis = _y0_axis(y0)
     text = static_text(static, str(option_tree), reading)
 
     def solved(*leaves):
@@ -206,7 +202,7 @@ def _chunk_outputs(disk, depths, locations, seeds, blades, y0, index, seed, peri
             system = _case_system(disk, depth, location, seed, blade)
             return reading.kept(solve_window(system, y0, period, options), options=options)
 
-        return jax.vmap(one, in_axes=(0, 0, 0, 0, y0_axis))(*leaves[n_fixed:])
+        return jax.vmap(one)(*leaves[n_fixed:])
 
     def read(period, index, seed, *kept):
         out = reading.chunk_features(kept, index, seed, period=period, options=options)
@@ -224,8 +220,7 @@ def _chunk_outputs(disk, depths, locations, seeds, blades, y0, index, seed, peri
     from jax.sharding import Mesh, PartitionSpec
 
     per_case = PartitionSpec("cases")
-    specs = ((PartitionSpec(),) * n_fixed + (per_case,) * 4
-             + (per_case if y0_axis == 0 else PartitionSpec(),))
+    specs = (PartitionSpec(),) * n_fixed + (per_case,) * 5
 
     def split(*leaves):
         return jax.shard_map(solved, mesh=Mesh(np.asarray(devices), ("cases",)),
@@ -279,8 +274,9 @@ def solve_chunk(disk: Disk, chunk: dict, options: SolveOptions, measurement, mea
 def _solve_chunk(disk, chunk, options, reading, measurement_seed, devices, program):
     dtype = jnp.result_type(float)
     with jax.default_device(devices[0]):
-        # Per-case initial states (a warm start) or every case from rest.
-        y0 = chunk["y0"] if "y0" in chunk else zero_state(disk)
+        # Per-case initial states (a warm start), or rest for every case: one layout.
+        y0 = (chunk["y0"] if "y0" in chunk
+              else np.broadcast_to(zero_state(disk), (len(chunk["index"]), 5, disk.n_blades)))
         out = program(
             traced_disk(disk), jnp.asarray(chunk["depth"], dtype),
             jnp.asarray(chunk["location"], dtype), jnp.asarray(chunk["seed"]),
