@@ -150,3 +150,40 @@ def test_a_loose_hand_over_is_never_a_silent_number(standard):
         assert ratio < 0.5 and float(loose.steadiness) <= 0.5e-3
     else:
         assert float(loose.steadiness) > 0.5e-3
+
+
+def test_a_map_noisier_than_its_tolerance_is_solved_at_a_tighter_rtol(standard):
+    """The noise guard on the standard case's program (the stop tolerance and the guard's
+    settings are its inputs). Stopping at a residual of 2e-6, below the period map's noise at
+    rtol 3e-4 (1e-6–8e-6, docs/solving.md), Anderson stalls there:
+
+    - without the guard (`max_tightenings=0`) the budget runs out: status 7, never status 0
+      (measured 131,866 steps, r 7.8e-6);
+    - with it (the default) the case's rtol goes to 3e-5 after five iterations without
+      progress, Anderson starts again and reaches the stop: status 0, every trunk's 1x–5x
+      within half the allowance of the long tight solve (measured 0.005, r 5.3e-7, 110,055
+      steps), at more steps than the default stop (the tighter periods cost more).
+
+    Engine order 2 of the Table 1 disk is the case this is for: its map's noise at rtol 3e-4
+    is ~2e-3, and without the guard every case there came out status 8 (benchmarks/LOG.md)."""
+    ref = np.load(DATA)
+    want = ref["cracked_harmonics"]
+    stalled = bj.simulate(bj.Disk(), STANDARD, seed=0,
+                          solver=bj.PeriodicIMEX(tolerance=2e-6, max_tightenings=0))
+    assert int(stalled.status) == bj.Status.NOT_CERTIFIED
+    assert float(stalled.features.orbit_residual) > 2e-6
+    guarded = bj.simulate(bj.Disk(), STANDARD, seed=0, solver=bj.PeriodicIMEX(tolerance=2e-6))
+    assert int(guarded.status) == bj.Status.OK
+    assert float(guarded.features.orbit_residual) <= 3 * 2e-6
+    ratio = np.abs(np.asarray(guarded.harmonics) - want) / _allowance(want)
+    assert ratio.max() < 0.5, ratio.max(axis=0)
+    assert int(guarded.num_steps) > int(standard.num_steps)
+
+
+def test_bad_guard_settings_name_the_value():
+    with pytest.raises(ValueError, match=r"PeriodicIMEX.stall_periods = 1 .*\[2, 50\]"):
+        bj.PeriodicIMEX(stall_periods=1)
+    with pytest.raises(ValueError, match=r"PeriodicIMEX.max_tightenings = 5 .*\[0, 4\]"):
+        bj.PeriodicIMEX(max_tightenings=5)
+    with pytest.raises(TypeError, match=r"PeriodicIMEX.stall_periods = 2.5 \(float\)"):
+        bj.PeriodicIMEX(stall_periods=2.5)

@@ -18,6 +18,11 @@ Per case (one lane of a vmapped batch, each with its own mask):
    is larger: w is a displacement at the shroud). Anderson's least squares (constrained form, the coefficients sum
    to one; Gram matrix regularised) gives y_{k+1}; when the residual grows tenfold over the
    best so far, the history is dropped (restart).
+   The noise guard: when Anderson has not halved r for `stall_periods` (5) iterations while
+   r is above the stop tolerance but within reach of the step control's noise (r ≤ 30 rtol),
+   the map's noise is above the tolerance; the case's rtol and atol are tightened tenfold
+   (at most `max_tightenings`, 2, times) and Anderson starts again without its history.
+   Engine order 2 of the Table 1 disk needs it: its map's noise at rtol 3e-4 is r ≈ 2e-3.
 3. Stop when r_k ≤ `tolerance` (3e-5): the map has converged to an orbit, which step 4 checks.
 4. The check: `check_periods` (2) plain periods y ↦ Φ(y) from there, each saving its window.
    The features the accuracy criterion judges (every trunk's 1x–5x and amplitude) of each
@@ -70,6 +75,9 @@ from .._validate import boolean, host_bool, host_float, host_int, integer, real
 ALLOWANCE = 1e-3
 #: The allowance of the small harmonics (2x–5x), relative to the blade's 1x.
 SMALL_HARMONICS = 1e-5
+#: How far above rtol the period map's noise may reach (its residual, relative): measured
+#: 2e-3–5e-3 at rtol 3e-4 on engine order 2 (~10 rtol), 1e-6–1e-5 on engine order 1.
+NOISE_REACH = 30.0
 
 
 def window_numbers(window):
@@ -147,6 +155,12 @@ class PeriodicIMEX(AbstractTimeIntegrator):
       (each costs one period of integration, ~2.6k steps on the standard crack). Default 2.
     - `assumed_contraction`: ρ where it could not be measured (the start was within ten
       tolerances), in [0, 1). Default 0.9.
+    - `stall_periods`: Anderson iterations without halving the residual after which the map's
+      noise is taken to be above `tolerance` and the case's rtol and atol are tightened
+      tenfold (its history dropped), in [2, 50]. Default 5 (the standard crack halves it
+      within 2).
+    - `max_tightenings`: how many times a case's tolerances may be tightened, in [0, 4].
+      Default 2 (rtol 3e-4 → 3e-5 → 3e-6).
     - `linear_start`: from rest, start from the steady state of the disk linearised at rest.
     - `newton_iterations`, `implicit_slider`: as `IMEX`'s.
     """
@@ -155,6 +169,8 @@ class PeriodicIMEX(AbstractTimeIntegrator):
     tolerance: float = eqx.field(default=3e-5, converter=host_float)
     certificate: float = eqx.field(default=0.5, converter=host_float)
     assumed_contraction: float = eqx.field(default=0.9, converter=host_float)
+    stall_periods: int = eqx.field(default=5, converter=host_int)
+    max_tightenings: int = eqx.field(default=2, converter=host_int)
     check_periods: int = eqx.field(default=2, static=True, converter=host_int)
     linear_start: bool = eqx.field(default=True, static=True, converter=host_bool)
     newton_iterations: int = eqx.field(default=NEWTON_ITERATIONS, static=True,
@@ -172,6 +188,10 @@ class PeriodicIMEX(AbstractTimeIntegrator):
              why="a fraction of the 0.1 % accuracy allowance")
         real("PeriodicIMEX.assumed_contraction", self.assumed_contraction, low=0.0, high=1.0,
              high_open=True, why="a contraction factor per period")
+        integer("PeriodicIMEX.stall_periods", self.stall_periods, low=2, high=50,
+                why="iterations without progress before the tolerances are tightened")
+        integer("PeriodicIMEX.max_tightenings", self.max_tightenings, low=0, high=4,
+                why="each tightening is tenfold: 4 takes the default rtol 3e-4 to 3e-8")
         integer("PeriodicIMEX.check_periods", self.check_periods, low=2, high=10,
                 why="two plain periods at least, to see the residual rise twice; each one is "
                     "one more period of integration per case")
@@ -203,10 +223,11 @@ class PeriodicIMEX(AbstractTimeIntegrator):
             at_rest = jnp.all(y0 == 0)
             y0 = jnp.where(at_rest, linear_start(system, period).astype(dtype), y0)
 
-        def period_map(y, active):
+        def period_map(y, active, tol_scale):
             span = jnp.where(active, period, 0.0).astype(dtype)
             sol = integrate_stats(
-                system, y, 0.0, span, sample_phase * span, rtol=rtol, atol=atol,
+                system, y, 0.0, span, sample_phase * span, rtol=rtol * tol_scale,
+                atol=atol * tol_scale,
                 max_steps=options.max_steps, implicit_slider=self.implicit_slider,
                 newton_iterations=self.newton_iterations, save_rows=(0, 1))
             return sol.y_final, sol.ys, sol.status, sol.num_accepted
@@ -229,6 +250,10 @@ class PeriodicIMEX(AbstractTimeIntegrator):
             status=jnp.asarray(Status.OK, jnp.int32), steps=jnp.zeros((), jnp.int64),
             window=jnp.full((spp, 2, n_blades), jnp.nan, dtype), orbit=y0,
             r=nan, best=jnp.full((), jnp.inf, dtype), rho=nan,
+            # The noise guard: the residual at the last halving, the iterations since, and
+            # the tightenings so far (the tolerances' scale is 10^-tightened).
+            halved=jnp.full((), jnp.inf, dtype), since=jnp.zeros((), jnp.int32),
+            tightened=jnp.zeros((), jnp.int32), rho_stalled=nan,
             scale=jnp.ones((5, 1), dtype),
             ys=jnp.zeros((m, n), dtype), gs=jnp.zeros((m, n), dtype),
             valid=jnp.zeros((m,), bool), slot=jnp.zeros((), jnp.int32),
@@ -243,8 +268,9 @@ class PeriodicIMEX(AbstractTimeIntegrator):
 
         def body(s):
             active = ~s["done"]
+            tol_scale = jnp.asarray(0.1, dtype) ** s["tightened"]
             checking = s["plain"] > 0
-            g, window, status, steps = period_map(s["y"], active)
+            g, window, status, steps = period_map(s["y"], active, tol_scale)
             r = residual(s["y"], g)
             failed = status != Status.OK
             # Anderson (step 2), used until the map converges; its history is left alone
@@ -272,8 +298,9 @@ class PeriodicIMEX(AbstractTimeIntegrator):
             lam_h = 1e-4 * jnp.max(jnp.diag(dyy)) + 1e-300
             h = jnp.linalg.solve(dyy + jnp.diag(jnp.where(others, lam_h, 1.0)),
                                  jnp.where(pair, dy @ dg.T, 0.0)).T
-            measured = ((jnp.sum(others) >= min(4, m - 1)) & (r > 10.0 * self.tolerance)
-                        & ~checking)
+            # (After a tightening the noise floor is lower by the same factor.)
+            measured = ((jnp.sum(others) >= min(4, m - 1))
+                        & (r > 10.0 * self.tolerance * tol_scale) & ~checking)
             rho = jnp.where(measured, _spectral_radius(h), s["rho"])
             # The check (step 4): the window's features against the previous plain period's,
             # each in units of its allowance, extrapolated by ρ̂/(1 − ρ̂) to the orbit.
@@ -300,14 +327,32 @@ class PeriodicIMEX(AbstractTimeIntegrator):
             stop = certified | growing | (checked & ~contracting) | failed | budget | over
             # Out of budget with the map's secant expanding (ρ̂ ≥ 1, measured): no attracting
             # orbit, e.g. a case with no T-periodic steady state.
-            growing = growing | (budget & ~checked & (rho >= 1.0))
+            # Since a tightening ρ̂ is measured again; until it is, the one measured before
+            # stands here (a case with no steady state stalls as a noisy one does, and its
+            # map expands at every tolerance).
+            rho_last = jnp.where(jnp.isnan(rho), s["rho_stalled"], rho)
+            growing = growing | (budget & ~checked & (rho_last >= 1.0))
+            # The noise guard: Anderson has not halved the residual for `stall_periods`
+            # iterations while above the stop tolerance and within reach of the step
+            # control's noise (r ≤ NOISE_REACH × rtol; farther off, a stall is the dynamics'
+            # own: the memoryless shroud law's slow orbits, a case with no steady state).
+            # The map's noise (the accept/reject decisions change with y) is then above the
+            # tolerance (engine order 2 of the Table 1 disk: r ≈ 2e-3 at rtol 3e-4, against
+            # 1e-6–1e-5 at engine order 1; at 3e-5 its map contracts cleanly): the case's
+            # rtol and atol are tightened tenfold, and Anderson starts again from the newest
+            # period's end, without its history (made of the noisier map).
+            halving = r < 0.5 * s["halved"]
+            near_noise = r <= NOISE_REACH * rtol * tol_scale
+            since = jnp.where(halving | ~near_noise, 0, s["since"] + 1)
+            tighten = ((since >= self.stall_periods) & (plain == 0)
+                       & (s["tightened"] < self.max_tightenings) & ~stop)
             take = lambda new, old: jnp.where(active, new, old)  # noqa: E731
             anderson = active & (plain == 0)
             keep = lambda new, old: jnp.where(anderson, new, old)  # noqa: E731
             finish = active & stop
             return dict(
                 k=take(s["k"] + 1, s["k"]),
-                y=take(jnp.where(plain > 0, g, y_anderson), s["y"]),
+                y=take(jnp.where((plain > 0) | tighten, g, y_anderson), s["y"]),
                 done=s["done"] | finish,
                 status=jnp.where(finish, jnp.where(
                     failed, status, jnp.where(over, Status.MAX_STEPS, jnp.where(
@@ -317,9 +362,16 @@ class PeriodicIMEX(AbstractTimeIntegrator):
                 steps=take(s["steps"] + steps, s["steps"]),
                 window=jnp.where(active, window, s["window"]),
                 orbit=take(s["y"], s["orbit"]),
-                r=take(r, s["r"]), best=take(jnp.minimum(s["best"], r), s["best"]),
-                rho=take(rho, s["rho"]), scale=take(scale, s["scale"]),
-                ys=keep(ys, s["ys"]), gs=keep(gs, s["gs"]), valid=keep(valid, s["valid"]),
+                r=take(r, s["r"]),
+                best=take(jnp.where(tighten, jnp.inf, jnp.minimum(s["best"], r)), s["best"]),
+                halved=take(jnp.where(tighten, jnp.inf, jnp.where(halving, r, s["halved"])),
+                            s["halved"]),
+                since=take(jnp.where(tighten, 0, since), s["since"]),
+                tightened=take(s["tightened"] + tighten, s["tightened"]),
+                rho_stalled=take(jnp.where(tighten, rho, s["rho_stalled"]), s["rho_stalled"]),
+                # (ρ̂ of the noisier map is dropped with its history.)
+                rho=take(jnp.where(tighten, nan, rho), s["rho"]), scale=take(scale, s["scale"]),
+                ys=keep(ys, s["ys"]), gs=keep(gs, s["gs"]), valid=keep(valid & ~tighten, s["valid"]),
                 slot=keep((s["slot"] + 1) % m, s["slot"]),
                 plain=take(plain, s["plain"]),
                 first=take(first, s["first"]),
