@@ -99,6 +99,8 @@ def test_damaged_chunks_are_named_in_a_warning_and_solved_again(filled, solves, 
         resumed = _sweep(filled)
     messages = [str(w.message) for w in caught]
     assert len(messages) == 3, messages
+    # each warning points at the user's line (here `_sweep` in this file), not at bladejax's
+    assert all(w.filename == __file__ for w in caught), [w.filename for w in caught]
     for name, message in zip((first, second, third), messages):
         assert name in message and "damaged" in message and "solved again" in message, message
     assert solves["n"] == 3

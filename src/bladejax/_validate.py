@@ -322,3 +322,17 @@ def fits_in_memory(label: str, need: int, what: str, memory: int | None = None) 
                          f"this machine has {_bytes(memory)}: allowed sizes that need less than "
                          f"{_bytes(memory)}.")
     return need
+
+
+def warn_user(message: str, category=UserWarning) -> None:
+    """`warnings.warn` at the first frame outside bladejax: the user's own line, however deep
+    the library's call (entry-point wrappers, the batch engine, the checkpoint store)."""
+    import os
+    import sys
+    import warnings
+
+    package = os.path.dirname(os.path.abspath(__file__)) + os.sep
+    frame, level = sys._getframe(1), 2
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
+        frame, level = frame.f_back, level + 1
+    warnings.warn(message, category, stacklevel=level)

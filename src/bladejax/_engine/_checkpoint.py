@@ -38,13 +38,13 @@ import json
 import os
 import signal
 import threading
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .. import _version
 from .._files import _remove, atomic_write_bytes, writable_folder
+from .._validate import warn_user
 
 MANIFEST = "manifest.json"
 LOCK = ".lock"
@@ -235,24 +235,24 @@ class CheckpointStore:
         expected = self._manifest["chunks"].get(name)
         if not path.exists():
             if expected is not None:
-                warnings.warn(f"checkpoint chunk {str(path)!r} is missing (the manifest lists "
-                              f"it); its {rows} cases are solved again.", stacklevel=3)
+                warn_user(f"checkpoint chunk {str(path)!r} is missing (the manifest lists "
+                              f"it); its {rows} cases are solved again.")
             return None
         try:
             data = path.read_bytes()
         except OSError as err:
-            warnings.warn(f"checkpoint chunk {str(path)!r} cannot be read ({err}); its {rows} "
-                          "cases are solved again.", stacklevel=3)
+            warn_user(f"checkpoint chunk {str(path)!r} cannot be read ({err}); its {rows} "
+                          "cases are solved again.")
             return None
         if expected is not None and _sha256(data) != expected:
-            warnings.warn(f"checkpoint chunk {str(path)!r} is damaged (its sha256 differs from "
+            warn_user(f"checkpoint chunk {str(path)!r} is damaged (its sha256 differs from "
                           f"the manifest's: truncated or corrupted, {len(data)} bytes); its "
-                          f"{rows} cases are solved again.", stacklevel=3)
+                          f"{rows} cases are solved again.")
             return None
         arrays = _read_npz(data, fields, rows)
         if isinstance(arrays, str):
-            warnings.warn(f"checkpoint chunk {str(path)!r} is damaged ({arrays}); its {rows} "
-                          "cases are solved again.", stacklevel=3)
+            warn_user(f"checkpoint chunk {str(path)!r} is damaged ({arrays}); its {rows} "
+                          "cases are solved again.")
             return None
         if expected is None:  # finished just before a kill: whole, so adopt it
             self._manifest["chunks"][name] = _sha256(data)

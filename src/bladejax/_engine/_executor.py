@@ -132,11 +132,11 @@ def devices_per_worker(client, requested: int | None) -> int:
     return next(iter(counts.values()))
 
 
-def map_chunks(client, fn: Callable, tasks: dict, on_done: Callable | None = None) -> Iterator:
+def map_chunks(client, fn: Callable, tasks: dict) -> Iterator:
     """Submit `fn(*args)` for every `tasks[key] = args` and yield (key, result) as each ends.
 
     Keys name the tasks on the scheduler (a chunk resubmitted by a resumed client is the same
-    task). `on_done(key)` is called as each finishes (e.g. a progress bar).
+    task). The caller's loop shows progress and saves as results come.
     """
     distributed = _distributed()
     futures = {client.submit(fn, *args, key=key, pure=False): key for key, args in tasks.items()}
@@ -144,8 +144,6 @@ def map_chunks(client, fn: Callable, tasks: dict, on_done: Callable | None = Non
         for future in distributed.as_completed(list(futures), loop=client.loop):
             key = futures[future]
             result = future.result()  # a task's own error is raised here, with its traceback
-            if on_done is not None:
-                on_done(key)
             yield key, result
             future.release()
     finally:
