@@ -295,7 +295,7 @@ def test_case_list_and_random_blade(monkeypatch, tmp_path):
                         spectrum=np.zeros(lead + (12, 3)), steadiness=np.zeros(lead),
                         status=np.where(np.arange(n) == n - 1, 1, 0)[:, None, None] + np.zeros(
                             lead, np.int64), num_steps=np.zeros(lead, np.int64),
-                        orbit_residual=np.full(lead, np.nan), contraction=np.full(lead, np.nan),
+                        orbit_residual=np.full(lead, np.nan), contraction=np.full(lead, np.nan), window_rtol=np.full(lead, np.nan),
                         end_state=np.zeros(lead + (5, 12)))
 
     monkeypatch.setattr(_montecarlo, "run_cases", fake_run_cases)
@@ -349,7 +349,7 @@ def test_engine_order_reaches_the_sensors(monkeypatch):
                         tenon_amplitude=np.ones(lead + (12,)), tenon_harmonics=harm,
                         spectrum=np.zeros(lead + (12, 3)), steadiness=np.zeros(lead),
                         status=np.zeros(lead, np.int64), num_steps=np.zeros(lead, np.int64),
-                        orbit_residual=np.full(lead, np.nan), contraction=np.full(lead, np.nan),
+                        orbit_residual=np.full(lead, np.nan), contraction=np.full(lead, np.nan), window_rtol=np.full(lead, np.nan),
                         end_state=np.zeros(lead + (5, 12)))
 
     monkeypatch.setattr(_montecarlo, "run_cases", fake_run_cases)
@@ -399,7 +399,7 @@ def _synthetic(ref_ind, cracked_ind, depths, *, repeat_ind=None, healthy_ind=Non
                         tenon_harmonics=harm, spectrum=np.zeros(lead + (n_blades, 1)),
                         steadiness=np.zeros(lead), status=np.broadcast_to(st, lead),
                         num_steps=np.zeros(lead, np.int64), orbit_residual=np.full(lead, np.nan),
-                        contraction=np.full(lead, np.nan),
+                        contraction=np.full(lead, np.nan), window_rtol=np.full(lead, np.nan),
                         end_state=np.zeros(lead + (5, n_blades)))
 
     n_d = len(depths)

@@ -162,7 +162,8 @@ def test_a_map_noisier_than_its_tolerance_is_solved_at_a_tighter_rtol(standard):
     - with it (the default) the case's rtol goes to 3e-5 after five iterations without
       progress, Anderson starts again and reaches the stop: status 0, every trunk's 1x–5x
       within half the allowance of the long tight solve (measured 0.005, r 5.3e-7, 110,055
-      steps), at more steps than the default stop (the tighter periods cost more).
+      steps), at more steps than the default stop (the tighter periods cost more); its
+      `window_rtol` says 3e-5 (the others 3e-4).
 
     Engine order 2 of the Table 1 disk is the case this is for: its map's noise at rtol 3e-4
     is ~2e-3, and without the guard every case there came out status 8 (benchmarks/LOG.md)."""
@@ -178,6 +179,9 @@ def test_a_map_noisier_than_its_tolerance_is_solved_at_a_tighter_rtol(standard):
     ratio = np.abs(np.asarray(guarded.harmonics) - want) / _allowance(want)
     assert ratio.max() < 0.5, ratio.max(axis=0)
     assert int(guarded.num_steps) > int(standard.num_steps)
+    # the rtol each window was integrated at is recorded with the features
+    assert float(standard.features.window_rtol) == float(stalled.features.window_rtol) == 3e-4
+    np.testing.assert_allclose(float(guarded.features.window_rtol), 3e-5, rtol=1e-12)
 
 
 def test_bad_guard_settings_name_the_value():

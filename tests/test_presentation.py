@@ -27,7 +27,7 @@ def _features(lead, amplitude, status):
                        tenon_harmonics=np.zeros(lead + (N, 5)),
                        spectrum=np.zeros(lead + (N, 7)), steadiness=np.zeros(lead),
                        status=status, num_steps=np.zeros(lead, dtype=int),
-                       orbit_residual=np.full(lead, np.nan), contraction=np.full(lead, np.nan),
+                       orbit_residual=np.full(lead, np.nan), contraction=np.full(lead, np.nan), window_rtol=np.full(lead, np.nan),
                        end_state=np.zeros(lead + (5, N)))
 
 

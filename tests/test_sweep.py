@@ -174,6 +174,34 @@ def test_save_and_load_round_trip(tmp_path, reference_sweep):
     assert ds.attrs["warm_start"] == -1
 
 
+def test_a_file_of_an_earlier_bladejax_loads_and_an_incomplete_one_is_refused(
+        tmp_path, reference_sweep):
+    """A results file without the solve-report variables added later (the period map's
+    certificate, the window's rtol, the end state) loads with them NaN and every other field
+    as saved; a file without a feature is refused, naming it."""
+    import xarray as xr
+
+    path = tmp_path / "now.nc"
+    reference_sweep.save(path)
+    ds = xr.load_dataset(path)
+    later = ("orbit_residual", "contraction", "window_rtol", "end_state")
+    old = ds.drop_vars([p + k for k in later for p in ("", "reference_")])
+    old.to_netcdf(tmp_path / "old.nc")
+    loaded = bj.load(tmp_path / "old.nc")
+    for part in ("cracked", "reference"):
+        for k in bj.Features.__dataclass_fields__:
+            got = np.asarray(getattr(getattr(loaded, part), k))
+            want = np.asarray(getattr(getattr(reference_sweep, part), k))
+            assert got.shape == want.shape, (part, k)
+            if k in later:
+                assert np.all(np.isnan(got)), (part, k)
+            else:
+                np.testing.assert_array_equal(got, want, err_msg=f"{part}.{k}")
+    ds.drop_vars("reference_harmonics").to_netcdf(tmp_path / "cut.nc")
+    with pytest.raises(ValueError, match="no variable 'reference_harmonics'"):
+        bj.load(tmp_path / "cut.nc")
+
+
 def test_bad_sweep_input_names_the_value():
     with pytest.raises(ValueError, match=r"Crack.depth = 0.003 m .*\[0, 0.0025\)"):
         bj.sweep(DISK, depths=[3e-3], locations=[0.05], run=bj.Run(progress=False), **SMALL)

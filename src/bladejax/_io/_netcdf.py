@@ -15,7 +15,7 @@ from .._status import STATUS_MESSAGES
 
 _UNITS = {"amplitude": "m", "harmonics": "m", "tenon_amplitude": "m", "tenon_harmonics": "m",
           "spectrum": "m", "steadiness": "1", "orbit_residual": "1",
-          "contraction": "1", "status": "1",
+          "contraction": "1", "window_rtol": "1", "status": "1",
           "end_state": "m (rows x_t, x_b, w), m/s (rows v_t, v_b)", "num_steps": "1"}
 _LONG = {
     "amplitude": "blade trunk vibration amplitude (max-min)/2",
@@ -29,6 +29,8 @@ _LONG = {
                    "the window halves"),
     "orbit_residual": "period-map residual max|phi(y) - y| / size, per state row (PeriodicIMEX)",
     "contraction": "estimated contraction of the period map per period (PeriodicIMEX)",
+    "window_rtol": ("relative tolerance of the window's integration (PeriodicIMEX's after its "
+                    "noise guard's tightenings; NaN for the harmonic balance)"),
     "status": "solver status: " + "; ".join(f"{k} {v}" for k, v in STATUS_MESSAGES.items()),
     "num_steps": "accepted solver steps",
     "end_state": "state on the window's orbit at a whole number of periods (warm starts)",

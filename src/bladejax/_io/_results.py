@@ -454,9 +454,32 @@ def _options(ds) -> SolveOptions:
     return config_from_attributes(ds.attrs, "options", SolveOptions)
 
 
+#: Solve-report fields added after results files were first written: a file without them
+#: (written by an earlier bladejax) loads with them NaN, "not recorded", as for a solver that
+#: reports none.
+_LATER_FIELDS = ("orbit_residual", "contraction", "window_rtol", "end_state")
+
+
+def _features_from(ds, prefix: str = "") -> Features:
+    """The Features stored under `prefix` in a results Dataset."""
+    out = {}
+    for k in FEATURE_FIELDS:
+        if prefix + k in ds:
+            out[k] = ds[prefix + k].values
+        elif k in _LATER_FIELDS:
+            shape = ds[prefix + "status"].shape
+            if k == "end_state":
+                shape = shape + (5, ds[prefix + "amplitude"].shape[-1])
+            out[k] = np.full(shape, np.nan)
+        else:
+            raise ValueError(f"the results file has no variable {prefix + k!r}: it is not a "
+                             "whole bladejax results file (written by save()).")
+    return Features(**out)
+
+
 def _sweep_from_dataset(ds) -> SweepResult:
-    cracked = Features(**{k: ds[k].values for k in FEATURE_FIELDS})
-    reference = Features(**{k: ds[f"reference_{k}"].values for k in FEATURE_FIELDS})
+    cracked = _features_from(ds)
+    reference = _features_from(ds, "reference_")
     return SweepResult(depths=ds["depth"].values, locations=ds["location"].values,
                        seeds=ds["seed"].values, crack_blade=int(ds.attrs["crack_blade"]),
                        cracked=cracked, reference=reference,
@@ -493,7 +516,7 @@ def load_montecarlo(path: str | os.PathLike) -> MonteCarloResult:
 
 def _montecarlo_from_dataset(ds) -> MonteCarloResult:
     def feats(prefix):
-        return Features(**{k: ds[prefix + k].values for k in FEATURE_FIELDS})
+        return _features_from(ds, prefix)
 
     options = _options(ds)
     threshold = json.loads(ds.attrs["threshold"])

@@ -57,7 +57,8 @@ class DiffraxSolver(AbstractTimeIntegrator):
                       jnp.where(finite, Status.SOLVER_FAILED, Status.NON_FINITE)))
         nan = jnp.full((), jnp.nan, ys.dtype)
         return Window(ys, status, sol.stats["num_accepted_steps"], end,
-                      steadiness(ys[:, 1], options.window_periods), nan, nan)
+                      steadiness(ys[:, 1], options.window_periods), nan, nan,
+                      jnp.asarray(options.rtol, ys.dtype))
 
 
 def _named(name: str):

@@ -60,7 +60,9 @@ class Features(eqx.Module):
     (N, 5) for 1x…5x; `spectrum` (m), shape (N, bins) single-sided up to 6x of the blades;
     `steadiness` (-: the solver's distance from the steady state, `_steady.Window`);
     `orbit_residual` (-) and `contraction` (-) the period map's residual and estimated
-    contraction (`PeriodicIMEX`'s certificate; NaN for other solvers); `status` (a `Status`
+    contraction (`PeriodicIMEX`'s certificate; NaN for other solvers); `window_rtol` (-) the
+    relative tolerance the window was integrated at (`PeriodicIMEX`'s after its noise guard;
+    NaN for the harmonic balance); `status` (a `Status`
     code, 0 ok); `num_steps` accepted solver steps; `end_state` (5, N) the state on the
     window's orbit at a whole number of periods (rows x_t, x_b (m), v_t, v_b (m/s), w (m): a
     warm start's start; NaN for the harmonic balance).
@@ -74,14 +76,15 @@ class Features(eqx.Module):
     steadiness: Float[Array, "..."]
     orbit_residual: Float[Array, "..."]
     contraction: Float[Array, "..."]
+    window_rtol: Float[Array, "..."]
     status: Int[Array, "..."]
     num_steps: Int[Array, "..."]
     end_state: Float[Array, "... 5 blades"]
 
 
 #: The Features' fields that describe the solve, not the signals (a sensor reads the others).
-SOLVE_FIELDS = ("steadiness", "orbit_residual", "contraction", "status", "num_steps",
-                "end_state")
+SOLVE_FIELDS = ("steadiness", "orbit_residual", "contraction", "window_rtol", "status",
+                "num_steps", "end_state")
 
 
 def solve_report(window) -> dict:

@@ -186,7 +186,7 @@ class HarmonicBalance(AbstractSteadyStateSolver):
         # No state to hand on: a warm start needs a time integration (check_warm_start).
         return Window(ys, solution.status, solution.iterations,
                       jnp.full((5, system.n_blades), jnp.nan, ys.dtype),
-                      steadiness(ys[:, 1], options.window_periods), nan, nan)
+                      steadiness(ys[:, 1], options.window_periods), nan, nan, nan)
 
 
 class PeriodicSolution(eqx.Module):

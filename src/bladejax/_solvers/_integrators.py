@@ -559,4 +559,5 @@ class IMEX(AbstractTimeIntegrator):
         # The window ends on a whole period: its end state is a warm start's start.
         return Window(out.ys, out.status, out.num_accepted, out.y_final,
                       steadiness(out.ys[:, 1], options.window_periods),
-                      *(jnp.full((), jnp.nan, out.ys.dtype),) * 2)
+                      *(jnp.full((), jnp.nan, out.ys.dtype),) * 2,
+                      jnp.asarray(options.rtol, out.ys.dtype))

@@ -212,7 +212,8 @@ class PeriodicIMEX(AbstractTimeIntegrator):
         """(one period of [x_t, x_b] at j·T/samples_per_period (spp, 2, N) (m), the state on
         the orbit at t = 0 (5, N), Status, accepted steps, the last period's residual,
         contraction ρ̂ (NaN if not measured), implied distance: the check's, in allowances ×
-        1e-3, or r/(1 − ρ̂) where the check never ran) of one case from `y0`; vmappable."""
+        1e-3, or r/(1 − ρ̂) where the check never ran; the rtol of the last period, after the
+        noise guard's tightenings) of one case from `y0`; vmappable."""
         dtype = y0.dtype
         n = y0.size
         m = self.memory + 1
@@ -387,12 +388,14 @@ class PeriodicIMEX(AbstractTimeIntegrator):
         rho = jnp.where(jnp.isnan(s["rho"]), self.assumed_contraction, s["rho"])
         state_distance = jnp.where(rho < 1.0, s["r"] / (1.0 - rho), jnp.inf)
         distance = jnp.where(jnp.isnan(s["q"]), state_distance, s["q"] * ALLOWANCE)
-        return s["window"], s["orbit"], s["status"], s["steps"], s["r"], s["rho"], distance
+        window_rtol = rtol * jnp.asarray(0.1, dtype) ** s["tightened"]
+        return (s["window"], s["orbit"], s["status"], s["steps"], s["r"], s["rho"], distance,
+                window_rtol)
 
     def window(self, system, y0, ts, period, options):
         """The orbit's period, repeated to the window's `ts` (a whole number of periods)."""
-        window, orbit, status, steps, r, rho, distance = self.orbit(system, y0, period,
-                                                                    options)
+        window, orbit, status, steps, r, rho, distance, window_rtol = self.orbit(
+            system, y0, period, options)
         repeats = -(-ts.shape[0] // window.shape[0])
         ys = jnp.tile(window, (repeats, 1, 1))[: ts.shape[0]]
-        return Window(ys, status, steps, orbit, distance, r, rho)
+        return Window(ys, status, steps, orbit, distance, r, rho, window_rtol)

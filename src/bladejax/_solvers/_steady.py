@@ -29,6 +29,8 @@ class Window(NamedTuple):
     - `orbit_residual`: the period-map residual r (`PeriodicIMEX`; NaN for the others).
     - `contraction`: the period map's estimated contraction ρ̂ (`PeriodicIMEX`; NaN for the
       others, and where it could not be measured).
+    - `window_rtol`: the relative tolerance the window was integrated at (`PeriodicIMEX`'s
+      after its noise guard's tightenings; NaN for the harmonic balance).
     """
 
     ys: Array
@@ -38,6 +40,7 @@ class Window(NamedTuple):
     steadiness: Array
     orbit_residual: Array
     contraction: Array
+    window_rtol: Array
 
 
 class AbstractSteadyStateSolver(eqx.Module):
