@@ -226,8 +226,11 @@ def test_run_cases_on_two_devices_finishes_with_the_one_device_numbers(tmp_path)
         two, one = out[f"2_{k}"], out[f"1_{k}"]
         if np.issubdtype(two.dtype, np.floating):
             # _batch.py: several devices agree with one to the solver's tolerance, not to the bit
-            np.testing.assert_allclose(two, one, rtol=1e-9, atol=1e-12 * np.abs(one).max(),
-                                       err_msg=k)
+            # (NaN where nothing is reported, the unclaimed 2x–5x: equal NaN positions, and
+            # the scale of what is finite; a NaN scale made the tolerance NaN)
+            finite = np.abs(one[np.isfinite(one)])
+            np.testing.assert_allclose(two, one, rtol=1e-9, err_msg=k,
+                                       atol=1e-12 * (finite.max() if finite.size else 0.0))
         else:
             np.testing.assert_array_equal(two, one, err_msg=k)
 
