@@ -336,9 +336,11 @@ def test_the_truncation_check_judges_what_the_result_claims():
     # the features of a result: the unclaimed harmonics NaN (and the spectrum above 1.5x)
     from bladejax._solvers._features import claimed_only
 
-    f = bladejax.Features(*(jnp.ones(s) for s in ((n,), (n, 5), (n,), (n, 5), (n, 13), (), (),
-                                                   ())), jnp.zeros((), int), jnp.zeros((), int),
-                          jnp.ones((5, n)))
+    f = bladejax.Features(
+        amplitude=jnp.ones(n), harmonics=jnp.ones((n, 5)), tenon_amplitude=jnp.ones(n),
+        tenon_harmonics=jnp.ones((n, 5)), spectrum=jnp.ones((n, 13)), steadiness=jnp.ones(()),
+        orbit_residual=jnp.ones(()), contraction=jnp.ones(()), window_rtol=jnp.ones(()),
+        status=jnp.zeros((), int), num_steps=jnp.zeros((), int), end_state=jnp.ones((5, n)))
     kept = claimed_only(f, 1, 2)
     assert np.isnan(kept.harmonics[:, 1:]).all() and not np.isnan(kept.harmonics[:, 0]).any()
     assert np.isnan(kept.spectrum[:, 3:]).all() and not np.isnan(kept.spectrum[:, :3]).any()
