@@ -236,23 +236,23 @@ class CheckpointStore:
         if not path.exists():
             if expected is not None:
                 warn_user(f"checkpoint chunk {str(path)!r} is missing (the manifest lists "
-                              f"it); its {rows} cases are solved again.")
+                          f"it); its {rows} cases are solved again.")
             return None
         try:
             data = path.read_bytes()
         except OSError as err:
             warn_user(f"checkpoint chunk {str(path)!r} cannot be read ({err}); its {rows} "
-                          "cases are solved again.")
+                      "cases are solved again.")
             return None
         if expected is not None and _sha256(data) != expected:
             warn_user(f"checkpoint chunk {str(path)!r} is damaged (its sha256 differs from "
-                          f"the manifest's: truncated or corrupted, {len(data)} bytes); its "
-                          f"{rows} cases are solved again.")
+                      f"the manifest's: truncated or corrupted, {len(data)} bytes); its "
+                      f"{rows} cases are solved again.")
             return None
         arrays = _read_npz(data, fields, rows)
         if isinstance(arrays, str):
             warn_user(f"checkpoint chunk {str(path)!r} is damaged ({arrays}); its {rows} "
-                          "cases are solved again.")
+                      "cases are solved again.")
             return None
         if expected is None:  # finished just before a kill: whole, so adopt it
             self._manifest["chunks"][name] = _sha256(data)

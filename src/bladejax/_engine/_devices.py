@@ -27,12 +27,12 @@ A cached program is the program XLA compiled, so it gives the same bits as a fre
 """
 
 import os
-import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
 import jax
 
+from .._validate import warn_user
 
 NO_CACHE_ENV = "BLADEJAX_NO_COMPILE_CACHE"
 NO_HOST_DEVICES_ENV = "BLADEJAX_NO_HOST_DEVICES"
@@ -90,14 +90,13 @@ def _warn_if_cores_unused(n_devices: int) -> None:
     if jax.default_backend() != "cpu" or n_devices >= cores:
         return
     _state["warned"] = True
-    warnings.warn(
+    warn_user(
         f"bladejax runs this study on {n_devices} CPU device(s) of the {cores} cores this "
         "process may use: jax's backend started before bladejax was imported, so bladejax "
         "could not expose the cores as devices. To use every core, import bladejax before any "
         f"jax computation, or set XLA_FLAGS=--{_COUNT_FLAG}={cores} (or "
         f"jax.config.update('jax_num_cpu_devices', {cores})) before jax starts; or pass "
-        "Run(executor=DaskExecutor(...)) (Dask worker processes).", RuntimeWarning,
-        stacklevel=3)
+        "Run(executor=DaskExecutor(...)) (Dask worker processes).", RuntimeWarning)
 
 
 def resolve_devices(devices=None) -> tuple:
@@ -176,9 +175,9 @@ def _default_compilation_cache() -> None:
     try:
         compilation_cache(True)
     except OSError as err:  # e.g. a read-only home: run uncached rather than fail to import
-        warnings.warn(f"bladejax: no persistent compilation cache ({err}); every new process "
-                      f"compiles again. Set JAX_COMPILATION_CACHE_DIR to a writable folder or "
-                      f"{NO_CACHE_ENV}=1.", RuntimeWarning, stacklevel=2)
+        warn_user(f"bladejax: no persistent compilation cache ({err}); every new process "
+                  f"compiles again. Set JAX_COMPILATION_CACHE_DIR to a writable folder or "
+                  f"{NO_CACHE_ENV}=1.", RuntimeWarning)
 
 
 def configure_on_import() -> None:

@@ -29,7 +29,6 @@ import contextlib
 import hashlib
 import json
 import threading
-import warnings
 from pathlib import Path
 
 import jax
@@ -37,6 +36,7 @@ import jaxlib
 import numpy as np
 
 from .. import _version
+from .._validate import warn_user
 from ._checkpoint import _source_hash
 from ._devices import NO_CACHE_ENV, env_flag
 from .._files import atomic_write_bytes
@@ -93,9 +93,9 @@ def _warn(reason: str) -> None:
     if _state["warned"]:
         return
     _state["warned"] = True
-    warnings.warn(f"bladejax: {reason}; the chunk program is traced instead (slower start-up, "
-                  f"the same numbers). Set {NO_CACHE_ENV}=1 to turn the program cache off.",
-                  RuntimeWarning, stacklevel=4)
+    warn_user(f"bladejax: {reason}; the chunk program is traced instead (slower start-up, "
+              f"the same numbers). Set {NO_CACHE_ENV}=1 to turn the program cache off.",
+              RuntimeWarning)
 
 
 def _caller(exported, devices: tuple):

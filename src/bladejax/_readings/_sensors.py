@@ -250,8 +250,9 @@ class SensorPanel(AbstractMeasurement):
     """The measurement given to `run_cases`: every sensor reads every window, `draws` times.
 
     The features come back with leading axes (sensor, draw). Draw d of sensor s uses the key
-    fold_in(fold_in(case key, s), d). `steadiness`, `orbit_residual`, `contraction`, `window_rtol`, `status`
-    and `num_steps` describe the solve and are the same for every sensor and draw.
+    fold_in(fold_in(case key, s), d). `steadiness`, `orbit_residual`, `contraction`,
+    `window_rtol`, `status` and `num_steps` describe the solve and are the same for every
+    sensor and draw.
     """
 
     sensors: tuple = eqx.field(static=True)

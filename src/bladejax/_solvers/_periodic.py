@@ -224,11 +224,14 @@ class PeriodicIMEX(AbstractTimeIntegrator):
             at_rest = jnp.all(y0 == 0)
             y0 = jnp.where(at_rest, linear_start(system, period).astype(dtype), y0)
 
-        def period_map(y, active, tol_scale):
+        def tol_scale(tightened):  # the tolerances' scale after `tightened` tightenings
+            return jnp.asarray(0.1, dtype) ** tightened
+
+        def period_map(y, active, scale):
             span = jnp.where(active, period, 0.0).astype(dtype)
             sol = integrate_stats(
-                system, y, 0.0, span, sample_phase * span, rtol=rtol * tol_scale,
-                atol=atol * tol_scale,
+                system, y, 0.0, span, sample_phase * span, rtol=rtol * scale,
+                atol=atol * scale,
                 max_steps=options.max_steps, implicit_slider=self.implicit_slider,
                 newton_iterations=self.newton_iterations, save_rows=(0, 1))
             return sol.y_final, sol.ys, sol.status, sol.num_accepted
@@ -269,9 +272,9 @@ class PeriodicIMEX(AbstractTimeIntegrator):
 
         def body(s):
             active = ~s["done"]
-            tol_scale = jnp.asarray(0.1, dtype) ** s["tightened"]
+            scale_now = tol_scale(s["tightened"])
             checking = s["plain"] > 0
-            g, window, status, steps = period_map(s["y"], active, tol_scale)
+            g, window, status, steps = period_map(s["y"], active, scale_now)
             r = residual(s["y"], g)
             failed = status != Status.OK
             # Anderson (step 2), used until the map converges; its history is left alone
@@ -301,7 +304,7 @@ class PeriodicIMEX(AbstractTimeIntegrator):
                                  jnp.where(pair, dy @ dg.T, 0.0)).T
             # (After a tightening the noise floor is lower by the same factor.)
             measured = ((jnp.sum(others) >= min(4, m - 1))
-                        & (r > 10.0 * self.tolerance * tol_scale) & ~checking)
+                        & (r > 10.0 * self.tolerance * scale_now) & ~checking)
             rho = jnp.where(measured, _spectral_radius(h), s["rho"])
             # The check (step 4): the window's features against the previous plain period's,
             # each in units of its allowance, extrapolated by ρ̂/(1 − ρ̂) to the orbit.
@@ -343,7 +346,7 @@ class PeriodicIMEX(AbstractTimeIntegrator):
             # rtol and atol are tightened tenfold, and Anderson starts again from the newest
             # period's end, without its history (made of the noisier map).
             halving = r < 0.5 * s["halved"]
-            near_noise = r <= NOISE_REACH * rtol * tol_scale
+            near_noise = r <= NOISE_REACH * rtol * scale_now
             since = jnp.where(halving | ~near_noise, 0, s["since"] + 1)
             tighten = ((since >= self.stall_periods) & (plain == 0)
                        & (s["tightened"] < self.max_tightenings) & ~stop)
@@ -371,8 +374,10 @@ class PeriodicIMEX(AbstractTimeIntegrator):
                 tightened=take(s["tightened"] + tighten, s["tightened"]),
                 rho_stalled=take(jnp.where(tighten, rho, s["rho_stalled"]), s["rho_stalled"]),
                 # (ρ̂ of the noisier map is dropped with its history.)
-                rho=take(jnp.where(tighten, nan, rho), s["rho"]), scale=take(scale, s["scale"]),
-                ys=keep(ys, s["ys"]), gs=keep(gs, s["gs"]), valid=keep(valid & ~tighten, s["valid"]),
+                rho=take(jnp.where(tighten, nan, rho), s["rho"]),
+                scale=take(scale, s["scale"]),
+                ys=keep(ys, s["ys"]), gs=keep(gs, s["gs"]),
+                valid=keep(valid & ~tighten, s["valid"]),
                 slot=keep((s["slot"] + 1) % m, s["slot"]),
                 plain=take(plain, s["plain"]),
                 first=take(first, s["first"]),
@@ -388,7 +393,7 @@ class PeriodicIMEX(AbstractTimeIntegrator):
         rho = jnp.where(jnp.isnan(s["rho"]), self.assumed_contraction, s["rho"])
         state_distance = jnp.where(rho < 1.0, s["r"] / (1.0 - rho), jnp.inf)
         distance = jnp.where(jnp.isnan(s["q"]), state_distance, s["q"] * ALLOWANCE)
-        window_rtol = rtol * jnp.asarray(0.1, dtype) ** s["tightened"]
+        window_rtol = rtol * tol_scale(s["tightened"])
         return (s["window"], s["orbit"], s["status"], s["steps"], s["r"], s["rho"], distance,
                 window_rtol)
 
