@@ -34,8 +34,8 @@ Per case (one lane of a vmapped batch, each with its own mask):
    period is the window, repeated to `window_periods` periods for the features and sensors.
    ρ̂ is the spectral radius of the map's secant (Ritz) estimate on the span of the last
    Anderson iterates' differences, taken at the last iteration whose residual was above ten
-   times the tolerance (below that the differences are the step control's noise); where it was
-   never measured (the start was within ten tolerances) `assumed_contraction` stands in.
+   times the tolerance and above rtol (below that the differences are the step control's
+   noise); where it was never measured (the start was within ten tolerances) `assumed_contraction` stands in.
    Why the features and not the state: the state bound r/(1 − ρ̂) ≤ 0.5 × 1e-3 (the rule until
    2026-12-20) holds the 1x to its 0.1 % but not the small harmonics to their 1e-5 of the 1x
    (a random draw came out at 1.09 of the allowance, status 0), and a state bound strict enough
@@ -43,8 +43,8 @@ Per case (one lane of a vmapped batch, each with its own mask):
 5. Growth (`Status.GROWING`): in a plain period the features moved by more than their
    allowance and by more than twice as much as in the first plain period, or the residual
    rose above ten stop tolerances: the orbit found does not hold (no steady state, an
-   unstable orbit). Out of budget with the measured ρ̂ ≥ 1 (the map expands) is the same
-   status. Otherwise a case
+   unstable orbit). Out of budget with the measured ρ̂ ≥ `EXPANDING` (1.5: the map expands)
+   is the same status. Otherwise a case
    out of budget, or with ρ̂ ≥ 1 at the check, is `Status.NOT_CERTIFIED`. Growth slower than
    the features' noise within the check (an unstable orbit found far below the allowance) is
    not seen, nor a second, coexisting stable orbit.
@@ -78,6 +78,12 @@ SMALL_HARMONICS = 1e-5
 #: How far above rtol the period map's noise may reach (its residual, relative): measured
 #: 2e-3–5e-3 at rtol 3e-4 on engine order 2 (~10 rtol), 1e-6–1e-5 on engine order 1.
 NOISE_REACH = 30.0
+#: The measured ρ̂ from which a case out of budget is taken to have no attracting orbit
+#: (`Status.GROWING`). Not 1: ρ̂ is a secant estimate from iterates still 5–50 % off the
+#: orbit there, and on the memoryless shroud law's periodic case (1.3 mm / 65 mm, 12
+#: periods) it read 0.80–1.28 by machine and device count; its non-periodic case (1.8 mm /
+#: 80 mm) read 2.2–9.0 (2026-12-25).
+EXPANDING = 1.5
 
 
 def window_numbers(window):
@@ -302,9 +308,13 @@ class PeriodicIMEX(AbstractTimeIntegrator):
             lam_h = 1e-4 * jnp.max(jnp.diag(dyy)) + 1e-300
             h = jnp.linalg.solve(dyy + jnp.diag(jnp.where(others, lam_h, 1.0)),
                                  jnp.where(pair, dy @ dg.T, 0.0)).T
-            # (After a tightening the noise floor is lower by the same factor.)
+            # Measured above ten stop tolerances and above rtol: below, the differences are
+            # the step control's noise (a residual of 1e-6–4e-5 at rtol 3e-4), and a stop
+            # tolerance set below it measured ρ̂ ≈ 14 from them. (After a tightening the
+            # noise floor is lower by the same factor.)
             measured = ((jnp.sum(others) >= min(4, m - 1))
-                        & (r > 10.0 * self.tolerance * scale_now) & ~checking)
+                        & (r > jnp.maximum(10.0 * self.tolerance, rtol) * scale_now)
+                        & ~checking)
             rho = jnp.where(measured, _spectral_radius(h), s["rho"])
             # The check (step 4): the window's features against the previous plain period's,
             # each in units of its allowance, extrapolated by ρ̂/(1 − ρ̂) to the orbit.
@@ -329,13 +339,13 @@ class PeriodicIMEX(AbstractTimeIntegrator):
             budget = s["k"] + 1 >= options.transient_periods
             over = s["steps"] + steps > options.max_steps
             stop = certified | growing | (checked & ~contracting) | failed | budget | over
-            # Out of budget with the map's secant expanding (ρ̂ ≥ 1, measured): no attracting
+            # Out of budget with the map's secant expanding (ρ̂ ≥ EXPANDING, measured): no attracting
             # orbit, e.g. a case with no T-periodic steady state.
             # Since a tightening ρ̂ is measured again; until it is, the one measured before
             # stands here (a case with no steady state stalls as a noisy one does, and its
             # map expands at every tolerance).
             rho_last = jnp.where(jnp.isnan(rho), s["rho_stalled"], rho)
-            growing = growing | (budget & ~checked & (rho_last >= 1.0))
+            growing = growing | (budget & ~checked & (rho_last >= EXPANDING))
             # The noise guard: Anderson has not halved the residual for `stall_periods`
             # iterations while above the stop tolerance and within reach of the step
             # control's noise (r ≤ NOISE_REACH × rtol; farther off, a stall is the dynamics'
