@@ -55,7 +55,14 @@ def parser(figure: str, description: str) -> argparse.ArgumentParser:
     p.add_argument("--docs", type=Path, default=None,
                    help="also copy the PNG figures into this folder (e.g. docs/figures)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--solver", default=None, choices=("IMEX", "PeriodicIMEX"),
+                   help="how each case is solved (default: the library's, IMEX)")
     return p
+
+
+def solver_option(name: str | None) -> dict:
+    """The `solver=` keyword of a sweep for `--solver` (nothing: the library's default)."""
+    return {} if name is None else {"solver": getattr(bladejax, name)()}
 
 
 def cached_sweep(disk, *, depths, locations, seeds=(0,), cache: Path | None, tag: str,
@@ -78,7 +85,7 @@ def cached_sweep(disk, *, depths, locations, seeds=(0,), cache: Path | None, tag
     return result, time.perf_counter() - t0
 
 
-def grid_sweep(quick: bool, cache, progress: bool = True):
+def grid_sweep(quick: bool, cache, progress: bool = True, solver: str | None = None):
     """The depth × location grid behind Fig 12–15 and Fig 18–20 (default disk, seed 0).
 
     Full: 10 depths × 10 locations = 100 cracked cases + 1 reference. Quick: 3 × 3 + 1.
@@ -88,7 +95,7 @@ def grid_sweep(quick: bool, cache, progress: bool = True):
     locations = QUICK_LOCATIONS if quick else FULL_LOCATIONS
     return cached_sweep(bladejax.Disk(), depths=depths, locations=locations, seeds=[0],
                         cache=cache, tag="grid-quick" if quick else "grid", progress=progress,
-                        chunk_size=10 if quick else 17)
+                        chunk_size=10 if quick else 17, **solver_option(solver))
 
 
 def index_of(values, target) -> int:
@@ -164,7 +171,8 @@ def run_grid_figure(name: str, doc: str, results_file: str, findings, plot, argv
     grid, save it as `results_file`, compute `findings(result, di, li)`, draw `plot(result, di,
     li, out, docs)`, and write findings.json."""
     args = parser(name, doc.splitlines()[0]).parse_args(argv)
-    result, wall = grid_sweep(args.quick, args.cache, progress=not args.no_progress)
+    result, wall = grid_sweep(args.quick, args.cache, progress=not args.no_progress,
+                              solver=args.solver)
     t0 = time.perf_counter()
     di = index_of(result.depths, KEY_DEPTH)
     li = index_of(result.locations, KEY_LOCATION)

@@ -209,7 +209,8 @@ def plot(result, out: Path, docs=None) -> list[Path]:
 
 def main(argv=None) -> dict:
     args = C.parser("fig12_15", __doc__.splitlines()[0]).parse_args(argv)
-    result, wall = C.grid_sweep(args.quick, args.cache, progress=not args.no_progress)
+    result, wall = C.grid_sweep(args.quick, args.cache, progress=not args.no_progress,
+                                solver=args.solver)
     t0 = time.perf_counter()
     args.out.mkdir(parents=True, exist_ok=True)
     result.save(args.out / "sweep.nc")

@@ -245,7 +245,8 @@ def main(argv=None) -> dict:
         result, wall = C.cached_sweep(disk, depths=depths, locations=locations, seeds=seeds,
                                       cache=args.cache, tag=f"robust-{name}",
                                       progress=not args.no_progress,
-                                      chunk_size=min(n_cases, 20))
+                                      chunk_size=min(n_cases, 20),
+                                      **C.solver_option(args.solver))
         result.save(args.out / f"{name}.nc")
         ev = evaluate(result)
         ok = ev["ok"]                                       # (D, L, S), case and reference
