@@ -95,6 +95,27 @@ def test_the_window_is_the_orbit_through_the_end_state(standard):
 # its one program.
 
 
+def test_periodic_program_calls_no_lapack():
+    """`PeriodicIMEX`'s solves (the linear start's 5 × 5 per blade, Anderson's least squares,
+    the secant) are XLA operations, no LAPACK custom call (`_cyclic.solve`): jaxlib's batched
+    LAPACK kernels wait on XLA's intra-op pool, and a chunk split over every CPU device hung
+    with them (256 cases on 2 devices: both pool threads idle in `ParallelBatchMap` under
+    `lapack_zgetrf_ffi`, 2026-12-25; 3 `getrf` calls here before the fix)."""
+    import re
+
+    disk = bj.Disk(n_blades=4)
+    options = bj.SolveOptions(solver=PERIODIC, window_periods=2, samples_per_period=16)
+
+    def one(depth, seed):
+        system = bj._engine._batch._case_system(bj._engine._solve.traced_disk(disk), depth,
+                                                0.065, seed, 0)
+        return bj._engine._solve.solve_window(system, jnp.zeros((5, 4)), float(disk.period),
+                                              options)
+
+    text = jax.jit(jax.vmap(one)).lower(jnp.zeros(4), jnp.arange(4)).as_text()
+    assert re.findall(r"custom_call @(\w+)", text) == []
+
+
 def test_linear_disk_is_exact_from_the_linear_start():
     disk, seed = bj.Disk(**LINEAR), 3
     result = bj.simulate(disk, None, seed=seed, solver=PERIODIC)

@@ -63,6 +63,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._model._dynamics import equations_of_motion
+from ._cyclic import solve
 from ._features import N_HARMONICS, amplitude, harmonics
 from ._integrators import IMPLICIT_SLIDER, NEWTON_ITERATIONS, integrate_stats
 from .._status import Status
@@ -123,7 +124,10 @@ def linear_start(system, period: float):
     f = (equations_of_motion(0.0, zero, system)
          - 1j * equations_of_motion(period / 4, zero, system)).T  # (N, 5)
     lhs = 1j * omega * jnp.eye(5) - a
-    return jnp.real(jnp.linalg.solve(lhs, f[..., None])[..., 0]).T
+    # XLA's own elimination, not jnp.linalg.solve: jaxlib's batched LAPACK kernel hangs a
+    # chunk split over every CPU device once the batch (lanes × blades) is large enough for it
+    # to use the shared thread pool (256 cases on 2 devices did, 32 did not; `_cyclic`).
+    return jnp.real(jax.vmap(solve)(lhs, f[..., None])[..., 0]).T
 
 
 def _spectral_radius(h):
@@ -296,7 +300,7 @@ class PeriodicIMEX(AbstractTimeIntegrator):
             gram = jnp.where(both, fs @ fs.T, 0.0)
             lam = 1e-12 * jnp.max(jnp.diag(gram)) + 1e-300
             gram = gram + jnp.diag(jnp.where(valid, lam, 1.0))
-            alpha = jnp.linalg.solve(gram, valid.astype(dtype))
+            alpha = solve(gram, valid.astype(dtype)[:, None])[:, 0]  # (no LAPACK: `_cyclic`)
             alpha = alpha / jnp.sum(alpha)
             y_anderson = (alpha @ gs).reshape(g.shape) * scale
             # The map's secant on the span of the iterates' differences from the newest one.
@@ -306,8 +310,8 @@ class PeriodicIMEX(AbstractTimeIntegrator):
             pair = others[:, None] & others[None, :]
             dyy = jnp.where(pair, dy @ dy.T, 0.0)
             lam_h = 1e-4 * jnp.max(jnp.diag(dyy)) + 1e-300
-            h = jnp.linalg.solve(dyy + jnp.diag(jnp.where(others, lam_h, 1.0)),
-                                 jnp.where(pair, dy @ dg.T, 0.0)).T
+            h = solve(dyy + jnp.diag(jnp.where(others, lam_h, 1.0)),
+                      jnp.where(pair, dy @ dg.T, 0.0)).T
             # Measured above ten stop tolerances and above rtol: below, the differences are
             # the step control's noise (a residual of 1e-6–4e-5 at rtol 3e-4), and a stop
             # tolerance set below it measured ρ̂ ≈ 14 from them. (After a tightening the
