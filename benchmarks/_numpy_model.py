@@ -61,9 +61,11 @@ def system_arrays(system):
     names = SCALARS[:12] + ("blade_stiffness", "open_stiffness", "cos_phase", "sin_phase")
     out = {name: np.asarray(getattr(system, name), dtype=np.float64)
            for name in names if name not in ("slip_velocity", "smoothing", "exponent")}
-    out["slip_velocity"] = float(system.tenon_law.slip_velocity)
-    out["smoothing"] = float(system.gap_law.smoothing)
-    out["exponent"] = float(system.shroud_law.exponent)
+    # The laws' values are inputs of the library's programs, so a vmapped assemble batches them
+    # too (one per case, all equal here): kept as arrays and broadcast like the other scalars.
+    out["slip_velocity"] = np.asarray(system.tenon_law.slip_velocity, dtype=np.float64)
+    out["smoothing"] = np.asarray(system.gap_law.smoothing, dtype=np.float64)
+    out["exponent"] = np.asarray(system.shroud_law.exponent, dtype=np.float64)
     return out
 
 
