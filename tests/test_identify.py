@@ -113,15 +113,14 @@ def test_no_crack_on_an_uncracked_disk_read_twice_with_noise(surrogate, solved_p
 def _calibration(s, repeats, grid, seed):
     """Share of truths inside the 90 % intervals (ΔC, depth, location given a crack; δk),
     the correct-blade rate and the false identifications, on readings drawn from the
-    surrogate's own model with truths drawn from the prior (blade uniform, a cell of the
-    depth × location grid uniform)."""
+    surrogate's own model with truths drawn from the prior (blade uniform, depth and
+    location uniform over the box, continuous: `grid` is only the reported misfit's)."""
     rng = np.random.default_rng(seed)
-    na, nl = grid
-    depths = (np.arange(na) + 0.5) / na * 0.6 * DISK.thickness
-    locations = 0.1 * DISK.length + (np.arange(nl) + 0.5) / nl * 0.9 * DISK.length
     inside, hits, false_ids, dk_inside = [], 0, 0, []
     for _ in range(repeats):
-        blade, a, l_ = rng.integers(N), rng.choice(depths), rng.choice(locations)
+        blade = rng.integers(N)
+        a = rng.uniform(0.0, 0.6 * DISK.thickness)
+        l_ = rng.uniform(0.1 * DISK.length, DISK.length)
         dc = float(flexibility(DISK, a, l_))
         dk = rng.normal(size=N) * float(DISK.mistuning_std)
         base, cur = _synthetic(s, rng, blade, dc, dk)
@@ -136,10 +135,28 @@ def _calibration(s, repeats, grid, seed):
     return (np.mean(inside, axis=0), np.mean(dk_inside), hits / repeats, false_ids / repeats)
 
 
+def test_prior_mass_of_the_flexibility_against_monte_carlo():
+    """The box's prior mass of ΔC that the posterior uses (`_flexibility_prior`: c_θ inverted
+    per location) against the empirical CDF of 200,000 cracks drawn uniformly over the box,
+    at seven of its quantiles: within 4 binomial std (measured 1.3e-3 at most, 2026-12-25)."""
+    from bladejax._studies._identify import _flexibility_prior
+
+    rng = np.random.default_rng(0)
+    box = ((0.0, 0.6 * DISK.thickness), (0.1 * DISK.length, DISK.length))
+    a, l_ = rng.uniform(*box[0], 200_000), rng.uniform(*box[1], 200_000)
+    dc = flexibility(DISK, a, l_)
+    x = np.quantile(dc, [0.01, 0.1, 0.3, 0.5, 0.7, 0.9, 0.99])
+    got = _flexibility_prior(DISK, x, *box)
+    empirical = np.array([(dc <= v).mean() for v in x])
+    assert np.max(np.abs(got - empirical)) < 4 * np.sqrt(0.25 / 200_000), got - empirical
+
+
 def test_intervals_are_calibrated_on_repeated_noise(surrogate):
-    """60 truths on a 6 × 6 grid: the 90 % intervals hold 0.9 ± 3.3 binomial std of the
-    truths (the discrete posterior is exact for truths drawn from its prior), δk's Fisher
-    intervals too (720 blade values), and at most 10 % false identifications."""
+    """60 truths drawn from the prior's box: the 90 % intervals hold 0.9 ± 3.3 binomial std of
+    the truths (the posterior on the line of ΔC is exact up to quadrature for truths drawn
+    from its prior; measured 0.88, 0.92, 0.95 for ΔC, depth, location): on the 6 × 6 grid's
+    midpoints, as until 2026-12-25, the ΔC intervals held 0.77 of these truths and failed.
+    δk's Fisher intervals too (720 blade values), and at most 10 % false identifications."""
     cover, dk_cover, hits, false_ids = _calibration(surrogate, 60, (6, 6), seed=1)
     band = 3.3 * np.sqrt(0.09 / 60)
     assert np.all(np.abs(cover - 0.9) <= band), cover
@@ -149,10 +166,10 @@ def test_intervals_are_calibrated_on_repeated_noise(surrogate):
 
 @pytest.mark.slow
 def test_intervals_are_calibrated_on_many_repeats(surrogate):
-    """As above with 400 truths on the default 40 × 40 grid."""
+    """As above with 400 truths and the default 40 × 40 reported grid."""
     cover, dk_cover, hits, false_ids = _calibration(surrogate, 400, (40, 40), seed=2)
     band = 3.3 * np.sqrt(0.09 / 400)
-    assert np.all(np.abs(cover - 0.9) <= band + 0.02), cover  # + the grid's interpolation
+    assert np.all(np.abs(cover - 0.9) <= band), cover
     assert abs(dk_cover - 0.9) <= 3.3 * np.sqrt(0.09 / 4800)
     assert false_ids <= 0.05
 

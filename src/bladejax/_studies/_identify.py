@@ -9,13 +9,14 @@ surrogate's own error (`CrackSurrogate.model_std`), independent Gaussians per fe
 
 **Inference.** The prior: δk ~ Normal(0, σ² I), σ the disk's `mistuning_std`; "no crack" with
 probability `prior_no_crack`; otherwise a blade uniform over the N, a depth uniform in
-`depth_range` and a location uniform in `location_range` (a box, gridded). Because the model is
+`depth_range` and a location uniform in `location_range` (a box). Because the model is
 linear in δk at fixed (j, ΔC), δk is integrated out exactly (a Gaussian marginal: the
 Gauss–Newton normal equations of the stacked baseline and current readings, with the prior as
-Tikhonov term), so the likelihood of every hypothesis (j, a, l_c) is exact, and so is the
-posterior over the grid: no Laplace approximation at the ΔC = 0 boundary, where it fails.
-Depth and location enter only through ΔC = c_θ(a)·l_c², so the posterior over depth ×
-location is constant along curves of equal ΔC; `CrackIdentification` reports the stiffness
+Tikhonov term), so the likelihood of every hypothesis (j, a, l_c) is exact: no Laplace
+approximation at the ΔC = 0 boundary, where it fails. Depth and location enter only through
+ΔC = c_θ(a)·l_c², so the likelihood is evaluated on a line of ΔC (coarse, then fine where it
+is not negligible), the box's prior enters as the prior mass of ΔC along that line (exact up
+to quadrature), and the posterior over depth × location is constant along curves of equal ΔC; `CrackIdentification` reports the stiffness
 loss as the identified quantity, and depth and location as marginal intervals over that band
 (wide where the data cannot separate them), with the misfit over the grid as a figure.
 
@@ -402,6 +403,31 @@ class CrackIdentification(eqx.Module):
         return fig
 
 
+#: Points of each of the two lines of ΔC the likelihood is evaluated on (`identify_crack`).
+LINE_POINTS = 512
+#: The fine line spans the ΔC where the coarse line's log-likelihood is within this of its
+#: maximum (e^-40: nothing beyond it can carry posterior mass).
+LINE_SPAN = 40.0
+#: Cells per axis of the depth × location grid the marginal intervals are taken on.
+MARGINAL_POINTS = 256
+
+
+def _flexibility_prior(disk, edges, depth_range, location_range, n=2000):
+    """P(ΔC ≤ x) at each x of `edges` (m/N) for a crack uniform over the box depth_range ×
+    location_range (m): ΔC = c_θ(a)·l_c² with c_θ rising in a, so for each of `n` locations
+    (midpoints) the share of depths with c_θ(a) ≤ x / l_c², by interpolation of c_θ on `n`
+    depths; averaged over the locations."""
+    d_lo, d_hi = depth_range
+    l_lo, l_hi = location_range
+    a = np.linspace(d_lo, d_hi, n)
+    c = flexibility(disk, a, 1.0)  # c_θ(a) (m/N at l_c = 1 m)
+    loc = l_lo + (np.arange(n) + 0.5) / n * (l_hi - l_lo)
+    y = np.asarray(edges)[None, :] / loc[:, None] ** 2
+    depth = np.interp(y, c, a)  # the depth at which c_θ reaches y (clipped to the box)
+    share = (depth - d_lo) / (d_hi - d_lo) if d_hi > d_lo else (y >= c[0]).astype(float)
+    return np.mean(share, axis=0)
+
+
 def _cell_quantiles(centres, mass, qs=(0.5, 0.05, 0.95)):
     """Quantiles of a density uniform within each grid cell (cells of equal width centred on
     `centres`, masses `mass`): the CDF is piecewise linear between the cells' edges."""
@@ -443,12 +469,13 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
     - `prior_no_crack`: prior probability of no crack, in (0, 1).
     - `depth_range` (m), `location_range` (m): the prior box, default (0, 0.6·H] and
       [0.1·L, L]; every crack in it must be within the surrogate's ΔC range.
-    - `grid`: (depth points, location points) of the box, each 2 … 400.
+    - `grid`: (depth points, location points) of the reported misfit and posterior (the
+      figure), each 2 … 400. The probabilities and intervals do not depend on it: they come
+      from the likelihood on a line of ΔC and the box's prior mass along it.
     - `correlated`: take the surrogate's error in the two readings of one disk as correlated
       as its fit measured (`CrackSurrogate.model_corr`), or as independent (False, default).
-      Measured on 30 solved disks (docs/identification.md): True narrows the ΔC intervals ~3x
-      and they then hold only 53–73 % of the truths, with the same blades named; False holds
-      83–87 %.
+      Measured on 30 solved disks (docs/identification.md): with True the ΔC intervals hold
+      only 53–93 % of the truths, with the same blades named; with False 93–100 %.
 
     **Returns:** a `CrackIdentification`.
     """
@@ -472,12 +499,13 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
     for name, g in zip(("grid[0]", "grid[1]"), grid):
         integer(name, g, low=2, high=400)
     na, nl = grid
-    # cell midpoints: a uniform prior over the box, every cell of equal weight
+    # cell midpoints of the reported grid (the misfit figure, `posterior`)
     depths = d_lo + (np.arange(na) + 0.5) / na * (d_hi - d_lo)
     locations = l_lo + (np.arange(nl) + 0.5) / nl * (l_hi - l_lo)
     dc = flexibility(disk, depths[:, None], locations[None, :])  # (na, nl)
-    if dc.max() > surrogate.max_flexibility * (1 + 1e-9):
-        raise ValueError(f"the prior box reaches ΔC = {dc.max():.4g} m/N (depth "
+    dc_max = float(flexibility(disk, d_hi, l_hi))  # ΔC rises with depth and location
+    if dc_max > surrogate.max_flexibility * (1 + 1e-9):
+        raise ValueError(f"the prior box reaches ΔC = {dc_max:.4g} m/N (depth "
                          f"{d_hi:g} m at {l_hi:g} m), beyond the surrogate's "
                          f"{surrogate.max_flexibility:.4g} m/N: allowed a box inside the "
                          "surrogate (a smaller depth_range, or a surrogate with a larger "
@@ -485,33 +513,66 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
     n = disk.n_blades
     z = jnp.asarray(np.concatenate([base.values()[idx].ravel(), cur.values()[idx].ravel()]))
     key = tuple(int(i) for i in idx)
-    ll = np.asarray(_likelihoods(surrogate, key, noise, z, sigma, np.arange(n),
-                                 dc.ravel(), correlated)).T.reshape(n, na, nl)
-    ll0 = float(_likelihoods(surrogate, key, noise, z, sigma, np.array([0]),
-                             np.array([0.0]), correlated)[0, 0])
-    log_post = ll + math.log((1 - prior_no_crack) / (n * na * nl))
+
+    def loglik(values):  # (N, len(values)): log p(readings | blade, ΔC)
+        return np.asarray(_likelihoods(surrogate, key, noise, z, sigma, np.arange(n),
+                                       values, correlated)).T
+
+    # The hypotheses' likelihood depends on (blade, ΔC) alone, and the readings pin ΔC far
+    # more narrowly than a depth × location grid resolves it (its cells' ΔC are 5–10 % apart;
+    # a 90 % interval of the stiffness loss is ~0.2 % points wide), so it is evaluated on a
+    # line of ΔC: coarse over [0, ΔC_max], then fine where it is within LINE_SPAN of its
+    # maximum. The box's uniform prior enters as the prior mass of ΔC in each cell of that
+    # line (`_flexibility_prior`, exact up to quadrature). Midpoints of 40 × 40 cells made the
+    # 90 % intervals of ΔC hold 85–87 % of the truths (STUDIES.md §2).
+    coarse = np.linspace(0.0, dc_max, LINE_POINTS)
+    ll_coarse = loglik(coarse)
+    near = np.flatnonzero(ll_coarse.max(axis=0) >= ll_coarse.max() - LINE_SPAN)
+    lo = coarse[max(near[0] - 1, 0)]
+    hi = coarse[min(near[-1] + 1, LINE_POINTS - 1)]
+    fine = np.linspace(lo, hi, LINE_POINTS)
+    line, first = np.unique(np.concatenate([coarse, fine]), return_index=True)
+    ll_line = np.concatenate([ll_coarse, loglik(fine)], axis=1)[:, first]  # (N, L)
+    edges = np.concatenate([[0.0], 0.5 * (line[1:] + line[:-1]), [dc_max]])
+    prior = np.diff(_flexibility_prior(disk, edges, (d_lo, d_hi), (l_lo, l_hi)))  # (L,)
+    ll0 = float(ll_line[0, 0])  # ΔC = 0: no crack, whichever blade
+    with np.errstate(divide="ignore"):
+        log_prior = np.log(prior)
+    log_post = ll_line + log_prior + math.log((1 - prior_no_crack) / n)  # (N, L)
     log_none = ll0 + math.log(prior_no_crack)
     top = max(log_post.max(), log_none)
-    post = np.exp(log_post - top)
+    post_line = np.exp(log_post - top)
     none = math.exp(log_none - top)
-    total = post.sum() + none
-    blade_p = post.sum(axis=(1, 2)) / total
+    total = post_line.sum() + none
+    blade_p = post_line.sum(axis=1) / total
     p_none = none / total
     verdict = -1 if p_none >= blade_p.max() else int(np.argmax(blade_p))
     map_blade = int(np.argmax(blade_p))
-    # given a crack: the posterior over (blade, depth, location)
-    w = (post / post.sum()).ravel()
+    # given a crack: the posterior over (blade, ΔC), and over depth × location by the
+    # likelihood at each point's ΔC (linear in between the line's points)
+    w = (post_line / post_line.sum()).ravel()
+
+    def at(values, blades=range(n)):  # log-likelihood at ΔC `values` (any shape), per blade
+        return np.stack([np.interp(values, line, ll_line[b]) for b in blades])
+
+    ll = at(dc)  # (N, na, nl) on the reported grid
+    fa = d_lo + (np.arange(MARGINAL_POINTS) + 0.5) / MARGINAL_POINTS * (d_hi - d_lo)
+    fl = l_lo + (np.arange(MARGINAL_POINTS) + 0.5) / MARGINAL_POINTS * (l_hi - l_lo)
+    # ΔC = c_θ(a)·l_c²: c_θ on the fine depths once (its crack model is the costly part)
+    ll_fine = at(flexibility(disk, fa, 1.0)[:, None] * fl[None, :] ** 2)
+    post_fine = np.exp(ll_fine - ll_fine.max()).sum(axis=0)  # every blade, given a crack
     mist = identify_mistuning(disk, base, surrogate=surrogate, features=features,
                               mistuning_std=sigma)
-    k = mist.stiffness[:, None, None] * np.ones((n, na, nl))
-    dcs = np.broadcast_to(dc, (n, na, nl))
+    k = mist.stiffness[:, None] * np.ones((n, line.size))
+    dcs = np.broadcast_to(line, (n, line.size))
     loss = dcs * k / (1.0 + dcs * k)
     ll_b = ll[map_blade]
+    post_b = np.exp(ll_b - ll_b.max())
     return CrackIdentification(
         verdict=verdict, blade_probability=blade_p, no_crack_probability=float(p_none),
         stiffness_loss=_quantiles(loss.ravel(), w), flexibility=_quantiles(dcs.ravel(), w),
-        depth=_cell_quantiles(depths, post.sum(axis=(0, 2))),
-        location=_cell_quantiles(locations, post.sum(axis=(0, 1))),
-        depths=depths, locations=locations, posterior=post[map_blade] / post[map_blade].sum(),
+        depth=_cell_quantiles(fa, post_fine.sum(axis=1)),
+        location=_cell_quantiles(fl, post_fine.sum(axis=0)),
+        depths=depths, locations=locations, posterior=post_b / post_b.sum(),
         misfit=-2.0 * (ll_b - ll_b.max()), map_blade=map_blade, mistuning=mist,
         log_likelihood_no_crack=ll0, log_likelihood=ll, _disk=disk)
