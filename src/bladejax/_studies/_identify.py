@@ -404,7 +404,7 @@ class CrackIdentification(eqx.Module):
 
 
 #: Points of each of the two lines of ΔC the likelihood is evaluated on (`identify_crack`).
-LINE_POINTS = 512
+LINE_POINTS = 256
 #: The fine line spans the ΔC where the coarse line's log-likelihood is within this of its
 #: maximum (e^-40: nothing beyond it can carry posterior mass).
 LINE_SPAN = 40.0
@@ -412,7 +412,7 @@ LINE_SPAN = 40.0
 MARGINAL_POINTS = 256
 
 
-def _flexibility_prior(disk, edges, depth_range, location_range, n=2000):
+def _flexibility_prior(disk, edges, depth_range, location_range, n=500):
     """P(ΔC ≤ x) at each x of `edges` (m/N) for a crack uniform over the box depth_range ×
     location_range (m): ΔC = c_θ(a)·l_c² with c_θ rising in a, so for each of `n` locations
     (midpoints) the share of depths with c_θ(a) ≤ x / l_c², by interpolation of c_θ on `n`
