@@ -27,21 +27,12 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import bladejax as bj  # noqa: E402
+from _steady_cases import allowance_ratio  # noqa: E402
 
 MM = 1e-3
 DEPTHS = np.array([0.1, 0.3, 0.5, 0.7, 0.9, 1.1, 1.3, 1.5, 1.7, 2.0]) * MM
 LOCATIONS = np.array([5, 15, 25, 35, 45, 55, 65, 75, 85, 95]) * MM
 QUICK_DEPTHS, QUICK_LOCATIONS = np.array([0.5, 1.3, 2.0]) * MM, np.array([25, 65, 95]) * MM
-
-
-def allowance_units(a, b):
-    """Largest |a − b| per case over blades and features, in allowances of b: (…,) for
-    harmonics (…, N, 5) or amplitudes (…, N)."""
-    a, b = np.asarray(a), np.asarray(b)
-    if a.ndim >= 2 and a.shape[-1] == 5:
-        allow = np.maximum(1e-3 * np.abs(b), 1e-5 * np.abs(b[..., :1]))
-        return np.max(np.abs(a - b) / allow, axis=(-2, -1))
-    return np.max(np.abs(a - b) / (1e-3 * np.abs(b)), axis=-1)
 
 
 def main():
@@ -68,11 +59,15 @@ def main():
               f"{np.median(steps):,.0f} max {np.max(steps):,.0f} (load "
               f"{os.getloadavg()[0]:.1f})")
     a, b = results["IMEX"], results["PeriodicIMEX"]
-    ref_units = max(float(allowance_units(b.reference.harmonics, a.reference.harmonics)[0]),
-                    float(allowance_units(b.reference.amplitude, a.reference.amplitude)[0]))
+    def features(f, *case):  # one case's features, as _steady_cases.allowance_ratio takes them
+        return {k: np.asarray(getattr(f, k))[case] for k in ("harmonics", "amplitude")}
+
+    ref_units = max(allowance_ratio(features(b.reference, 0), features(a.reference, 0)))
     print(f"uncracked reference: PeriodicIMEX − IMEX {ref_units:.2f} allowances")
-    h = allowance_units(b.harmonics, a.harmonics)[..., 0]
-    amp = allowance_units(b.amplitude, a.amplitude)[..., 0]
+    # (depth, location): the worst 1x–5x and amplitude difference, in allowances of IMEX's
+    h, amp = np.moveaxis(np.array(
+        [[allowance_ratio(features(b.cracked, i, j, 0), features(a.cracked, i, j, 0))
+          for j in range(len(locations))] for i in range(len(depths))]), -1, 0)
     verdicts = {}
     for field in ("detected", "located_by_amplitude", "located_by_1x"):
         verdicts[field] = (np.asarray(getattr(a, field))[..., 0],

@@ -35,7 +35,8 @@ Per case (one lane of a vmapped batch, each with its own mask):
    ρ̂ is the spectral radius of the map's secant (Ritz) estimate on the span of the last
    Anderson iterates' differences, taken at the last iteration whose residual was above ten
    times the tolerance and above rtol (below that the differences are the step control's
-   noise); where it was never measured (the start was within ten tolerances) `assumed_contraction` stands in.
+   noise); where it was never measured (the start was within ten tolerances)
+   `assumed_contraction` stands in.
    Why the features and not the state: the state bound r/(1 − ρ̂) ≤ 0.5 × 1e-3 (the rule until
    2026-12-20) holds the 1x to its 0.1 % but not the small harmonics to their 1e-5 of the 1x
    (a random draw came out at 1.09 of the allowance, status 0), and a state bound strict enough
@@ -343,8 +344,8 @@ class PeriodicIMEX(AbstractTimeIntegrator):
             budget = s["k"] + 1 >= options.transient_periods
             over = s["steps"] + steps > options.max_steps
             stop = certified | growing | (checked & ~contracting) | failed | budget | over
-            # Out of budget with the map's secant expanding (ρ̂ ≥ EXPANDING, measured): no attracting
-            # orbit, e.g. a case with no T-periodic steady state.
+            # Out of budget with the map's secant expanding (ρ̂ ≥ EXPANDING, measured): no
+            # attracting orbit, e.g. a case with no T-periodic steady state.
             # Since a tightening ρ̂ is measured again; until it is, the one measured before
             # stands here (a case with no steady state stalls as a noisy one does, and its
             # map expands at every tolerance).

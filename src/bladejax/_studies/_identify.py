@@ -16,9 +16,10 @@ Tikhonov term), so the likelihood of every hypothesis (j, a, l_c) is exact: no L
 approximation at the ΔC = 0 boundary, where it fails. Depth and location enter only through
 ΔC = c_θ(a)·l_c², so the likelihood is evaluated on a line of ΔC (coarse, then fine where it
 is not negligible), the box's prior enters as the prior mass of ΔC along that line (exact up
-to quadrature), and the posterior over depth × location is constant along curves of equal ΔC; `CrackIdentification` reports the stiffness
-loss as the identified quantity, and depth and location as marginal intervals over that band
-(wide where the data cannot separate them), with the misfit over the grid as a figure.
+to quadrature), and the posterior over depth × location is constant along curves of equal
+ΔC; `CrackIdentification` reports the stiffness loss as the identified quantity, and depth and
+location as marginal intervals over that band (wide where the data cannot separate them), with
+the misfit over the grid as a figure.
 
 `identify_mistuning` is the same linear-Gaussian model on the baseline alone (the intact disk,
 ΔC = 0): δk's posterior mean and covariance (Fisher information plus the prior).
@@ -412,20 +413,22 @@ LINE_SPAN = 40.0
 MARGINAL_POINTS = 256
 
 
+def _midpoints(lo, hi, n):
+    """The midpoints of `n` equal cells of [lo, hi]."""
+    return lo + (np.arange(n) + 0.5) / n * (hi - lo)
+
+
 def _flexibility_prior(disk, edges, depth_range, location_range, n=500):
     """P(ΔC ≤ x) at each x of `edges` (m/N) for a crack uniform over the box depth_range ×
-    location_range (m): ΔC = c_θ(a)·l_c² with c_θ rising in a, so for each of `n` locations
-    (midpoints) the share of depths with c_θ(a) ≤ x / l_c², by interpolation of c_θ on `n`
-    depths; averaged over the locations."""
+    location_range (m, depth_range[0] < depth_range[1]): ΔC = c_θ(a)·l_c² with c_θ rising in
+    a, so for each of `n` locations (midpoints) the share of depths with c_θ(a) ≤ x / l_c², by
+    interpolation of c_θ on `n` depths; averaged over the locations."""
     d_lo, d_hi = depth_range
-    l_lo, l_hi = location_range
     a = np.linspace(d_lo, d_hi, n)
     c = flexibility(disk, a, 1.0)  # c_θ(a) (m/N at l_c = 1 m)
-    loc = l_lo + (np.arange(n) + 0.5) / n * (l_hi - l_lo)
-    y = np.asarray(edges)[None, :] / loc[:, None] ** 2
+    y = np.asarray(edges)[None, :] / _midpoints(*location_range, n)[:, None] ** 2
     depth = np.interp(y, c, a)  # the depth at which c_θ reaches y (clipped to the box)
-    share = (depth - d_lo) / (d_hi - d_lo) if d_hi > d_lo else (y >= c[0]).astype(float)
-    return np.mean(share, axis=0)
+    return np.mean((depth - d_lo) / (d_hi - d_lo), axis=0)
 
 
 def _cell_quantiles(centres, mass, qs=(0.5, 0.05, 0.95)):
@@ -500,8 +503,7 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
         integer(name, g, low=2, high=400)
     na, nl = grid
     # cell midpoints of the reported grid (the misfit figure, `posterior`)
-    depths = d_lo + (np.arange(na) + 0.5) / na * (d_hi - d_lo)
-    locations = l_lo + (np.arange(nl) + 0.5) / nl * (l_hi - l_lo)
+    depths, locations = _midpoints(d_lo, d_hi, na), _midpoints(l_lo, l_hi, nl)
     dc = flexibility(disk, depths[:, None], locations[None, :])  # (na, nl)
     dc_max = float(flexibility(disk, d_hi, l_hi))  # ΔC rises with depth and location
     if dc_max > surrogate.max_flexibility * (1 + 1e-9):
@@ -552,18 +554,18 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
     # likelihood at each point's ΔC (linear in between the line's points)
     w = (post_line / post_line.sum()).ravel()
 
-    def at(values, blades=range(n)):  # log-likelihood at ΔC `values` (any shape), per blade
-        return np.stack([np.interp(values, line, ll_line[b]) for b in blades])
+    def at(values):  # (N, *values.shape): the log-likelihood at ΔC `values`, per blade
+        return np.stack([np.interp(values, line, ll_line[b]) for b in range(n)])
 
     ll = at(dc)  # (N, na, nl) on the reported grid
-    fa = d_lo + (np.arange(MARGINAL_POINTS) + 0.5) / MARGINAL_POINTS * (d_hi - d_lo)
-    fl = l_lo + (np.arange(MARGINAL_POINTS) + 0.5) / MARGINAL_POINTS * (l_hi - l_lo)
+    fa = _midpoints(d_lo, d_hi, MARGINAL_POINTS)
+    fl = _midpoints(l_lo, l_hi, MARGINAL_POINTS)
     # ΔC = c_θ(a)·l_c²: c_θ on the fine depths once (its crack model is the costly part)
     ll_fine = at(flexibility(disk, fa, 1.0)[:, None] * fl[None, :] ** 2)
     post_fine = np.exp(ll_fine - ll_fine.max()).sum(axis=0)  # every blade, given a crack
     mist = identify_mistuning(disk, base, surrogate=surrogate, features=features,
                               mistuning_std=sigma)
-    k = mist.stiffness[:, None] * np.ones((n, line.size))
+    k = mist.stiffness[:, None]  # (N, 1) against the line (L,)
     dcs = np.broadcast_to(line, (n, line.size))
     loss = dcs * k / (1.0 + dcs * k)
     ll_b = ll[map_blade]
