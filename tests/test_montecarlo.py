@@ -259,6 +259,53 @@ def test_save_load_round_trip(tmp_path, study):
         bj.load_montecarlo(tmp_path / "sweep.nc")
 
 
+def test_sweeps_and_studies_share_one_dataset_layout(study):
+    """Every derived variable of `_layout` is in its result's Dataset with the table's dims,
+    units and long name, and equals the result's attribute of that name exactly; a name both
+    kinds have means the same in both. The sweep is the study's exact sensor seen as one (the
+    same features, so no solve)."""
+    import copy
+    import pickle
+
+    from bladejax._io import _layout
+
+    sweep = bj.SweepResult(
+        depths=study.depths, locations=study.locations, seeds=study.seeds, crack_blade=0,
+        cracked=jax.tree.map(lambda a: np.asarray(a)[0], study.cracked),
+        reference=jax.tree.map(lambda a: np.asarray(a)[0], study.reference),
+        disk=DISK, options=study.options)
+    axes = {"sweep": {"case": ("depth", "location", "seed"), "reference": ("seed",)},
+            "montecarlo": {"case": ("sensor", "depth", "location", "realisation"),
+                           "reference": ("sensor", "realisation"),
+                           "healthy": ("sensor", "healthy"),
+                           "rate": ("sensor", "depth", "location"), "sensor": ("sensor",)}}
+    for kind, result, table in (("sweep", sweep, _layout.SWEEP),
+                                ("montecarlo", study, _layout.MONTECARLO)):
+        ds = result.to_xarray()
+        for name, var in table.items():
+            assert ds[name].dims == axes[kind][var.axes] + var.trailing, (kind, name)
+            assert ds[name].attrs["units"] == var.units, (kind, name)
+            assert ds[name].attrs["long_name"].startswith(var.long_name), (kind, name)
+            attr = "thresholds" if (kind, name) == ("montecarlo", "threshold") else name
+            want = np.asarray(getattr(result, attr))
+            np.testing.assert_array_equal(ds[name].values, want.astype(ds[name].dtype),
+                                          err_msg=f"{kind}.{name}")
+    for name in _layout.SHARED:  # the exact sensor's slice of the study is the sweep
+        np.testing.assert_array_equal(np.asarray(getattr(study, name))[0],
+                                      np.asarray(getattr(sweep, name)), err_msg=name)
+    np.testing.assert_array_equal(study.detected_per_disk[0], sweep.detected)
+    # the statistics and the features read as attributes, by one rule
+    assert study.detection_rate is study.statistics.detection_rate
+    assert sweep.harmonics is sweep.cracked.harmonics and sweep.end_state is sweep.cracked.end_state
+    assert {"detection_rate", "delta_1x"} <= set(dir(study)) and "end_state" in dir(sweep)
+    for result in (study, sweep):
+        with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
+            result.nonsense
+    again = pickle.loads(pickle.dumps(study))
+    np.testing.assert_array_equal(again.detection_rate, study.detection_rate)
+    assert copy.deepcopy(sweep).located_by_1x.tolist() == sweep.located_by_1x.tolist()
+
+
 def test_bad_input_is_rejected_before_solving():
     with pytest.raises(ValueError, match="distinct phases"):
         _study(sensors=bj.TipTiming.equally_spaced(4))
@@ -520,7 +567,7 @@ def test_statistics_recomputed_from_the_raw_features(study):
     ind_c, ind_r = _indicator_np(h_c), _indicator_np(h_r)
     ind_h = _indicator_np(study.healthy.harmonics)
     assert np.all(np.isfinite(ind_c)) and study.n_failed == 0
-    np.testing.assert_array_equal(study.indicator, ind_c)
+    np.testing.assert_array_equal(study.detection_indicator, ind_c)
     thr = np.array([np.quantile(v, 0.95) for v in ind_r])
     population = ind_c > thr[:, None, None, None]
     per_disk = ind_c > 2.0 * ind_r[:, None, None, :]

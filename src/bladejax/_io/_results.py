@@ -4,6 +4,7 @@ made), labelled xarray Datasets, netCDF/zarr files and `load`. Summaries are in 
 figures in `_plots.py`; the studies that fill these results are `_sweep.py` and
 `_montecarlo.py`."""
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -22,6 +23,7 @@ from ._netcdf import (
     open_dataset,
     save_dataset,
 )
+from ._layout import MONTECARLO, SWEEP, derived
 from ._plots import montecarlo_figures, plot_montecarlo, sweep_figures
 from .._readings._pod import AbstractPODLink, LogLogisticLink
 from .._readings._sensors import AbstractSensor
@@ -37,13 +39,26 @@ from .._readings._statistics import (
 from .._readings._study import FEATURE_FIELDS, located, masked
 from ._summary import montecarlo_summary, sweep_summary
 
+_FEATURE_NAMES = frozenset(FEATURE_FIELDS)
+_STATISTIC_NAMES = frozenset(f.name for f in dataclasses.fields(MonteCarloStatistics))
+
+
+def _forwarded(result, name: str, holder: str, names: frozenset):
+    """`result.<holder>.<name>` for a name in `names`; Python's own AttributeError otherwise.
+    (`__getattr__` runs only when normal lookup failed, so fields and methods come first.)"""
+    if name in names:
+        return getattr(object.__getattribute__(result, holder), name)
+    raise AttributeError(f"{type(result).__name__!r} object has no attribute {name!r}")
+
+
 class SweepResult(eqx.Module):
     """Features of a grid of cracked cases and of the uncracked reference of every seed.
 
     Arrays of the cracked cases have leading axes (depth, location, seed): `amplitude` (…, N),
     `harmonics` (…, N, 5) for 1x…5x, `tenon_amplitude`, `tenon_harmonics`, `spectrum` (…, N,
-    bins), `steadiness`, `status`, `num_steps`. `reference` holds the same for the uncracked disk
-    of every seed (leading axis seed). Lengths in metres. Failed cases (status ≠ `Status.OK`) give NaN
+    bins), `steadiness`, `status`, `num_steps` and the other `Features` fields, each read as an
+    attribute of the result (`grid.amplitude` is `grid.cracked.amplitude`). `reference` holds
+    the same for the uncracked disk of every seed (leading axis seed). Lengths in metres. Failed cases (status ≠ `Status.OK`) give NaN
     changes; the others are unaffected.
     """
 
@@ -61,14 +76,13 @@ class SweepResult(eqx.Module):
     # numbers, since warm-started features differ from `simulate`'s within the criterion only.
     warm_start: int | None = eqx.field(default=None, static=True)
 
-    amplitude = property(lambda self: self.cracked.amplitude)
-    harmonics = property(lambda self: self.cracked.harmonics)
-    tenon_amplitude = property(lambda self: self.cracked.tenon_amplitude)
-    tenon_harmonics = property(lambda self: self.cracked.tenon_harmonics)
-    spectrum = property(lambda self: self.cracked.spectrum)
-    steadiness = property(lambda self: self.cracked.steadiness)
-    status = property(lambda self: self.cracked.status)
-    num_steps = property(lambda self: self.cracked.num_steps)
+    def __getattr__(self, name):
+        # The cracked cases' features read as attributes (`grid.amplitude` is
+        # `grid.cracked.amplitude`): one rule for every Features field, not a property each.
+        return _forwarded(self, name, "cracked", _FEATURE_NAMES)
+
+    def __dir__(self):
+        return sorted(set(super().__dir__()) | _FEATURE_NAMES)
 
     @property
     def ok(self) -> np.ndarray:
@@ -150,17 +164,18 @@ class MonteCarloResult(eqx.Module):
     realisation), `blades` (cracked blade per realisation), `healthy_seeds`. Lengths in metres.
 
     The statistics (`_statistics.py`) are computed once from these, when the result is made,
-    into its `statistics` field, and read as attributes: `ok` (cracked case and its reference
-    solved), `indicator` (2x/1x, cracked cases), `reference_indicator`,
-    `reference_repeat_indicator`, `healthy_indicator`, `thresholds`, `detected` (population
-    criterion), `detected_per_disk`, `false_alarm_in_sample`, `false_alarm_loo`,
-    `false_alarm_healthy`, `false_alarm_per_disk`, `detection_rate`, `detection_rate_per_disk`,
-    `delta_amplitude`, `delta_1x` (m), `located_by_amplitude`, `located_by_1x` (−1 failed),
-    `localisation_rate_amplitude`, `localisation_rate_1x`, `n_ok`, `uncracked_indicator`;
-    `pod_fits()`, `pod_table()` and `roc()` return stored fits and curves. A changed copy is
-    made with `dataclasses.replace(result, ...)`, which computes them again (`eqx.tree_at` would
-    keep the original's). `to_xarray()` gathers all of them, `save(path)` writes netCDF/zarr,
-    `load_montecarlo(path)` reads it back.
+    into its `statistics` field, and each reads as an attribute of the result: `ok` (cracked
+    case and its reference solved), `reference_ok`, `healthy_ok`, `detection_indicator` (2x/1x,
+    cracked cases), `reference_indicator`, `reference_repeat_indicator`, `healthy_indicator`,
+    `thresholds`, `detected` (population criterion), `detected_per_disk`,
+    `false_alarm_in_sample`, `false_alarm_loo`, `false_alarm_healthy`, `false_alarm_per_disk`,
+    `detection_rate`, `detection_rate_per_disk`, `delta_amplitude`, `delta_1x` (m),
+    `located_by_amplitude`, `located_by_1x` (−1 failed), `localisation_rate_amplitude`,
+    `localisation_rate_1x`, `n_ok`, `uncracked_indicator`; `pod_fits()`, `pod_table()` and
+    `roc()` return stored fits and curves. Names shared with `SweepResult` mean the same there
+    (`_layout.py`). A changed copy is made with `dataclasses.replace(result, ...)`, which
+    computes them again (`eqx.tree_at` would keep the original's). `to_xarray()` gathers all
+    of them, `save(path)` writes netCDF/zarr, `load_montecarlo(path)` reads it back.
     """
 
     depths: np.ndarray
@@ -206,32 +221,13 @@ class MonteCarloResult(eqx.Module):
             false_alarm_target=false_alarm_target, threshold=threshold,
             detection_factor=detection_factor, pod_link=pod_link)
 
-    ok = property(lambda self: self.statistics.ok)
-    reference_ok = property(lambda self: self.statistics.reference_ok)
-    healthy_ok = property(lambda self: self.statistics.healthy_ok)
-    indicator = property(lambda self: self.statistics.indicator)
-    reference_indicator = property(lambda self: self.statistics.reference_indicator)
-    reference_repeat_indicator = property(
-        lambda self: self.statistics.reference_repeat_indicator)
-    healthy_indicator = property(lambda self: self.statistics.healthy_indicator)
-    thresholds = property(lambda self: self.statistics.thresholds)
-    detected = property(lambda self: self.statistics.detected)
-    detected_per_disk = property(lambda self: self.statistics.detected_per_disk)
-    false_alarm_in_sample = property(lambda self: self.statistics.false_alarm_in_sample)
-    false_alarm_loo = property(lambda self: self.statistics.false_alarm_loo)
-    false_alarm_healthy = property(lambda self: self.statistics.false_alarm_healthy)
-    false_alarm_per_disk = property(lambda self: self.statistics.false_alarm_per_disk)
-    detection_rate = property(lambda self: self.statistics.detection_rate)
-    detection_rate_per_disk = property(lambda self: self.statistics.detection_rate_per_disk)
-    delta_amplitude = property(lambda self: self.statistics.delta_amplitude)
-    delta_1x = property(lambda self: self.statistics.delta_1x)
-    located_by_amplitude = property(lambda self: self.statistics.located_by_amplitude)
-    located_by_1x = property(lambda self: self.statistics.located_by_1x)
-    localisation_rate_amplitude = property(
-        lambda self: self.statistics.localisation_rate_amplitude)
-    localisation_rate_1x = property(lambda self: self.statistics.localisation_rate_1x)
-    n_ok = property(lambda self: self.statistics.n_ok)
-    uncracked_indicator = property(lambda self: self.statistics.uncracked_indicator)
+    def __getattr__(self, name):
+        # Every statistic read as an attribute (`study.detection_rate` is
+        # `study.statistics.detection_rate`): one rule, not a property each.
+        return _forwarded(self, name, "statistics", _STATISTIC_NAMES)
+
+    def __dir__(self):
+        return sorted(set(super().__dir__()) | _STATISTIC_NAMES)
 
     @property
     def sensor_labels(self) -> list[str]:
@@ -273,7 +269,7 @@ class MonteCarloResult(eqx.Module):
         depth, location). Stored for the default `n_points`, computed for another."""
         if n_points == ROC_POINTS:
             return dict(self.statistics.roc_curves)
-        return roc(self.indicator, self.uncracked_indicator, n_points)
+        return roc(self.detection_indicator, self.uncracked_indicator, n_points)
 
     def to_xarray(self):
         """A labelled xarray Dataset: raw features, indicators, criteria, rates, false alarms,
@@ -321,22 +317,8 @@ def sweep_to_xarray(result):
     ds = features_dataset(result.cracked, ("depth", "location", "seed"), coords, wp)
     ref = features_dataset(result.reference, ("seed",), {"seed": result.seeds}, wp)
     ds = ds.merge(ref.rename({k: f"reference_{k}" for k in ref.data_vars}))
-    dims = ("depth", "location", "seed")
-    ds["delta_amplitude"] = xr.DataArray(result.delta_amplitude, dims=dims + ("blade",), attrs={
-        "units": "m", "long_name": "cracked minus uncracked blade amplitude"})
-    ds["delta_harmonics"] = xr.DataArray(
-        result.delta_harmonics, dims=dims + ("blade", "harmonic"),
-        attrs={"units": "m", "long_name": "cracked minus uncracked harmonic amplitude"})
-    ds["detection_indicator"] = xr.DataArray(result.detection_indicator, dims=dims, attrs={
-        "units": "1", "long_name": "largest 2x/1x ratio over blades"})
-    ds["reference_indicator"] = xr.DataArray(result.reference_indicator, dims=("seed",), attrs={
-        "units": "1", "long_name": "largest 2x/1x ratio over blades, uncracked"})
-    ds["detected"] = xr.DataArray(result.detected.astype(np.int8), dims=dims, attrs={
-        "units": "1", "long_name": "2x indicator above detection_factor x uncracked (1 = yes)"})
-    ds["located_by_amplitude"] = xr.DataArray(result.located_by_amplitude, dims=dims, attrs={
-        "units": "1", "long_name": "blade with largest |change in amplitude| (-1 failed)"})
-    ds["located_by_1x"] = xr.DataArray(result.located_by_1x, dims=dims, attrs={
-        "units": "1", "long_name": "blade with largest |change in 1x| (-1 failed)"})
+    ds = derived(ds, SWEEP, {name: getattr(result, name) for name in SWEEP},
+                 {"case": ("depth", "location", "seed"), "reference": ("seed",)})
     ds["depth"].attrs.update(units="m", long_name="crack depth a")
     ds["location"].attrs.update(units="m", long_name="crack distance from blade tip l_c")
     ds["order"].attrs.update(units="1", long_name="frequency / excitation frequency")
@@ -372,46 +354,19 @@ def montecarlo_to_xarray(res: MonteCarloResult):
                           healthy_seed=("healthy", np.asarray(res.healthy_seeds)))
     case = ("sensor", "depth", "location", "realisation")
     rate = ("sensor", "depth", "location")
+    values = {name: getattr(res, name) for name in MONTECARLO if name != "threshold"}
+    values["threshold"] = res.thresholds
+    ds = derived(ds, MONTECARLO, values, {
+        "case": case, "reference": ("sensor", "realisation"), "healthy": ("sensor", "healthy"),
+        "rate": rate, "sensor": ("sensor",)})
+    ds["threshold"].attrs["long_name"] += (
+        " (given)" if res.threshold is not None
+        else f" ({res.threshold_quantile:g} quantile of the references)")
 
     def put(name, value, dims, units, long_name):
         ds[name] = xr.DataArray(np.asarray(value), dims=dims,
                                 attrs={"units": units, "long_name": long_name})
 
-    put("indicator", res.indicator, case, "1", "largest 2x/1x ratio over blades")
-    put("reference_indicator", res.reference_indicator, ("sensor", "realisation"), "1",
-        "largest 2x/1x ratio over blades, uncracked reference")
-    put("reference_repeat_indicator", res.reference_repeat_indicator, ("sensor", "realisation"),
-        "1", "largest 2x/1x ratio, second inspection of the uncracked reference")
-    put("healthy_indicator", res.healthy_indicator, ("sensor", "healthy"), "1",
-        "largest 2x/1x ratio over blades, hold-out uncracked disk")
-    put("threshold", res.thresholds, ("sensor",), "1",
-        "population threshold of the 2x indicator" + (
-            " (given)" if res.threshold is not None else
-            f" ({res.threshold_quantile:g} quantile of the references)"))
-    put("detected", res.detected.astype(np.int8), case, "1",
-        "population criterion: indicator above threshold (1 = yes)")
-    put("detected_per_disk", res.detected_per_disk.astype(np.int8), case, "1",
-        f"per-disk criterion: indicator above {res.detection_factor:g} x own uncracked")
-    put("located_by_amplitude", res.located_by_amplitude, case, "1",
-        "blade with largest |change in amplitude| (-1 failed)")
-    put("located_by_1x", res.located_by_1x, case, "1",
-        "blade with largest |change in 1x| (-1 failed)")
-    put("n_ok", res.n_ok, rate, "1", "realisations solved")
-    put("detection_rate", res.detection_rate, rate, "1", "population criterion detection rate")
-    put("detection_rate_per_disk", res.detection_rate_per_disk, rate, "1",
-        "per-disk criterion detection rate")
-    put("localisation_rate_amplitude", res.localisation_rate_amplitude, rate, "1",
-        "fraction located on the cracked blade by change in amplitude")
-    put("localisation_rate_1x", res.localisation_rate_1x, rate, "1",
-        "fraction located on the cracked blade by change in 1x")
-    put("false_alarm_in_sample", res.false_alarm_in_sample, ("sensor",), "1",
-        "references above the threshold (= target by construction if set from them)")
-    put("false_alarm_loo", res.false_alarm_loo, ("sensor",), "1",
-        "leave-one-out false-alarm rate of the population criterion on the references")
-    put("false_alarm_healthy", res.false_alarm_healthy, ("sensor",), "1",
-        "false-alarm rate of the population criterion on the hold-out healthy disks")
-    put("false_alarm_per_disk", res.false_alarm_per_disk, ("sensor",), "1",
-        "false-alarm rate of the per-disk criterion (second inspection of the references)")
     pod = res.pod_table()
     pdims = ("sensor", "criterion", "location")
     for k, units, long_name in (("a50", "m", "crack depth detected with probability 0.5"),

@@ -151,7 +151,7 @@ class MonteCarloStatistics:
     ok: np.ndarray
     reference_ok: np.ndarray
     healthy_ok: np.ndarray
-    indicator: np.ndarray
+    detection_indicator: np.ndarray
     reference_indicator: np.ndarray
     reference_repeat_indicator: np.ndarray
     healthy_indicator: np.ndarray
@@ -216,7 +216,7 @@ def statistics(*, cracked, reference, reference_repeat, healthy, blades, depths,
     by_criterion = {"population": detected, "per_disk": detected_per_disk}
     fits = pod_fits(depths, ok, by_criterion, pod_link)
     return MonteCarloStatistics(
-        ok=ok, reference_ok=reference_ok, healthy_ok=healthy_ok, indicator=ind,
+        ok=ok, reference_ok=reference_ok, healthy_ok=healthy_ok, detection_indicator=ind,
         reference_indicator=ref_ind, reference_repeat_indicator=repeat_ind,
         healthy_indicator=healthy_ind, thresholds=thresholds, detected=detected,
         detected_per_disk=detected_per_disk, false_alarm_in_sample=fa_in,
