@@ -18,7 +18,8 @@ from jaxtyping import Array, Float
 from .._config import register
 from .._model._disk import Crack, Disk
 from .._model._dynamics import BladedDiskSystem
-from .._solvers._features import Features, claimed_only, solve_report, window_features
+from .._solvers._features import (FEATURE_NAMES, Features, claimed_only, forwarded,
+                                  solve_report, window_features)
 from .._solvers._integrators import IMEX
 from .._solvers._diffrax_solver import DiffraxSolver
 from .._status import Status
@@ -234,8 +235,9 @@ class Result(eqx.Module):
 
     `time` (s), shape (M,); `blade_displacement`, `tenon_displacement` (m), shape (M, N);
     `amplitude`, `harmonics` (N, 5) for 1x…5x, `tenon_amplitude`, `tenon_harmonics`,
-    `spectrum` (N, bins) up to 6x, `steadiness` (-), `status` (a `Status` code), `num_steps`; and the
-    `disk`, `crack` and mistuning `seed` that produced them.
+    `spectrum` (N, bins) up to 6x, `steadiness` (-), `status` (a `Status` code), `num_steps`
+    and the other `Features` fields, each read as an attribute (`one.amplitude` is
+    `one.features.amplitude`); and the `disk`, `crack` and mistuning `seed` that produced them.
     """
 
     time: Float[Array, " time"]
@@ -247,14 +249,13 @@ class Result(eqx.Module):
     seed: int = eqx.field(static=True)
     options: SolveOptions = eqx.field(static=True)
 
-    amplitude = property(lambda self: self.features.amplitude)
-    harmonics = property(lambda self: self.features.harmonics)
-    tenon_amplitude = property(lambda self: self.features.tenon_amplitude)
-    tenon_harmonics = property(lambda self: self.features.tenon_harmonics)
-    spectrum = property(lambda self: self.features.spectrum)
-    steadiness = property(lambda self: self.features.steadiness)
-    status = property(lambda self: self.features.status)
-    num_steps = property(lambda self: self.features.num_steps)
+    def __getattr__(self, name):
+        # The features read as attributes (`one.amplitude` is `one.features.amplitude`), by
+        # the rule every result uses (`_features.forwarded`).
+        return forwarded(self, name, "features", FEATURE_NAMES)
+
+    def __dir__(self):
+        return sorted(set(super().__dir__()) | FEATURE_NAMES)
 
     @property
     def message(self) -> str:

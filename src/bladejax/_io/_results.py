@@ -14,7 +14,7 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from .._model._disk import Disk
-from .._solvers._features import Features, detection_indicator
+from .._solvers._features import FEATURE_NAMES, Features, detection_indicator, forwarded
 from .._config import TYPE, from_dict, from_name, to_dict
 from ._netcdf import (
     config_attributes,
@@ -39,16 +39,7 @@ from .._readings._statistics import (
 from .._readings._study import FEATURE_FIELDS, located, masked
 from ._summary import montecarlo_summary, sweep_summary
 
-_FEATURE_NAMES = frozenset(FEATURE_FIELDS)
 _STATISTIC_NAMES = frozenset(f.name for f in dataclasses.fields(MonteCarloStatistics))
-
-
-def _forwarded(result, name: str, holder: str, names: frozenset):
-    """`result.<holder>.<name>` for a name in `names`; Python's own AttributeError otherwise.
-    (`__getattr__` runs only when normal lookup failed, so fields and methods come first.)"""
-    if name in names:
-        return getattr(object.__getattribute__(result, holder), name)
-    raise AttributeError(f"{type(result).__name__!r} object has no attribute {name!r}")
 
 
 class SweepResult(eqx.Module):
@@ -79,10 +70,10 @@ class SweepResult(eqx.Module):
     def __getattr__(self, name):
         # The cracked cases' features read as attributes (`grid.amplitude` is
         # `grid.cracked.amplitude`): one rule for every Features field, not a property each.
-        return _forwarded(self, name, "cracked", _FEATURE_NAMES)
+        return forwarded(self, name, "cracked", FEATURE_NAMES)
 
     def __dir__(self):
-        return sorted(set(super().__dir__()) | _FEATURE_NAMES)
+        return sorted(set(super().__dir__()) | FEATURE_NAMES)
 
     @property
     def ok(self) -> np.ndarray:
@@ -224,7 +215,7 @@ class MonteCarloResult(eqx.Module):
     def __getattr__(self, name):
         # Every statistic read as an attribute (`study.detection_rate` is
         # `study.statistics.detection_rate`): one rule, not a property each.
-        return _forwarded(self, name, "statistics", _STATISTIC_NAMES)
+        return forwarded(self, name, "statistics", _STATISTIC_NAMES)
 
     def __dir__(self):
         return sorted(set(super().__dir__()) | _STATISTIC_NAMES)

@@ -82,6 +82,20 @@ class Features(eqx.Module):
     end_state: Float[Array, "... 5 blades"]
 
 
+#: Every field of `Features`: the results read them as attributes (`forwarded`).
+FEATURE_NAMES = frozenset(Features.__dataclass_fields__)
+
+
+def forwarded(result, name: str, holder: str, names: frozenset):
+    """`result.<holder>.<name>` for a name in `names`, else Python's own AttributeError: the
+    one rule by which a result reads the fields it holds as its attributes (its
+    `__getattr__`, which runs only when normal lookup failed, so fields and methods come
+    first)."""
+    if name in names:
+        return getattr(object.__getattribute__(result, holder), name)
+    raise AttributeError(f"{type(result).__name__!r} object has no attribute {name!r}")
+
+
 #: The Features' fields that describe the solve, not the signals (a sensor reads the others).
 SOLVE_FIELDS = ("steadiness", "orbit_residual", "contraction", "window_rtol", "status",
                 "num_steps", "end_state")
