@@ -3,10 +3,11 @@
     python benchmarks/bench_identify.py [--sweep FOLDER/surrogate_sweep.nc] [--repeats 20]
 
 The precompute is the surrogate's sweep (n_seeds × n_nodes time integrations) and its fit. With
-`--sweep` (the file of `sweeps/identify_data.py`: 26 seeds × 7 nodes at the default
-SolveOptions) the sweep's cost is not rerun: its cases are counted and the seconds per case
-of the same sweep are measured on `--cases` of its cases here (default 8, one chunk, compiled
-first). Without it, a small surrogate (4 nodes × 14 seeds at 6 + 2 periods of 64 samples) is
+`--sweep` (the file of `sweeps/identify_data.py`: `crack_surrogate`'s defaults, 96 seeds × 10
+nodes at the default SolveOptions) the sweep's cost is not rerun: its cases are counted and
+the seconds per case of the same sweep are measured on `--cases` of its cases here (default
+8, one chunk, compiled first). Without it, a small surrogate (4 + 3 small-loss nodes × 39
+seeds, the fewest the default full error model takes, at 6 + 2 periods of 64 samples) is
 solved and timed whole. Each identification is compiled by a first call, then timed
 `--repeats` times (median): `identify_crack` at the default 40 × 40 grid and at 20 × 20, and
 `identify_mistuning`. The load (`os.getloadavg`) is printed beside the numbers: the 2 cores
@@ -58,10 +59,10 @@ def main():
         rows.append(("precompute: fit_surrogate", time.perf_counter() - t, load()))
     else:
         t = time.perf_counter()
-        s = bj.crack_surrogate(disk, n_nodes=4, n_seeds=14,
+        s = bj.crack_surrogate(disk, n_nodes=4, n_seeds=39,
                                run=bj.Run(chunk_size=4, progress=False),
                                **SMALL)
-        rows.append(("precompute: crack_surrogate (56 small cases, with compile)",
+        rows.append(("precompute: crack_surrogate (273 small cases, with compile)",
                      time.perf_counter() - t, load()))
     dk = 0.01 * np.random.default_rng(0).normal(size=disk.n_blades)
     base = np.asarray(s.predict(0, 0.0, dk))

@@ -1,10 +1,11 @@
 """The data of the identification study (docs/identification.md, issue 27): the surrogate's
 sweep and the Monte Carlo disks, solved once and stored in FOLDER.
 
-    python sweeps/identify_data.py FOLDER [--disks 200] [--seeds 26] [--nodes 7]
+    python sweeps/identify_data.py FOLDER [--disks 200] [--seeds 96] [--nodes 7]
 
 - FOLDER/surrogate_sweep.nc: the sweep `crack_surrogate` fits (Table 1 disk, crack in blade 0
-  at l_c = L, `--nodes` ΔC nodes, `--seeds` mistuned disks, seeds 1000 ...).
+  at l_c = L, `--nodes` equally spaced ΔC nodes and the small-loss ones, `--seeds` mistuned
+  disks, seeds 1000 ...; the defaults are `crack_surrogate`'s: 960 solves).
 - FOLDER/disks.npz: `--disks` mistuned disks (seeds 5000 ...), each with a crack in a random
   blade, of a depth uniform in (0, 0.6 H] and a location uniform in [0.1 L, L] (numpy
   default_rng(27)), and its uncracked reference; every window read by three sensors (exact,
@@ -32,7 +33,7 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("folder")
     p.add_argument("--disks", type=int, default=200)
-    p.add_argument("--seeds", type=int, default=26)
+    p.add_argument("--seeds", type=int, default=None, help="default: crack_surrogate's (8N)")
     p.add_argument("--nodes", type=int, default=7)
     p.add_argument("--chunk-size", type=int, default=16)
     args = p.parse_args()
@@ -45,7 +46,7 @@ def main():
         s = crack_surrogate(disk, n_nodes=args.nodes, n_seeds=args.seeds, options=options,
                             run=bj.Run(chunk_size=args.chunk_size))
         s.sweep.save(out / "surrogate_sweep.nc")
-        print(f"surrogate sweep: {s.n_seeds} seeds x {args.nodes} nodes in "
+        print(f"surrogate sweep: {s.n_seeds} seeds x {s.flexibility.size} nodes in "
               f"{time.perf_counter() - t:.1f} s", flush=True)
     rng = np.random.default_rng(27)
     n = args.disks

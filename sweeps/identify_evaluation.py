@@ -20,6 +20,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import bladejax as bj  # noqa: E402
+from bladejax._studies._identify import MODEL_ERRORS  # noqa: E402
 from bladejax._studies._surrogate import flexibility  # noqa: E402
 from bladejax._io._plots import _figure  # noqa: E402
 
@@ -32,15 +33,20 @@ def main():
     p.add_argument("folder")
     p.add_argument("--features", default="1x")
     p.add_argument("--limit", type=int, default=None, help="first N disks only")
-    p.add_argument("--correlated", action="store_true", help="correlated=True: the "
-                   "surrogate's error correlated between the two readings as its fit measured")
+    p.add_argument("--model-error", default="full", choices=MODEL_ERRORS,
+                   help="identify_crack(model_error=...): the surrogate's error in the two "
+                   "readings independent, correlated pair by pair, or its full covariance")
+    p.add_argument("--surrogate", default=None, help="a surrogate sweep file other than "
+                   "FOLDER/surrogate_sweep.nc")
     args = p.parse_args()
     folder = Path(args.folder)
     features = tuple(args.features.split(","))
-    tag = "_".join(features) + ("_correlated" if args.correlated else "")
+    tag = "_".join(features) + ("" if args.model_error == "full" else "_" + args.model_error)
+    if args.surrogate is not None:
+        tag += "_" + Path(args.surrogate).stem
     disk = bj.Disk()
     t = time.perf_counter()
-    s = bj.fit_surrogate(bj.load(folder / "surrogate_sweep.nc"))
+    s = bj.fit_surrogate(bj.load(args.surrogate or folder / "surrogate_sweep.nc"))
     fit_s = time.perf_counter() - t
     d = np.load(folder / "disks.npz")
     n = d["seeds"].size if args.limit is None else args.limit
@@ -64,10 +70,10 @@ def main():
             again = (amp[r, si, 1], harm[r, si, 1])
             t = time.perf_counter()
             res = bj.identify_crack(disk, base, cur, surrogate=s, sensor=sensor,
-                                    features=features, correlated=args.correlated)
+                                    features=features, model_error=args.model_error)
             times.append(time.perf_counter() - t)
             healthy = bj.identify_crack(disk, base, again, surrogate=s, sensor=sensor,
-                                        features=features, correlated=args.correlated)
+                                        features=features, model_error=args.model_error)
             b = int(d["blades"][r])
             kb = float(bj.mistuned_stiffness(disk, int(d["seeds"][r]))[b])
             rec["true_loss"].append(dc[r] * kb / (1 + dc[r] * kb))

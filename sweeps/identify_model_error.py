@@ -7,10 +7,11 @@ the solve, in units of the stated error (`model_std`); exact sensor, 1x.
 
 Prints, for the cracked and the uncracked reading and for their change (what identification
 judges): the RMS of error / stated error (1 if the statement is right), the change's error
-taken as independent between the two readings (`identify_crack(correlated=False)`, the
-default) and as correlated pair by pair (`model_corr`, `correlated=True`); the change's
+taken as independent between the two readings (`identify_crack(model_error="independent")`)
+and as correlated pair by pair (`model_corr`, `model_error="pairwise"`); the change's
 error's correlation between the two readings per blade, by stiffness loss; and its correlation
-between blades, which neither of the two models holds.
+between blades, which neither of the two models holds (the default `model_error="full"` does:
+`CrackSurrogate.covariance`).
 """
 
 import argparse

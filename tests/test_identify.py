@@ -25,7 +25,7 @@ N = DISK.n_blades
 
 @pytest.fixture(scope="module")
 def surrogate():
-    return bj.crack_surrogate(DISK, n_nodes=4, n_seeds=N + 2,
+    return bj.crack_surrogate(DISK, n_nodes=4, small_losses=(), n_seeds=N + 2,
                               run=bj.Run(chunk_size=4, progress=False),
                               **SMALL)
 
@@ -77,7 +77,7 @@ def solved_pair():
 
 def test_the_cracked_blade_and_its_stiffness_loss_from_solved_readings(surrogate, solved_pair):
     base, cur, crack = solved_pair
-    r = bj.identify_crack(DISK, base, cur, surrogate=surrogate)
+    r = bj.identify_crack(DISK, base, cur, surrogate=surrogate, model_error="independent")
     assert r.verdict == crack.blade and r.blade_probability[crack.blade] > 0.99
     dc = float(bj.crack_flexibility(DISK, crack))
     assert r.flexibility[1] <= dc <= r.flexibility[2], (r.flexibility, dc)
@@ -106,7 +106,8 @@ def test_no_crack_on_an_uncracked_disk_read_twice_with_noise(surrogate, solved_p
                                        options=options, engine_order=1)
         return (np.asarray(amp), np.asarray(harm))
 
-    r = bj.identify_crack(DISK, read(0), read(1), surrogate=surrogate, sensor=sensor)
+    r = bj.identify_crack(DISK, read(0), read(1), surrogate=surrogate, sensor=sensor,
+                          model_error="independent")
     assert r.verdict == -1 and r.no_crack_probability > 0.9, r.summary()
 
 
@@ -124,14 +125,16 @@ def _calibration(s, repeats, grid, seed):
         dc = float(flexibility(DISK, a, l_))
         dk = rng.normal(size=N) * float(DISK.mistuning_std)
         base, cur = _synthetic(s, rng, blade, dc, dk)
-        r = bj.identify_crack(DISK, base, cur, surrogate=s, grid=grid)
+        r = bj.identify_crack(DISK, base, cur, surrogate=s, grid=grid,
+                              model_error="independent")
         hits += r.verdict == blade
         inside.append([r.flexibility[1] <= dc <= r.flexibility[2],
                        r.depth[1] <= a <= r.depth[2], r.location[1] <= l_ <= r.location[2]])
         m = r.mistuning
         dk_inside.append(np.abs(m.deviation - dk) <= 1.6449 * m.std)
         healthy = _synthetic(s, rng, 0, 0.0, dk)
-        false_ids += bj.identify_crack(DISK, *healthy, surrogate=s, grid=grid).verdict >= 0
+        false_ids += bj.identify_crack(DISK, *healthy, surrogate=s, grid=grid,
+                                       model_error="independent").verdict >= 0
     return (np.mean(inside, axis=0), np.mean(dk_inside), hits / repeats, false_ids / repeats)
 
 
@@ -162,6 +165,155 @@ def test_intervals_are_calibrated_on_repeated_noise(surrogate):
     assert np.all(np.abs(cover - 0.9) <= band), cover
     assert abs(dk_cover - 0.9) <= 3.3 * np.sqrt(0.09 / 720), dk_cover
     assert false_ids <= 0.10 and hits >= 0.5, (false_ids, hits)
+
+
+# ---- the full model of the surrogate's error (the default) on a synthetic population -----
+# The module's surrogate has 14 seeds, too few for the full covariance (39 for the 1x of 12
+# blades). A population of 120 synthetic disks is made from its model instead, no solve:
+# features = its prediction at the disk's δk and ΔC plus an error a + u·b + ε, where a and b
+# belong to the disk (correlated between blades, the neighbours negatively, as measured on
+# solved disks, STUDIES.md §2) and ε to each solve (independent: two readings of one disk are
+# two solves).
+
+_RHO = -0.5  # correlation of neighbouring blades' errors; ρ^d at cyclic distance d
+_FLOOR = 0.05  # the solves' own error ε, a share of the surrogate's model_std at ΔC = 0
+
+
+def _population_error(s, rng, n_disks):
+    d = np.abs(np.arange(N)[:, None] - np.arange(N)[None, :])
+    chol = np.linalg.cholesky(_RHO ** np.minimum(d, N - d))
+    s0 = np.asarray(_at(s, 0.0)[2]).mean(axis=-1, keepdims=True)  # (6, 1): every blade alike
+    a = s0 * np.einsum("ij,kfj->kfi", chol, rng.normal(size=(n_disks, 6, N)))
+    b = s0 / s.loss[-1] * np.einsum("ij,kfj->kfi", chol, rng.normal(size=(n_disks, 6, N)))
+    return a, b, _FLOOR * s0
+
+
+def _truth(s, dc, dk):
+    """The population's features (6, N) without error, crack in blade 0: the surrogate's
+    change from ΔC = 0 on an intact disk made cyclically symmetric (its centre averaged over
+    the blades, its Jacobian over the cyclic shifts), as a tuned disk is; the fitted one's
+    estimation noise would make the population prefer blade 0 even uncracked."""
+    c0, j0, _ = _at(s, 0.0)
+    c0, j0 = np.asarray(c0), np.asarray(j0)
+    sym_c = np.broadcast_to(c0.mean(axis=-1, keepdims=True), c0.shape)
+    shifts = [np.roll(np.roll(j0, r, axis=-2), r, axis=-1) for r in range(N)]
+    sym_j = np.mean(shifts, axis=0)
+    change = np.asarray(s.predict(0, dc, dk)) - np.asarray(s.predict(0, 0.0, dk))
+    return sym_c + sym_j @ dk + change
+
+
+def _as_reading(y):
+    y = np.abs(y)  # the tiny 3x–5x may cross zero; identification uses the 1x
+    return y[0], y[1:].T
+
+
+@pytest.fixture(scope="module")
+def population(surrogate):
+    return _population(surrogate)
+
+
+def _population(surrogate):
+    """The surrogate fitted to 120 synthetic disks at the default node layout."""
+    import dataclasses
+
+    from bladejax._studies._surrogate import SMALL_LOSSES
+
+    rng = np.random.default_rng(5)
+    seeds = np.arange(3000, 3120)
+    kr = float(bj.rotating_stiffness(DISK))
+    u = np.concatenate([SMALL_LOSSES, surrogate.loss[1:]])
+    dcs = u / (kr * (1 - u))
+    depths = np.asarray(bj._studies._surrogate.depth_for(DISK, dcs, float(DISK.length)))
+    a, b, floor = _population_error(surrogate, rng, seeds.size)
+    y = np.empty((u.size + 1, seeds.size, 6, N))
+    for q, seed in enumerate(seeds):
+        dk = np.asarray(bj.mistuning_factors(DISK, int(seed)))
+        for k, (uk, dck) in enumerate(zip(np.concatenate([[0.0], u]),
+                                          np.concatenate([[0.0], dcs]))):
+            y[k, q] = _truth(surrogate, dck, dk) + a[q] + uk * b[q] + floor * rng.normal(
+                size=(6, N))
+
+    def feats(y):
+        lead = y.shape[:-2]
+        z = np.zeros(lead)
+        return bj.Features(
+            amplitude=np.abs(y[..., 0, :]), harmonics=np.abs(np.swapaxes(y[..., 1:, :], -1, -2)),
+            tenon_amplitude=np.zeros(lead + (N,)), tenon_harmonics=np.zeros(lead + (N, 5)),
+            spectrum=np.zeros(lead + (N, 1)), steadiness=z, orbit_residual=z, contraction=z,
+            window_rtol=z, status=np.zeros(lead, np.int64), num_steps=np.zeros(lead, np.int64),
+            end_state=np.zeros(lead + (5, N)))
+
+    sweep = dataclasses.replace(surrogate.sweep, depths=depths, seeds=seeds,
+                                cracked=feats(y[1:, None]), reference=feats(y[0]))
+    return bj.fit_surrogate(sweep)
+
+
+def test_the_error_covariance_against_numpy(population):
+    """`CrackSurrogate.covariance` at a node, between two nodes and below the first crack
+    node, against numpy from the stored leave-one-out residuals."""
+    s = population
+    res = s.residuals[:, :, 1, :]  # the 1x, (G, S, N)
+    nu = s.n_seeds - N - 1
+    factor = (nu + 1) / (nu - 2 * N - 1)
+
+    def node(k):
+        joint = np.concatenate([res[0], res[k]], axis=1)
+        return joint.T @ joint / s.n_seeds * factor
+
+    cov = eqx.filter_jit(lambda s, dc: s.covariance(dc, (1,)))
+    kr = s.tuned_stiffness
+    dc_of = lambda u: u / (kr * (1 - u))  # noqa: E731
+    interp = lambda u: np.concatenate([np.zeros(N), np.array([  # noqa: E731
+        np.interp(u, s.loss, s.interpolation_std[:, 1, i]) for i in range(N)]) ** 2])
+    for k, u in ((3, s.loss[3]), (1, 0.3 * s.loss[1]), (1, 0.0)):
+        want = node(k) + np.diag(interp(u))
+        np.testing.assert_allclose(np.asarray(cov(s, jnp.asarray(dc_of(u)))), want,
+                                   rtol=1e-10, atol=1e-30)
+    u = 0.25 * s.loss[4] + 0.75 * s.loss[5]
+    want = 0.25 * node(4) + 0.75 * node(5) + np.diag(interp(u))
+    np.testing.assert_allclose(np.asarray(cov(s, jnp.asarray(dc_of(u)))), want, rtol=1e-10)
+
+
+def test_the_full_error_model_on_a_synthetic_population(surrogate, population):
+    """50 disks of the synthetic population's law (new mistuning, truths drawn from the prior
+    box), each read uncracked and cracked (two solves: independent ε), and read uncracked
+    twice: with the default model_error = "full" the 90 % ΔC intervals hold 0.9 ± 3.3
+    binomial std of the truths, are less than half as wide as the independent model's, and
+    name the right blade on 20 % more disks; at most 10 % false identifications. Measured
+    2026-12-25: coverage 0.90 (independent 0.98), median width ratio 0.12, right blade 0.84
+    against 0.28, no false identification."""
+    s, truth = population, surrogate
+    rng = np.random.default_rng(11)
+    a, b, floor = _population_error(truth, rng, 50)
+    inside, width, hits = {}, {}, {}
+    false_ids = 0
+    for i in range(50):
+        blade = int(rng.integers(N))
+        depth = rng.uniform(0.0, 0.6 * DISK.thickness)
+        loc = rng.uniform(0.1 * DISK.length, DISK.length)
+        dc = float(flexibility(DISK, depth, loc))
+        dk = rng.normal(size=N) * float(DISK.mistuning_std)
+        local = np.roll(dk, -blade)
+
+        def read(dc_):
+            y = (_truth(truth, dc_, local) + a[i] + s.loss_of(dc_) * b[i]
+                 + floor * rng.normal(size=(6, N)))
+            return _as_reading(np.roll(y, blade, axis=-1))
+
+        base, cur, again = read(0.0), read(dc), read(0.0)
+        for model in ("full", "independent"):
+            r = bj.identify_crack(DISK, base, cur, surrogate=s, model_error=model, grid=(6, 6))
+            inside.setdefault(model, []).append(r.flexibility[1] <= dc <= r.flexibility[2])
+            width.setdefault(model, []).append(r.flexibility[2] - r.flexibility[1])
+            hits.setdefault(model, []).append(r.verdict == blade)
+        false_ids += bj.identify_crack(DISK, base, again, surrogate=s, grid=(6, 6)).verdict >= 0
+    cover = {m: np.mean(v) for m, v in inside.items()}
+    narrower = np.median(np.asarray(width["full"]) / np.asarray(width["independent"]))
+    right = {m: np.mean(v) for m, v in hits.items()}
+    assert abs(cover["full"] - 0.9) <= 3.3 * np.sqrt(0.09 / 50), cover
+    assert narrower < 0.5, narrower
+    assert right["full"] >= right["independent"] + 0.2, right
+    assert false_ids <= 5, false_ids
 
 
 @pytest.mark.slow
@@ -215,10 +367,14 @@ def test_sensor_noise_of_the_harmonics_against_a_numpy_fit():
     (dict(features=("6x",)), r"features = \('6x',\): allowed"),
     (dict(prior_no_crack=1.0), r"prior_no_crack = 1.0 is out of range: allowed \(0, 1\)"),
     (dict(depth_range=(0.0, 2.4e-3)), r"beyond the surrogate"),
+    (dict(model_error="diagonal"), r"model_error = 'diagonal': allowed one of \('independent', "
+                                   r"'pairwise', 'full'\)"),
+    (dict(model_error="full"), r"model_error = 'full' with 1 feature\(s\) of 12 blades needs a "
+                               r"surrogate of at least 39 seeds .* this one has 14"),
 ])
 def test_bad_input_is_refused_by_name(surrogate, bad, match):
     good = (np.ones(N), np.ones((N, 5)))
-    kwargs = dict(baseline=good, current=good, surrogate=surrogate)
+    kwargs = dict(baseline=good, current=good, surrogate=surrogate, model_error="independent")
     kwargs.update(bad)
     with pytest.raises((TypeError, ValueError), match=match):
         bj.identify_crack(DISK, **kwargs)
@@ -227,7 +383,8 @@ def test_bad_input_is_refused_by_name(surrogate, bad, match):
 def test_a_disk_of_another_blade_count_and_noisy_amplitudes_are_refused(surrogate):
     with pytest.raises(ValueError, match=r"surrogate has N = 12 blades, the disk N = 10"):
         bj.identify_crack(bj.Disk(n_blades=10), (np.ones(10), np.ones((10, 5))),
-                          (np.ones(10), np.ones((10, 5))), surrogate=surrogate)
+                          (np.ones(10), np.ones((10, 5))), surrogate=surrogate,
+                          model_error="independent")
     good = (np.ones(N), np.ones((N, 5)))
     with pytest.raises(ValueError, match=r"\['amplitude'\] cannot be used with 'white noise"):
         bj.identify_mistuning(DISK, good, surrogate=surrogate, sensor=bj.WhiteNoise(1e-6),
@@ -245,7 +402,9 @@ def test_the_command_line_prints_the_verdict_and_writes_the_figure(surrogate, so
     solve = "\n".join(f"{k} = {v}" for k, v in SMALL.items())
     common = f'[solve]\n{solve}\n\n[surrogate]\nfile = "{tmp_path / "sweep.nc"}"\n\n'
     sim = tmp_path / "sim.toml"
-    sim.write_text(common + "[simulate]\nseed = 77\nblade = 5\ndepth = 1.3e-3\n"
+    # the module's surrogate has 14 seeds: too few for the default model_error = "full"
+    sim.write_text(common + '[identify]\nmodel_error = "independent"\n\n'
+                   "[simulate]\nseed = 77\nblade = 5\ndepth = 1.3e-3\n"
                    f'location = 0.065\n\n[output]\nfolder = "{tmp_path / "sim"}"\n')
     assert cli.main(["identify", str(sim)]) == 0
     out = capsys.readouterr().out
@@ -254,7 +413,8 @@ def test_the_command_line_prints_the_verdict_and_writes_the_figure(surrogate, so
     assert "verdict: crack in blade 5" in (tmp_path / "sim" / "identification.txt").read_text()
     files = tmp_path / "files.toml"
     sweep = str(tmp_path / "sweep.nc")
-    files.write_text(common + f'[identify]\nbaseline = {{file = "{sweep}", seed_index = 0}}\n'
+    files.write_text(common + f'[identify]\nmodel_error = "independent"\n'
+                     f'baseline = {{file = "{sweep}", seed_index = 0}}\n'
                      f'current = {{file = "{sweep}", depth_index = 2, location_index = 0, '
                      f'seed_index = 0}}\n\n[output]\nfolder = "{tmp_path / "files"}"\n')
     assert cli.main(["identify", str(files)]) == 0

@@ -167,13 +167,14 @@ def build_parser() -> argparse.ArgumentParser:
         description="Identify the cracked blade, its stiffness loss and the depth x location "
                     "region of the crack from a baseline and a current reading (issue 27). "
                     "Tables: [disk], [solve] (the readings' window), [surrogate] (file = a "
-                    "sweep written by bladejax for fit_surrogate, or n_nodes, n_seeds, "
-                    "max_depth to build one, saved as surrogate_sweep.nc in the output "
+                    "sweep written by bladejax for fit_surrogate, or n_nodes, small_losses, "
+                    "n_seeds, max_depth to build one, saved as surrogate_sweep.nc in the output "
                     "folder), [identify] (baseline and current: {file, seed_index} for a "
                     "sweep's reference, plus depth_index and location_index for a cracked "
                     "case; a Monte Carlo file takes sensor_index and realisation; features, "
-                    "prior_no_crack), or [simulate] (seed, blade, depth, location (m), "
-                    "noise_seed) with [sensor] (as [[sensors]] of montecarlo) to read a "
+                    "prior_no_crack, model_error), or [simulate] (seed, blade, depth, "
+                    "location (m), noise_seed) with [sensor] (as [[sensors]] of montecarlo) "
+                    "to read a "
                     "simulated case; [output] folder. Prints the verdict, writes "
                     "identification.txt and misfit.png.")
     idf.add_argument("config", type=Path, help="the TOML file")
@@ -418,13 +419,15 @@ def _identify_config(args) -> int:
     options = SolveOptions(**_solve_table(table_of(config, "solve", source), source))
     out = output_folder(config, args, source)
     built = table_of(config, "surrogate", source)
-    if set(built) - {"file", "n_nodes", "n_seeds", "max_depth"}:
-        raise ValueError(f"{source}: [surrogate] allows file, or n_nodes, n_seeds, max_depth; "
-                         f"got {sorted(built)}.")
+    if set(built) - {"file", "n_nodes", "small_losses", "n_seeds", "max_depth"}:
+        raise ValueError(f"{source}: [surrogate] allows file, or n_nodes, small_losses, "
+                         f"n_seeds, max_depth; got {sorted(built)}.")
+    if "small_losses" in built:
+        built["small_losses"] = tuple(built["small_losses"])
     ident = table_of(config, "identify", source)
-    if set(ident) - {"baseline", "current", "features", "prior_no_crack"}:
+    if set(ident) - {"baseline", "current", "features", "prior_no_crack", "model_error"}:
         raise ValueError(f"{source}: [identify] allows baseline, current, features, "
-                         f"prior_no_crack; got {sorted(ident)}.")
+                         f"prior_no_crack, model_error; got {sorted(ident)}.")
     sim = table_of(config, "simulate", source)
     if bool(sim) == ("baseline" in ident or "current" in ident):
         raise ValueError(f"{source}: give [identify] baseline and current (files), or a "
@@ -471,7 +474,7 @@ def _identify_config(args) -> int:
         base = _file_reading("baseline", ident["baseline"], disk, source)
         cur = _file_reading("current", ident["current"], disk, source)
     kwargs = {k: (tuple(v) if k == "features" else v) for k, v in ident.items()
-              if k in ("features", "prior_no_crack")}
+              if k in ("features", "prior_no_crack", "model_error")}
     t1 = time.perf_counter()
     result = identify_crack(disk, base, cur, surrogate=surrogate, **kwargs)
     elapsed = time.perf_counter() - t1

@@ -11,7 +11,8 @@ A study has named groups of leading axes:
 Raw features are stored under their `Features` names for the cracked cases and with a prefix
 for the uncracked ones (`reference_`, `reference_repeat_`, `healthy_`; `_netcdf.features_dataset`).
 A derived variable below has one name, meaning and unit in every result that has it: the
-result's attribute of that name (`result.delta_amplitude`) is the variable (`ds["delta_amplitude"]`).
+result's attribute of that name (`result.delta_amplitude`) is the variable
+(`ds["delta_amplitude"]`).
 The one name whose meaning depends on the study is `detected`: a sweep has one criterion, the
 per-disk one; a Monte Carlo study calls that one `detected_per_disk` and its `detected` is the
 population criterion. Its long name in the file says which.

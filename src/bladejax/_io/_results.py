@@ -49,8 +49,8 @@ class SweepResult(eqx.Module):
     `harmonics` (…, N, 5) for 1x…5x, `tenon_amplitude`, `tenon_harmonics`, `spectrum` (…, N,
     bins), `steadiness`, `status`, `num_steps` and the other `Features` fields, each read as an
     attribute of the result (`grid.amplitude` is `grid.cracked.amplitude`). `reference` holds
-    the same for the uncracked disk of every seed (leading axis seed). Lengths in metres. Failed cases (status ≠ `Status.OK`) give NaN
-    changes; the others are unaffected.
+    the same for the uncracked disk of every seed (leading axis seed). Lengths in metres.
+    Failed cases (status ≠ `Status.OK`) give NaN changes; the others are unaffected.
     """
 
     depths: Float[Array, " depth"]

@@ -37,10 +37,13 @@ from .._model._disk import Disk
 from .._solvers._features import N_HARMONICS, Features
 from .._readings._sensors import AbstractSensor, ExactSensor, TipTiming, WhiteNoise
 from .._engine._solve import Result
-from ._surrogate import DEFAULT_DEPTH_FRACTION, FEATURES, CrackSurrogate, flexibility
-from .._validate import boolean, instance, integer, real
+from ._surrogate import (DEFAULT_DEPTH_FRACTION, FEATURES, CrackSurrogate, flexibility,
+                         full_covariance_seeds)
+from .._validate import instance, integer, real
 
 DEFAULT_FEATURES = ("1x",)
+#: How `identify_crack` models the surrogate's error in the two readings (`_likelihoods`).
+MODEL_ERRORS = ("independent", "pairwise", "full")
 
 
 class Reading(eqx.Module):
@@ -272,12 +275,19 @@ def _log_marginal(r, b, logdet_r, sigma):
 
 
 @eqx.filter_jit
-def _likelihoods(surrogate, idx, noise, z, sigma, blades, dcs, correlated):
+def _likelihoods(surrogate, idx, noise, z, sigma, blades, dcs, model_error):
     """log p(z | blade, ΔC), shape (ΔC, blade), for every ΔC of `dcs` and blade of `blades`,
-    δk integrated out; `idx` a tuple of feature indices (static). The noise of a feature of
-    one blade in the baseline and in the current reading is a 2 × 2 Gaussian: the sensor's
-    (independent) plus the surrogate's error, correlated between the two readings
-    (`model_corr`) if `correlated`; every pair is whitened by its own 2 × 2 Cholesky factor."""
+    δk integrated out; `idx` a tuple of feature indices (static). The noise of the readings is
+    the sensor's (independent) plus the surrogate's error (`MODEL_ERRORS`):
+
+    - "independent": independent for every feature, blade and reading;
+    - "pairwise": correlated between the baseline and the current reading of one feature and
+      blade (`model_corr`), every pair whitened by its own 2 × 2 Cholesky factor;
+    - "full": the fit's covariance across features, blades and both readings
+      (`CrackSurrogate.covariance`), one Cholesky factor per ΔC. The readings are turned to
+      the candidate blade instead of the model (y = roll_j(c + J·roll_{-j}(δk)), so
+      roll_{-j}(y) = c + J·δk' with δk' as likely as δk), so one factor serves every blade.
+    """
     idx = np.asarray(idx)
     c0, j0, s0 = surrogate.at(0.0)
     c0, j0, s0 = c0[idx], j0[idx], s0[idx]
@@ -285,9 +295,30 @@ def _likelihoods(surrogate, idx, noise, z, sigma, blades, dcs, correlated):
     nz = jnp.asarray(noise)[:, None] ** 2
     zb, zc = z[: c0.size].reshape(c0.shape), z[c0.size:].reshape(c0.shape)
 
+    if model_error == "full":
+        sensor = jnp.concatenate([jnp.broadcast_to(nz, c0.shape).ravel()] * 2)
+
+        def at_full(dc):
+            c, j, _ = surrogate.at(dc)
+            cov = surrogate.covariance(dc, tuple(int(i) for i in idx))
+            chol = jnp.linalg.cholesky(cov + jnp.diag(sensor))
+            b = jnp.concatenate([j0.reshape(-1, n), j[idx].reshape(-1, n)])
+            return c[idx], chol, jax.scipy.linalg.solve_triangular(chol, b, lower=True)
+
+        def one_full(blade, c, chol, b):
+            yb, yc = jnp.roll(zb, -blade, axis=-1), jnp.roll(zc, -blade, axis=-1)
+            r = jax.scipy.linalg.solve_triangular(
+                chol, jnp.concatenate([(yb - c0).ravel(), (yc - c).ravel()]), lower=True)
+            logdet = 2.0 * jnp.sum(jnp.log(jnp.diag(chol)))
+            return _log_marginal(r, b, logdet, sigma)
+
+        c, chol, b = jax.vmap(at_full)(jnp.asarray(dcs))
+        return jax.vmap(jax.vmap(one_full, in_axes=(0, None, None, None)),
+                        in_axes=(None, 0, 0, 0))(jnp.asarray(blades), c, chol, b)
+
     def at(dc):  # the surrogate at ΔC once, for every blade
         c, j, s = surrogate.at(dc)
-        rho = surrogate.correlation(dc) if correlated else jnp.zeros_like(s)
+        rho = surrogate.correlation(dc) if model_error == "pairwise" else jnp.zeros_like(s)
         return c[idx], j[idx], s[idx], rho[idx]
 
     def one(blade, c, j, s, rho):
@@ -453,7 +484,7 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
                    features=DEFAULT_FEATURES, prior_no_crack: float = 0.5,
                    depth_range=None, location_range=None, grid: tuple = (40, 40),
                    mistuning_std: float | None = None,
-                   correlated: bool = False) -> CrackIdentification:
+                   model_error: str = "full") -> CrackIdentification:
     """Which blade is cracked (or none), how much stiffness it lost, and where the crack may be,
     from a baseline reading of the healthy disk and a current one (module docstring).
 
@@ -475,10 +506,16 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
     - `grid`: (depth points, location points) of the reported misfit and posterior (the
       figure), each 2 … 400. The probabilities and intervals do not depend on it: they come
       from the likelihood on a line of ΔC and the box's prior mass along it.
-    - `correlated`: take the surrogate's error in the two readings of one disk as correlated
-      as its fit measured (`CrackSurrogate.model_corr`), or as independent (False, default).
-      Measured on 30 solved disks (docs/identification.md): with True the ΔC intervals hold
-      only 53–93 % of the truths, with the same blades named; with False 93–100 %.
+    - `model_error`: how the surrogate's error enters, in the two readings of one disk
+      (`MODEL_ERRORS`): "full" (default), its covariance across features, blades and both
+      readings as its fit measured (`CrackSurrogate.covariance`; needs a surrogate of at least
+      `full_covariance_seeds` seeds, the `crack_surrogate` default); "independent" for every
+      feature, blade and reading; "pairwise", correlated between the readings of one feature
+      and blade only. On 200 solved disks (STUDIES.md §2, a surrogate of the defaults) "full"
+      named the right blade of 97 / 88.5 / 81 % (exact / white noise / tip timing) against
+      87.5 / 86.5 / 80.5 % independent, and its 90 % ΔC intervals held 84.5 / 90.5 / 90 % of
+      the truths against 99 / 97.5 / 87.5 % (independent: too wide) and 56 / 85.5 / 87 %
+      (pairwise: too narrow).
 
     **Returns:** a `CrackIdentification`.
     """
@@ -487,7 +524,15 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
                         "baseline alone).")
     base, cur, idx, noise = _readings(disk, surrogate, baseline, current, sensor, features)
     real("prior_no_crack", prior_no_crack, low=0.0, high=1.0, low_open=True, high_open=True)
-    correlated = boolean("correlated", correlated)
+    if model_error not in MODEL_ERRORS:
+        raise ValueError(f"model_error = {model_error!r}: allowed one of {MODEL_ERRORS}.")
+    needed = full_covariance_seeds(disk.n_blades, len(idx))
+    if model_error == "full" and surrogate.n_seeds < needed:
+        raise ValueError(
+            f"model_error = 'full' with {len(idx)} feature(s) of {disk.n_blades} blades needs "
+            f"a surrogate of at least {needed} seeds (its error covariance across blades and "
+            f"readings is estimated from them); this one has {surrogate.n_seeds}: allowed "
+            f"crack_surrogate(n_seeds >= {needed}), or model_error = 'independent'.")
     sigma = float(disk.mistuning_std) if mistuning_std is None else mistuning_std
     real("mistuning_std", sigma, low=0.0, low_open=True)
     h, length = float(disk.thickness), float(disk.length)
@@ -518,7 +563,7 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
 
     def loglik(values):  # (N, len(values)): log p(readings | blade, ΔC)
         return np.asarray(_likelihoods(surrogate, key, noise, z, sigma, np.arange(n),
-                                       values, correlated)).T
+                                       values, model_error)).T
 
     # The hypotheses' likelihood depends on (blade, ΔC) alone, and the readings pin ΔC far
     # more narrowly than a depth × location grid resolves it (its cells' ΔC are 5–10 % apart;
@@ -537,7 +582,13 @@ def identify_crack(disk: Disk, baseline, current, *, surrogate: CrackSurrogate, 
     ll_line = np.concatenate([ll_coarse, loglik(fine)], axis=1)[:, first]  # (N, L)
     edges = np.concatenate([[0.0], 0.5 * (line[1:] + line[:-1]), [dc_max]])
     prior = np.diff(_flexibility_prior(disk, edges, (d_lo, d_hi), (l_lo, l_hi)))  # (L,)
-    ll0 = float(ll_line[0, 0])  # ΔC = 0: no crack, whichever blade
+    # ΔC = 0: no crack. The independent and pairwise models read the baseline in one frame
+    # for every blade, so any blade's value is it. The full model turns the readings to each
+    # blade's frame, where the intact disk's model (cyclically symmetric but for its fit's
+    # noise) differs a little: the average likelihood over the frames, so that no frame's
+    # noise makes "no crack" look less likely than a tiny crack in its own blade.
+    ll0 = (float(np.logaddexp.reduce(ll_line[:, 0]) - math.log(n)) if model_error == "full"
+           else float(ll_line[0, 0]))
     with np.errstate(divide="ignore"):
         log_prior = np.log(prior)
     log_post = ll_line + log_prior + math.log((1 - prior_no_crack) / n)  # (N, L)

@@ -45,6 +45,13 @@ from .._validate import instance, integer, real, seed as check_seed
 FEATURES = ("amplitude", "1x", "2x", "3x", "4x", "5x")
 #: Largest crack depth of the default prior box, as a share of the thickness H (-).
 DEFAULT_DEPTH_FRACTION = 0.6
+#: Stiffness losses u of the nodes `crack_surrogate` adds below its equally spaced ones (-).
+#: The first, a crack of 0.2 % loss, measures the floor of the change between two readings
+#: (two solves' independent integration errors), which node 0 cannot (one solve read twice):
+#: `CrackSurrogate.covariance` uses it below that node. Without them the full model's change
+#: d² on 200 solved disks was 83 and 98 (χ²₁₂: 12) for losses below 1 % and 1–5 %; with
+#: them 8.2 at 1–5 % (STUDIES.md §2).
+SMALL_LOSSES = (0.002, 0.01, 0.03)
 
 
 @eqx.filter_jit
@@ -108,7 +115,9 @@ class CrackSurrogate(eqx.Module):
     `model_std` (G, 6, N): the surrogate's error per feature and blade (m), leave-one-out over
     the seeds plus the interpolation estimate (`fit_std`, `interpolation_std` its parts);
     `model_corr` (G, 6, N): the correlation of that error with the intact disk's (same
-    mistuning), over the seeds, capped at ±0.99; `n_seeds`: the mistuned disks per node;
+    mistuning), over the seeds, capped at ±0.99; `residuals` (G, S, 6, N): the fit's
+    leave-one-out residuals per node and seed (m), from which `covariance` estimates the
+    error's covariance across blades and readings; `n_seeds`: the mistuned disks per node;
     `tuned_stiffness` k_r (N/m); `location`: the crack location of the sweep (m), `depths`
     its depths (m); `sweep` the
     `SweepResult` it was fitted to (save it with `.sweep.save(path)`, refit with
@@ -125,6 +134,7 @@ class CrackSurrogate(eqx.Module):
     model_corr: np.ndarray
     fit_std: np.ndarray
     interpolation_std: np.ndarray
+    residuals: np.ndarray
     n_seeds: int = eqx.field(static=True)
     tuned_stiffness: float = eqx.field(static=True)
     location: float = eqx.field(static=True)
@@ -174,6 +184,44 @@ class CrackSurrogate(eqx.Module):
         return jax.vmap(lambda col: jnp.interp(u, x, col), in_axes=1, out_axes=0)(
             r.reshape(r.shape[0], -1)).reshape(r.shape[1:])
 
+    def covariance(self, dc, idx):
+        """(2F, 2F), F = len(idx)·N: the covariance of the surrogate's error in the two
+        readings of one disk, [intact (F); cracked at ΔC = `dc` (F)], features `idx` (a tuple
+        of indices into `FEATURES`) × blades, crack in blade 0 (m²); jittable.
+
+        Estimated from the leave-one-out residuals of the same seeds at node 0 and at each
+        crack node, linear in u between the nodes, scaled by (ν + 1)/(ν − 2F − 1) (ν = S − N
+        − 1, the residuals' degrees of freedom): the covariance of the predictive distribution
+        when the covariance is itself estimated (a multivariate t, here the Gaussian of the
+        same covariance). The spline's own error between the nodes (`interpolation_std`) is
+        added to the cracked reading's variances. Below the first crack node the first
+        node's is used: at node 0 the fit sees one solve read twice, where two readings of a
+        real disk are two solves whose independent integration errors are the floor of their
+        change (the first node, a small crack, measures it). Needs ν > 2F + 1
+        (`full_covariance_seeds`)."""
+        res = jnp.asarray(self.residuals)[:, :, jnp.asarray(idx), :]
+        g, s = res.shape[:2]
+        res = res.reshape(g, s, -1)
+        f = res.shape[-1]
+        nu = s - self.n_blades - 1
+        joint = jnp.concatenate([jnp.broadcast_to(res[:1], res.shape), res], axis=-1)
+        nodes = jnp.einsum("gsi,gsj->gij", joint, joint) / s * ((nu + 1) / (nu - 2 * f - 1))
+        x = jnp.asarray(self.loss)
+        u = jnp.clip(self.loss_of(jnp.asarray(dc)), x[1], x[-1])
+        if g == 2:  # one crack node: its covariance everywhere
+            k, w = 2, jnp.zeros(())
+            nodes = jnp.concatenate([nodes, nodes[1:]])
+        else:
+            k = jnp.clip(jnp.searchsorted(x, u), 2, g - 1)
+            w = jnp.where(u <= x[1], 0.0, (u - x[k - 1]) / (x[k] - x[k - 1]))
+        # the spline's own error between the nodes (`interpolation_std`), in the cracked
+        # reading only (the intact one is a node)
+        u_dc = self.loss_of(jnp.asarray(dc))
+        interp = jnp.asarray(self.interpolation_std)[:, jnp.asarray(idx), :].reshape(g, -1)
+        between = jax.vmap(lambda col: jnp.interp(u_dc, x, col), in_axes=1)(interp)
+        extra = jnp.concatenate([jnp.zeros(f), between**2])
+        return (1.0 - w) * nodes[k - 1] + w * nodes[k] + jnp.diag(extra)
+
     def predict(self, blade, dc, deviation):
         """Features (6, N) (m) of the disk with stiffness factors `deviation` δk (N,) (-) and
         a crack of flexibility `dc` (m/N) in blade `blade` (0 … N−1; `dc` = 0: intact).
@@ -182,6 +230,12 @@ class CrackSurrogate(eqx.Module):
         # (blade, ΔC) — once per call in a loop over disks.
         return _predict(self, jnp.asarray(blade), jnp.asarray(dc, jnp.result_type(float)),
                         jnp.asarray(deviation, jnp.result_type(float)))
+
+
+def full_covariance_seeds(n_blades: int, n_features: int) -> int:
+    """The fewest seeds a surrogate needs for `CrackSurrogate.covariance` of `n_features`
+    features per blade: ν = S − N − 1 > 2F + 1 with F = n_features · N."""
+    return 2 * n_features * n_blades + n_blades + 3
 
 
 @eqx.filter_jit
@@ -263,7 +317,8 @@ def fit_surrogate(result: SweepResult) -> CrackSurrogate:
     return CrackSurrogate(disk=disk, options=result.options, flexibility=dc, loss=u,
                           centre=centre, jacobian=jac, model_std=model_std,
                           model_corr=model_corr, fit_std=fit_std,
-                          interpolation_std=interp, n_seeds=int(seeds.size), location=location,
+                          interpolation_std=interp, residuals=loo.reshape(g, s, 6, n),
+                          n_seeds=int(seeds.size), location=location,
                           tuned_stiffness=kr,
                           depths=depths, sweep=result, splines=tuple(
                               _natural_spline(u, y) for y in (centre, jac, model_std)))
@@ -271,7 +326,8 @@ def fit_surrogate(result: SweepResult) -> CrackSurrogate:
 
 @refuses_removed_keywords
 def crack_surrogate(disk: Disk, *, n_nodes: int = 7, max_depth: float | None = None,
-                    n_seeds: int | None = None, base_seed: int = 1000,
+                    small_losses: tuple = SMALL_LOSSES, n_seeds: int | None = None,
+                    base_seed: int = 1000,
                     options: SolveOptions | None = None, run: Run | None = None,
                     **solve) -> CrackSurrogate:
     """Solve the sweep a `CrackSurrogate` is fitted to, and fit it (the one-time precompute
@@ -280,19 +336,32 @@ def crack_surrogate(disk: Disk, *, n_nodes: int = 7, max_depth: float | None = N
     The crack is in blade 0 at l_c = L (the blade's root end, where a crack of a given depth is
     most flexible), at the `n_nodes` − 1 depths whose stiffness loss u is equally spaced in
     (0, u_max], u_max the loss of a crack of `max_depth` at L: so every crack of depth ≤
-    `max_depth` anywhere on the blade is inside the surrogate's range. Each depth and the
-    intact blade are solved on `n_seeds` mistuned disks (seeds `base_seed` …).
+    `max_depth` anywhere on the blade is inside the surrogate's range; and at the
+    `small_losses` below the first of those (`SMALL_LOSSES`). Each depth and the intact
+    blade are solved on `n_seeds` mistuned disks (seeds `base_seed` …).
 
-    **Arguments:** `disk` (its `mistuning_std` must be > 0); `n_nodes` ΔC nodes, 3 … 50 (the
-    first is the intact blade); `max_depth` (m) in (0, H), default 0.6·H; `n_seeds` ≥ N + 2,
-    default 2N + 2; `base_seed` in [0, 2**63); `options` / `**solve`, `run` (a `Run`): as
-    `sweep`. Cost: n_seeds × n_nodes solves.
+    **Arguments:** `disk` (its `mistuning_std` must be > 0); `n_nodes` equally spaced ΔC
+    nodes, 3 … 50 (the first is the intact blade); `max_depth` (m) in (0, H), default 0.6·H;
+    `small_losses`: a tuple of stiffness losses in (0, 1), increasing, those at or above
+    the first equally spaced node dropped (() for none); `n_seeds` ≥ N + 2, default 8N: the
+    default `identify_crack(model_error="full")` needs more than 2F + N + 2 for F features ×
+    N blades (at least 39 for the 1x of 12 blades), and its covariance is inflated by
+    (ν + 1)/(ν − 2F − 1), ν = n_seeds − N − 1 (1.45 at the default, 14 at 40 seeds);
+    `base_seed` in [0, 2**63); `options` / `**solve`, `run` (a `Run`): as `sweep`. Cost:
+    n_seeds × (n_nodes + len(small_losses)) solves (960 for the Table 1 disk, about 7 min on
+    2 cores).
     """
     instance("disk", disk, Disk, "a bladejax.Disk")
     one_disk("crack_surrogate", disk)
     n = disk.n_blades
     integer("n_nodes", n_nodes, low=3, high=50)
-    n_seeds = 2 * n + 2 if n_seeds is None else n_seeds
+    n_seeds = 8 * n if n_seeds is None else n_seeds
+    if not isinstance(small_losses, tuple):
+        raise TypeError(f"small_losses = {small_losses!r}: allowed a tuple of stiffness "
+                        "losses in (0, 1), increasing.")
+    for i, v in enumerate(small_losses):
+        real(f"small_losses[{i}]", v, low=0.0 if i == 0 else small_losses[i - 1], high=1.0,
+             low_open=True, high_open=True)
     integer("n_seeds", n_seeds, low=n + 2, unit=f"for a disk of {n} blades",
             why="N + 1 coefficients per feature, and one more for the leave-one-out error")
     check_seed("base_seed", base_seed)
@@ -304,6 +373,7 @@ def crack_surrogate(disk: Disk, *, n_nodes: int = 7, max_depth: float | None = N
     u_max = float(flexibility(disk, max_depth, location)) * kr
     u_max = u_max / (1.0 + u_max)
     u = np.linspace(0.0, u_max, int(n_nodes))[1:]
+    u = np.concatenate([[v for v in small_losses if v < u[0]], u])
     depths = depth_for(disk, u / (kr * (1.0 - u)), location)
     depths[-1] = min(depths[-1], max_depth)
     result = sweep(disk, depths=depths, locations=[location],
