@@ -1,13 +1,15 @@
 """Residual evaluations per point and points per second of `frequency_response` (issue 26).
 
-One curve at a time (batch 1): the continuation is a host loop over jitted corrector steps and
-is not batched over disks (no vmap of the step; several disks are several curves). Each row
-traces the curve once to compile (a 3-point budget), then times it once with the full budget,
-with and without the Hill stability of every point. The machine's load (`os.getloadavg`) is
-printed with every row: the 2 cores are shared, so only rows of one run are compared.
+First one curve (`frequency_response`), with and without the Hill stability of every point;
+then `--batches` curves at once (`frequency_responses`: mistuning seeds 0 … B−1, every step
+one vmapped corrector call over the curves), against the same B curves traced one after
+another with `frequency_response` (the alternative a user has), for B of `--serial` or fewer.
+Each configuration is traced once to compile (a 3-point budget), then timed once with the
+full budget. The machine's load (`os.getloadavg`) is printed with every row: the 2 cores are
+shared, so only rows of one run are compared.
 
     python benchmarks/bench_response.py --laws soft --blades 4 --harmonics 5 \
-        --samples 128 --range 250,320 [--crack] [--max-points 150]
+        --samples 128 --range 250,320 [--crack] [--max-points 150] [--batches 1,16,64]
 
 `--laws soft` is tests/helpers.SOFT (tenon slip velocity 1e-3 m/s, Jenkins exponent 50);
 `--laws default` the Disk() defaults (slip velocity 2e-5 m/s, Jenkins exponent 400), which
@@ -46,6 +48,9 @@ def main():
     p.add_argument("--range", default="250,320", help="excitation Hz, start,end")
     p.add_argument("--max-points", type=int, default=150)
     p.add_argument("--crack", action="store_true", help="1.3 mm at 65 mm in blade 0")
+    p.add_argument("--batches", default="1,16,64", help="curves traced at once, comma list")
+    p.add_argument("--serial", type=int, default=16,
+                   help="time the one-after-another alternative up to this many curves")
     args = p.parse_args()
     disk = bj.Disk(n_blades=args.blades, **LAWS[args.laws])
     crack = bj.Crack(blade=0, depth=1.3e-3, location=0.065) if args.crack else None
@@ -71,6 +76,30 @@ def main():
               f"{int(r.evaluations[0])} | {s:.1f} | {r.n_points / s:.2f} | "
               f"{np.round(r.frequency_hz[r.fold], 2).tolist()} | "
               f"{int((~r.stable).sum()) if stability else '-'} | {os.getloadavg()[0]:.1f} |")
+    batch_kwargs = dict(frequency_range=span, solver=hb, stability=False)
+    print("\n| curves | traced | points (all curves) | stops | s | points/s | s per curve | "
+          "one after another: s, points/s | faster | load |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for b in (int(v) for v in args.batches.split(",")):
+        cases = [(crack, q) for q in range(b)]
+        bj.frequency_responses(disk, cases, max_points=3, **batch_kwargs)  # compile
+        t = time.perf_counter()
+        rs = bj.frequency_responses(disk, cases, max_points=args.max_points, **batch_kwargs)
+        s = time.perf_counter() - t
+        points = sum(r.n_points for r in rs)
+        stops = {}
+        for r in rs:
+            stops[r.stop] = stops.get(r.stop, 0) + 1
+        serial, ratio = "-", "-"
+        if b <= args.serial:
+            t = time.perf_counter()
+            one = [bj.frequency_response(disk, c, seed=q, max_points=args.max_points,
+                                         **batch_kwargs) for c, q in cases]
+            s1 = time.perf_counter() - t
+            serial = f"{s1:.1f}, {sum(r.n_points for r in one) / s1:.1f}"
+            ratio = f"{s1 / s:.2f}x"
+        print(f"| {b} | at once | {points} | {stops} | {s:.1f} | {points / s:.1f} | "
+              f"{s / b:.2f} | {serial} | {ratio} | {os.getloadavg()[0]:.1f} |")
 
 
 if __name__ == "__main__":

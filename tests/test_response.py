@@ -159,6 +159,27 @@ def test_folding_curve_passes_both_folds_and_stability_changes_there(folding):
     assert curve.evaluations[1:].mean() <= 6
 
 
+def test_curves_traced_at_once_equal_each_traced_alone(folding):
+    """Two curves of the folding disk in one batch (`frequency_responses`): the fixture's
+    intact seed 0, and a crack in blade 1 of seed 4. Each equals the same curve traced alone
+    by `frequency_response` bit for bit (a curve alone runs the program of a pair): every
+    point's ω, complex 1x, residual and evaluations, and the stop."""
+    disk, alone0 = folding
+    kw = dict(frequency_range=(1200.0, 1000.0), solver=FOLD_HB, max_points=120)
+    crack = bladejax.Crack(blade=1, depth=1.0e-3, location=0.05)
+    batch = bladejax.frequency_responses(disk, [(None, 0), (crack, 4)], stability=False, **kw)
+    alone = [alone0, bladejax.frequency_response(disk, crack, seed=4, stability=False, **kw)]
+    for got, want in zip(batch, alone):
+        assert got.stop == want.stop == "range reached"
+        for name in ("frequency", "blade_1x", "tenon_1x", "residual", "evaluations"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name), name)
+        assert (got.attrs["seed"], got.attrs["crack.blade"]) == (
+            want.attrs["seed"], want.attrs["crack.blade"])
+    # the two curves differ: a lane does not see the other's disk
+    scale = np.abs(alone0.blade_1x).max()
+    assert np.abs(batch[1].blade_1x[-1] - batch[0].blade_1x[-1]).max() > 1e-3 * scale
+
+
 def test_hill_multipliers_match_the_monodromy_matrix(folding):
     """At six points of the folding curve (both folds' neighbours, far points on the stable
     branches, the most unstable point) the Floquet multipliers of Hill's method equal the

@@ -92,6 +92,7 @@ from ._solvers._harmonic import (
 from ._studies._response import (
     FrequencyResponse as FrequencyResponse,
     frequency_response as frequency_response,
+    frequency_responses as frequency_responses,
 )
 from ._engine._solve import Result as Result, SolveOptions as SolveOptions
 from ._status import STATUS_MESSAGES as STATUS_MESSAGES, Status as Status

@@ -170,12 +170,11 @@ def _omega_derivative(sweep, c, omega, hb):
     return jax.jvp(lambda w: residual(sweep.at(w), c, hb), (omega,), (jnp.ones_like(omega),))[1]
 
 
-@eqx.filter_jit
-def _correct(sweep: Sweep, hb: HarmonicBalance, c_pred, w_pred, t_c, t_w, c_ref, w_ref,
-             tolerance, max_iterations):
+def _correct_one(sweep: Sweep, hb: HarmonicBalance, c_pred, w_pred, t_c, t_w, c_ref, w_ref,
+                 tolerance, max_iterations):
     """Newton on the bordered system from the predictor (c_pred, w_pred); tangent (t_c, t_w)
     in scaled units. Returns (c, ω, max|R|/f0, evaluations, converged, b = −J⁻¹R_ω at the last
-    iterate (m per rad/s))."""
+    iterate (m per rad/s)). One curve; `_correct` maps it over the curves traced at once."""
     f0 = sweep.at(w_pred).force_amplitude
     scale = jnp.where(f0 > 0, f0, 1.0)
 
@@ -205,9 +204,13 @@ def _correct(sweep: Sweep, hb: HarmonicBalance, c_pred, w_pred, t_c, t_w, c_ref,
     return out["c"], out["w"], out["top"], out["it"], ok, out["b"]
 
 
-@eqx.filter_jit
-def _first_point(sweep: Sweep, hb: HarmonicBalance, omega):
-    return solve_periodic(sweep.at(omega), hb)
+# Every curve of a batch is one lane: its own sweep (disk values, crack, seed), predictor,
+# tangent and scales; the solver, tolerance and iteration budget are shared. A lane whose
+# curve has stopped is handed its last point again and its result dropped.
+_correct = eqx.filter_jit(eqx.filter_vmap(
+    _correct_one, in_axes=(0, None, 0, 0, 0, 0, 0, 0, None, None)))
+_first_points = eqx.filter_jit(eqx.filter_vmap(
+    lambda sweep, hb, omega: solve_periodic(sweep.at(omega), hb), in_axes=(0, None, None)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -341,7 +344,40 @@ def frequency_response(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     budget", "corrector failure", "first point not converged", "left the range"). Nothing is
     raised mid-curve.
     """
-    one_case("frequency_response", disk, crack, seed)
+    return frequency_responses(
+        disk, [(crack, seed)], frequency_range=frequency_range, rpm_range=rpm_range,
+        solver=solver, step=step, min_step=min_step, max_step=max_step, max_turn=max_turn,
+        max_points=max_points, target_iterations=target_iterations,
+        max_iterations=max_iterations, stability=stability)[0]
+
+
+def frequency_responses(disk: Disk, cases, *,
+                        frequency_range: tuple[float, float] | None = None,
+                        rpm_range: tuple[float, float] | None = None,
+                        solver: HarmonicBalance | None = None, step: float = 0.05,
+                        min_step: float = 1e-4, max_step: float = 2.0, max_turn: float = 0.3,
+                        max_points: int = 200, target_iterations: int = 4,
+                        max_iterations: int = 10,
+                        stability: bool = True) -> tuple[FrequencyResponse, ...]:
+    """The forced-response curves of several disks of one design, traced at once: `cases` is
+    a sequence of (crack or None, seed) pairs, one curve each, in that order. The other
+    arguments are `frequency_response`'s (which is this with one case).
+
+    Every step of every curve is one lane of one vmapped corrector call, so the curves share
+    its compile and each call's fixed cost; each curve keeps its own step length, tangent
+    and stop, and the batch runs until the last curve stops (a stopped curve's lane idles).
+    The lanes come in widths of 2, 4, 8, … (padded with copies of the first curve): one
+    compiled program per width, and a curve alone (`frequency_response`, width 2) equals the
+    same curve in a batch of two bit for bit (`tests/test_response.py`).
+    """
+    cases = list(cases)
+    if not cases:
+        raise ValueError("frequency_responses: cases = []: allowed one or more (crack or "
+                         "None, seed) pairs.")
+    for i, case in enumerate(cases):
+        if not (isinstance(case, (tuple, list)) and len(case) == 2):
+            raise TypeError(f"cases[{i}] = {case!r}: allowed a pair (crack or None, seed).")
+        one_case("frequency_response", disk, case[0], case[1])
     hb = HarmonicBalance() if solver is None else solver
     instance("solver", hb, HarmonicBalance, "None or a bladejax.HarmonicBalance")
     if (frequency_range is None) == (rpm_range is None):
@@ -367,16 +403,32 @@ def frequency_response(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
                    f"a harmonic balance of {disk.n_blades} blades, {hb.harmonics} harmonics")
 
     dtype = jnp.result_type(float)
-    crack = Crack(blade=0, depth=0.0, location=0.0) if crack is None else crack
-    crack_arr = Crack(blade=jnp.asarray(crack.blade), depth=jnp.asarray(crack.depth, dtype),
-                      location=jnp.asarray(crack.location, dtype))
     per_rev = 2.0 * math.pi * disk.engine_order / 60.0
     if rpm_range is None:
         kind, (w_start, w_end) = "frequency", (2 * math.pi * span[0], 2 * math.pi * span[1])
     else:
         kind, (w_start, w_end) = "rpm", (per_rev * span[0], per_rev * span[1])
-    sweep = Sweep(disk=traced_disk(disk), crack=crack_arr, seed=jnp.asarray(seed),
-                  follows_speed=jnp.asarray(rpm_range is not None))
+    intact = Crack(blade=0, depth=0.0, location=0.0)
+    cracks = [intact if c is None else c for c, _ in cases]
+    seeds = [int(q) for _, q in cases]
+    # Lanes in widths of 2, 4, 8, …: one compiled corrector per width, not per curve count
+    # (a compile costs ~20 s at the test sizes), and one curve alone runs the program of a
+    # pair, so it equals the same curve in a batch bit for bit. The padding repeats the
+    # first curve and is dropped.
+    width = max(2, 1 << (len(cases) - 1).bit_length())
+    cracks += [cracks[0]] * (width - len(cases))
+    seeds += [seeds[0]] * (width - len(cases))
+    lanes = width
+
+    def lane_sweep(crack, seed):
+        return Sweep(disk=traced_disk(disk),
+                     crack=Crack(blade=jnp.asarray(crack.blade),
+                                 depth=jnp.asarray(crack.depth, dtype),
+                                 location=jnp.asarray(crack.location, dtype)),
+                     seed=jnp.asarray(seed), follows_speed=jnp.asarray(rpm_range is not None))
+
+    sweep = jax.tree.map(lambda *xs: jnp.stack(xs), *[lane_sweep(c, q) for c, q in
+                                                       zip(cracks, seeds)])
     sign = 1.0 if w_end > w_start else -1.0
     w_ref = abs(w_end - w_start)
     n, k = disk.n_blades, n_coefficients(hb.harmonics)
@@ -385,58 +437,80 @@ def frequency_response(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     first_hb = traced_values(dataclasses.replace(hb, truncation_check=False))
     hb = traced_values(hb)
 
-    points = []  # (c, ω, residual, evaluations, s)
-    first = _first_point(sweep, first_hb, jnp.asarray(w_start, dtype))
+    first = _first_points(sweep, first_hb, jnp.asarray(w_start, dtype))
     c0 = np.asarray(first.coefficients)
-    stop = None
-    if int(first.status) != Status.OK:
-        stop = "first point not converged"
-        points.append((c0, w_start, float(first.residual), int(first.iterations), 0.0))
-    else:
-        c_ref = max(float(np.linalg.norm(c0)), 1e-300)
-        refs = (jnp.asarray(c_ref, dtype), jnp.asarray(w_ref, dtype))  # traced, not static
-        # One corrector evaluation at the root: its R_ω and J give the first tangent.
-        zero_c = np.zeros_like(c0)
-        c, w, top, it, ok, b = _correct(sweep, hb, c0, jnp.asarray(w_start, dtype), zero_c,
-                                        jnp.asarray(1.0, dtype), *refs, hb.tolerance,
-                                        max_iterations)
-        points.append((np.asarray(c), float(w), float(top), int(first.iterations) + int(it), 0.0))
-        tangent = _tangent(np.asarray(b), c_ref, w_ref, (zero_c, sign))
-        tangents = [tangent]
-        ds, s = step, 0.0
-        while stop is None:
-            if len(points) >= max_points:
-                stop = "point budget"
-                break
-            c_prev, w_prev = points[-1][0], points[-1][1]
-            t_c, t_w = tangent
-            c_pred, w_pred = c_prev + ds * t_c * c_ref, w_prev + ds * t_w * w_ref
-            c, w, top, it, ok, b = _correct(sweep, hb, jnp.asarray(c_pred, dtype),
-                                            jnp.asarray(w_pred, dtype),
-                                            jnp.asarray(t_c, dtype), jnp.asarray(t_w, dtype), *refs,
-                                            hb.tolerance, max_iterations)
-            new_tangent = _tangent(np.asarray(b), c_ref, w_ref, tangent) if bool(ok) else None
+    points = [[] for _ in range(lanes)]  # per curve: (c, ω, residual, evaluations, s)
+    stop = [None] * lanes
+    for i in range(lanes):
+        if int(first.status[i]) != Status.OK:
+            stop[i] = "first point not converged"
+            points[i].append((c0[i], w_start, float(first.residual[i]),
+                              int(first.iterations[i]), 0.0))
+    c_ref = np.maximum(np.linalg.norm(c0.reshape(lanes, -1), axis=1), 1e-300)
+    refs = (jnp.asarray(c_ref, dtype), jnp.full(lanes, w_ref, dtype))  # traced, not static
+    # One corrector evaluation at the root: its R_ω and J give the first tangent.
+    zero_c = np.zeros_like(c0)
+    c, w, top, it, ok, b = _correct(sweep, hb, jnp.asarray(c0), jnp.full(lanes, w_start, dtype),
+                                    jnp.asarray(zero_c), jnp.ones(lanes, dtype), *refs,
+                                    hb.tolerance, max_iterations)
+    c, w, top, it, b = (np.asarray(x) for x in (c, w, top, it, b))
+    tangent, tangents = [None] * lanes, [[(None, 1.0)] for _ in range(lanes)]
+    for i in range(lanes):
+        if stop[i] is None:
+            points[i].append((c[i], float(w[i]), float(top[i]),
+                              int(first.iterations[i]) + int(it[i]), 0.0))
+            tangent[i] = _tangent(b[i], c_ref[i], w_ref, (zero_c[i], sign))
+            tangents[i] = [tangent[i]]
+    for i in range(len(cases), lanes):
+        stop[i] = "padding"
+    ds, arc = [step] * lanes, [0.0] * lanes
+    while True:
+        for i in range(lanes):
+            if stop[i] is None and len(points[i]) >= max_points:
+                stop[i] = "point budget"
+        active = [i for i in range(lanes) if stop[i] is None]
+        if not active:
+            break
+        c_pred, w_pred = np.array([p[-1][0] for p in points]), np.array([p[-1][1] for p in points])
+        t_c, t_w = np.zeros_like(c_pred), np.ones(lanes)
+        for i in active:
+            t_c[i], t_w[i] = tangent[i]
+            c_pred[i] = c_pred[i] + ds[i] * t_c[i] * c_ref[i]
+            w_pred[i] = w_pred[i] + ds[i] * t_w[i] * w_ref
+        out = _correct(sweep, hb, jnp.asarray(c_pred, dtype), jnp.asarray(w_pred, dtype),
+                       jnp.asarray(t_c, dtype), jnp.asarray(t_w, dtype), *refs, hb.tolerance,
+                       max_iterations)
+        c, w, top, it, ok, b = (np.asarray(x) for x in out)
+        for i in active:
+            new_tangent = (_tangent(b[i], c_ref[i], w_ref, tangent[i]) if bool(ok[i])
+                           else None)
             # A turn of more than `max_turn` between tangents: the step jumped over a bend
             # (or to another branch); retried shorter like a corrector failure.
-            if not bool(ok) or (float(np.sum(new_tangent[0] * t_c)) + new_tangent[1] * t_w
-                                < math.cos(max_turn)):
-                ds *= 0.5
-                if ds < min_step:
-                    stop = "corrector failure"
+            if not bool(ok[i]) or (float(np.sum(new_tangent[0] * t_c[i]))
+                                   + new_tangent[1] * t_w[i] < math.cos(max_turn)):
+                ds[i] *= 0.5
+                if ds[i] < min_step:
+                    stop[i] = "corrector failure"
                 continue
-            c, w, it = np.asarray(c), float(w), int(it)
-            s += ds
-            points.append((c, w, float(top), it, s))
-            tangent = new_tangent
-            tangents.append(tangent)
-            if sign * (w - w_end) >= 0:
-                stop = "range reached"
-            elif sign * (w - w_start) < -0.5 * w_ref:
-                stop = "left the range"
-            ds = min(max_step, ds * min(2.0, max(0.5, target_iterations / it)))
-    if stop == "first point not converged":
-        tangents = [(None, 1.0)]
+            arc[i] += ds[i]
+            points[i].append((c[i], float(w[i]), float(top[i]), int(it[i]), arc[i]))
+            tangent[i] = new_tangent
+            tangents[i].append(new_tangent)
+            if sign * (w[i] - w_end) >= 0:
+                stop[i] = "range reached"
+            elif sign * (w[i] - w_start) < -0.5 * w_ref:
+                stop[i] = "left the range"
+            ds[i] = min(max_step, ds[i] * min(2.0, max(0.5, target_iterations / int(it[i]))))
+    return tuple(
+        _curve(disk, jax.tree.map(lambda x: x[i], sweep), hb, points[i], tangents[i], stop[i],
+               kind, stability, cracks[i], seeds[i])
+        for i in range(len(cases)))
 
+
+def _curve(disk, sweep, hb, points, tangents, stop, kind, stability, crack, seed):
+    """One traced curve's `FrequencyResponse`: its stability (Hill) and derived outputs."""
+    dtype = jnp.result_type(float)
+    n, k = disk.n_blades, n_coefficients(hb.harmonics)
     coefficients = np.stack([p[0] for p in points])
     omega = np.array([p[1] for p in points])
     t_w = np.array([t[1] for t in tangents])
