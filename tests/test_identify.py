@@ -188,18 +188,22 @@ def _population_error(s, rng, n_disks):
     return a, b, _FLOOR * s0
 
 
-def _truth(s, dc, dk):
-    """The population's features (6, N) without error, crack in blade 0: the surrogate's
-    change from ΔC = 0 on an intact disk made cyclically symmetric (its centre averaged over
-    the blades, its Jacobian over the cyclic shifts), as a tuned disk is; the fitted one's
-    estimation noise would make the population prefer blade 0 even uncracked."""
+def _truth(s):
+    """The population's features (6, N) without error, as a function of (ΔC, δk), crack in
+    blade 0: the surrogate's change from ΔC = 0 on an intact disk made cyclically symmetric
+    (its centre averaged over the blades, its Jacobian over the cyclic shifts), as a tuned
+    disk is; the fitted one's estimation noise would make the population prefer blade 0 even
+    uncracked."""
     c0, j0, _ = _at(s, 0.0)
     c0, j0 = np.asarray(c0), np.asarray(j0)
     sym_c = np.broadcast_to(c0.mean(axis=-1, keepdims=True), c0.shape)
-    shifts = [np.roll(np.roll(j0, r, axis=-2), r, axis=-1) for r in range(N)]
-    sym_j = np.mean(shifts, axis=0)
-    change = np.asarray(s.predict(0, dc, dk)) - np.asarray(s.predict(0, 0.0, dk))
-    return sym_c + sym_j @ dk + change
+    sym_j = np.mean([np.roll(np.roll(j0, r, axis=-2), r, axis=-1) for r in range(N)], axis=0)
+
+    def features(dc, dk):
+        change = np.asarray(s.predict(0, dc, dk)) - np.asarray(s.predict(0, 0.0, dk))
+        return sym_c + sym_j @ dk + change
+
+    return features
 
 
 def _as_reading(y):
@@ -225,13 +229,13 @@ def _population(surrogate):
     dcs = u / (kr * (1 - u))
     depths = np.asarray(bj._studies._surrogate.depth_for(DISK, dcs, float(DISK.length)))
     a, b, floor = _population_error(surrogate, rng, seeds.size)
+    truth = _truth(surrogate)
     y = np.empty((u.size + 1, seeds.size, 6, N))
     for q, seed in enumerate(seeds):
         dk = np.asarray(bj.mistuning_factors(DISK, int(seed)))
         for k, (uk, dck) in enumerate(zip(np.concatenate([[0.0], u]),
                                           np.concatenate([[0.0], dcs]))):
-            y[k, q] = _truth(surrogate, dck, dk) + a[q] + uk * b[q] + floor * rng.normal(
-                size=(6, N))
+            y[k, q] = truth(dck, dk) + a[q] + uk * b[q] + floor * rng.normal(size=(6, N))
 
     def feats(y):
         lead = y.shape[:-2]
@@ -282,9 +286,10 @@ def test_the_full_error_model_on_a_synthetic_population(surrogate, population):
     name the right blade on 20 % more disks; at most 10 % false identifications. Measured
     2026-12-25: coverage 0.90 (independent 0.98), median width ratio 0.12, right blade 0.84
     against 0.28, no false identification."""
-    s, truth = population, surrogate
+    s = population
     rng = np.random.default_rng(11)
-    a, b, floor = _population_error(truth, rng, 50)
+    a, b, floor = _population_error(surrogate, rng, 50)
+    truth = _truth(surrogate)
     inside, width, hits = {}, {}, {}
     false_ids = 0
     for i in range(50):
@@ -296,7 +301,7 @@ def test_the_full_error_model_on_a_synthetic_population(surrogate, population):
         local = np.roll(dk, -blade)
 
         def read(dc_):
-            y = (_truth(truth, dc_, local) + a[i] + s.loss_of(dc_) * b[i]
+            y = (truth(dc_, local) + a[i] + s.loss_of(dc_) * b[i]
                  + floor * rng.normal(size=(6, N)))
             return _as_reading(np.roll(y, blade, axis=-1))
 

@@ -170,19 +170,15 @@ class CrackSurrogate(eqx.Module):
         u = self.loss_of(jnp.asarray(dc))
         (c, mc), (j, mj), (s, _) = parts
         centre = _spline_eval(x, c, mc, u)
-        std = jax.vmap(lambda col: jnp.interp(u, x, col), in_axes=1, out_axes=0)(
-            s.reshape(s.shape[0], -1)).reshape(s.shape[1:])
+        std = _linear(u, x, s)
         return centre, _spline_eval(x, j, mj, u), std + 1e-9 * jnp.abs(centre) + 1e-15
 
     def correlation(self, dc):
         """(6, N): the correlation of the surrogate's error at ΔC = `dc` with its error on the
         intact disk of the same mistuning, per feature and blade (crack in blade 0),
         interpolated linearly in u; jittable."""
-        x = jnp.asarray(self.loss)
-        r = jnp.asarray(self.model_corr)
-        u = self.loss_of(jnp.asarray(dc))
-        return jax.vmap(lambda col: jnp.interp(u, x, col), in_axes=1, out_axes=0)(
-            r.reshape(r.shape[0], -1)).reshape(r.shape[1:])
+        return _linear(self.loss_of(jnp.asarray(dc)), jnp.asarray(self.loss),
+                       jnp.asarray(self.model_corr))
 
     def covariance(self, dc, idx):
         """(2F, 2F), F = len(idx)·N: the covariance of the surrogate's error in the two
@@ -216,10 +212,9 @@ class CrackSurrogate(eqx.Module):
             w = jnp.where(u <= x[1], 0.0, (u - x[k - 1]) / (x[k] - x[k - 1]))
         # the spline's own error between the nodes (`interpolation_std`), in the cracked
         # reading only (the intact one is a node)
-        u_dc = self.loss_of(jnp.asarray(dc))
-        interp = jnp.asarray(self.interpolation_std)[:, jnp.asarray(idx), :].reshape(g, -1)
-        between = jax.vmap(lambda col: jnp.interp(u_dc, x, col), in_axes=1)(interp)
-        extra = jnp.concatenate([jnp.zeros(f), between**2])
+        between = _linear(self.loss_of(jnp.asarray(dc)), x,
+                          jnp.asarray(self.interpolation_std)[:, jnp.asarray(idx), :])
+        extra = jnp.concatenate([jnp.zeros(f), between.ravel() ** 2])
         return (1.0 - w) * nodes[k - 1] + w * nodes[k] + jnp.diag(extra)
 
     def predict(self, blade, dc, deviation):
@@ -230,6 +225,12 @@ class CrackSurrogate(eqx.Module):
         # (blade, ΔC) — once per call in a loop over disks.
         return _predict(self, jnp.asarray(blade), jnp.asarray(dc, jnp.result_type(float)),
                         jnp.asarray(deviation, jnp.result_type(float)))
+
+
+def _linear(u, x, table):
+    """`table` (G, ...) given at the nodes' losses `x` (G,), linearly interpolated at `u`."""
+    flat = table.reshape(table.shape[0], -1)
+    return jax.vmap(lambda col: jnp.interp(u, x, col), in_axes=1)(flat).reshape(table.shape[1:])
 
 
 def full_covariance_seeds(n_blades: int, n_features: int) -> int:
