@@ -10,6 +10,9 @@ shared, so only rows of one run are compared.
 
     python benchmarks/bench_response.py --laws soft --blades 4 --harmonics 5 \
         --samples 128 --range 250,320 [--crack] [--max-points 150] [--batches 1,16,64]
+    python benchmarks/bench_response.py --laws default --blades 12 --harmonics 10 \
+        --samples 4096 --range 200,330 --max-points 60 --max-iterations 30 \
+        --target-iterations 10 --no-hill --batches 1,4 --serial 4
 
 `--laws soft` is tests/helpers.SOFT (tenon slip velocity 1e-3 m/s, Jenkins exponent 50);
 `--laws default` the Disk() defaults (slip velocity 2e-5 m/s, Jenkins exponent 400), which
@@ -51,6 +54,12 @@ def main():
     p.add_argument("--batches", default="1,16,64", help="curves traced at once, comma list")
     p.add_argument("--serial", type=int, default=16,
                    help="time the one-after-another alternative up to this many curves")
+    p.add_argument("--max-iterations", type=int, default=10,
+                   help="corrector evaluations per attempt (30 at the default laws)")
+    p.add_argument("--target-iterations", type=int, default=4,
+                   help="evaluations the step control aims at (10 at the default laws)")
+    p.add_argument("--no-hill", action="store_true",
+                   help="skip the row with the Hill stability of every point")
     args = p.parse_args()
     disk = bj.Disk(n_blades=args.blades, **LAWS[args.laws])
     crack = bj.Crack(blade=0, depth=1.3e-3, location=0.065) if args.crack else None
@@ -59,14 +68,15 @@ def main():
                             slider_substeps=4 if args.laws == "soft" else 1,
                             continuation=continuation, truncation_check=False)
     span = tuple(float(v) for v in args.range.split(","))
-    kwargs = dict(seed=0, frequency_range=span, solver=hb)
+    kwargs = dict(seed=0, frequency_range=span, solver=hb, max_iterations=args.max_iterations,
+                  target_iterations=args.target_iterations)
     t = time.perf_counter()
     bj.frequency_response(disk, crack, max_points=3, **kwargs)
     print(f"compile + 3 points: {time.perf_counter() - t:.1f} s (load {os.getloadavg()[0]:.1f})")
     print("| laws | blades | H | M | stability | points | stop | evaluations/point (after the "
           "first) | first point evaluations | s | points/s | folds | unstable | load |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for stability in (True, False):
+    for stability in (False,) if args.no_hill else (True, False):
         t = time.perf_counter()
         r = bj.frequency_response(disk, crack, max_points=args.max_points, stability=stability,
                                   **kwargs)
@@ -76,7 +86,9 @@ def main():
               f"{int(r.evaluations[0])} | {s:.1f} | {r.n_points / s:.2f} | "
               f"{np.round(r.frequency_hz[r.fold], 2).tolist()} | "
               f"{int((~r.stable).sum()) if stability else '-'} | {os.getloadavg()[0]:.1f} |")
-    batch_kwargs = dict(frequency_range=span, solver=hb, stability=False)
+    batch_kwargs = dict(frequency_range=span, solver=hb, stability=False,
+                        max_iterations=args.max_iterations,
+                        target_iterations=args.target_iterations)
     print("\n| curves | traced | points (all curves) | stops | s | points/s | s per curve | "
           "one after another: s, points/s | faster | load |")
     print("|---|---|---|---|---|---|---|---|---|---|")

@@ -229,6 +229,25 @@ def test_stable_points_match_time_integration_and_an_unstable_one_drifts(folding
     assert d[-1] < 10 * d[0] + 1e-12
 
 
+@pytest.mark.slow
+def test_damped_corrector_takes_full_steps_at_the_converged_laws():
+    """At the default (converged) contact laws the undamped Newton step from the first
+    tangent predictor (3.8 Hz ahead) overshoots and diverges, so the step control halved it
+    (arclength 0.025, measured on 79f43d5); the damped corrector converges from the full
+    step. Each point is a root (max|R|/f0 below the tolerance) on the hyperplane of its
+    predictor, and the first step is the full `step`. 3 blades, H = 10, M = 4096 (the
+    default sampling): ~40–80 s, mostly the first point's regularisation continuation."""
+    disk = bladejax.Disk(n_blades=3)
+    hb = bladejax.HarmonicBalance(harmonics=10, truncation_check=False)
+    curve = bladejax.frequency_response(disk, frequency_range=(200.0, 330.0), solver=hb,
+                                        max_points=3, max_iterations=30, target_iterations=10,
+                                        stability=False)
+    assert curve.stop == "point budget"
+    assert curve.arclength[1] == pytest.approx(0.05, rel=1e-12)
+    assert np.all(curve.residual <= hb.tolerance)
+    assert curve.frequency_hz[1] > 203.0 and np.all(np.diff(curve.frequency) > 0)
+
+
 def test_bad_input_is_refused_with_value_and_range():
     """Both ranges or none, a degenerate range, a step outside its bounds, a bad solver: a
     ValueError/TypeError naming the value and what is allowed, before anything is solved."""

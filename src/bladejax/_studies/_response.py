@@ -10,8 +10,8 @@ frequency ω (rad/s). It is traced by pseudo-arclength continuation in scaled co
 
 solved by bordering with two cyclic block solves of the structured Jacobian J
 (`_harmonic._residual_and_jacobian`; R_ω = ∂R/∂ω by one jvp), so it passes folds (J singular
-only at the fold itself, the bordered matrix not). The step length follows the corrector's
-iteration count. Each point is solved at the disk's own laws from the previous point's
+only at the fold itself, the bordered matrix not). The Newton step is damped: one that raises
+max|R| is halved and tried again. The step length follows the corrector's evaluation count. Each point is solved at the disk's own laws from the previous point's
 predictor: no continuation in the regularisation per point (only the first point, a plain
 `solve_periodic`, has one).
 
@@ -48,6 +48,8 @@ STOPS = ("range reached", "point budget", "corrector failure", "first point not 
 #: Unstable where the largest Floquet multiplier's modulus exceeds 1 + this: a stuck Jenkins
 #: slider is neutral (multiplier 1 to rounding), which must not read as unstable.
 STABILITY_MARGIN = 1e-6
+#: The corrector halves a Newton step that raises max|R| at most this many times.
+BACKTRACKS = 6
 
 
 class Sweep(eqx.Module):
@@ -185,6 +187,13 @@ def _correct_one(sweep: Sweep, hb: HarmonicBalance, c_pred, w_pred, t_c, t_w, c_
         b = _block_solve(jac, -r_w)
         return jnp.max(jnp.abs(res)) / scale, a, b
 
+    # A damped Newton: a step that raises max|R| is halved (at most `BACKTRACKS` times) and
+    # tried again from the same point. Each try is one loop iteration with one evaluation,
+    # so the program holds a single copy of the evaluation and every try is counted. At the
+    # converged laws (the tenon's tanh of 2e-5 m/s) the full step from a predictor more than
+    # ~0.03 Hz away overshoots into residuals of 1e2–1e7·f0 and diverges (12 blades, H = 10,
+    # M = 4096); halved, it converged from predictors ~100× farther
+    # (docs/harmonic_balance.md). Where every full step lowers the residual nothing changes.
     def cond(s):
         return ~s["done"] & (s["it"] < max_iterations) & jnp.isfinite(s["top"])
 
@@ -192,12 +201,25 @@ def _correct_one(sweep: Sweep, hb: HarmonicBalance, c_pred, w_pred, t_c, t_w, c_
         c, w = s["c"], s["w"]
         g = jnp.sum(t_c * (c - c_pred)) / c_ref + t_w * (w - w_pred) / w_ref
         dw = -(g + jnp.sum(t_c * s["a"]) / c_ref) / (jnp.sum(t_c * s["b"]) / c_ref + t_w / w_ref)
-        c, w = c + s["a"] + dw * s["b"], w + dw
-        top, a, b = evaluate(c, w)
-        return dict(c=c, w=w, top=top, a=a, b=b, it=s["it"] + 1, done=top <= tolerance)
+        new = s["halvings"] == 0  # a new Newton step from (c, ω), else the last one halved
+        dw = jnp.where(new, dw, s["dw"])
+        alpha = jnp.where(new, 1.0, 0.5 ** s["halvings"].astype(w.dtype))
+        # c + a + Δω·b at α = 1, the undamped update to the bit
+        da = jnp.where(new, s["a"], s["da"])
+        db = jnp.where(new, s["b"], s["db"])
+        c_try, w_try = c + alpha * da + (alpha * dw) * db, w + alpha * dw
+        top, a, b = evaluate(c_try, w_try)
+        take = (top <= s["top"]) | (s["halvings"] >= BACKTRACKS)
+        keep = lambda x_try, x: jnp.where(take, x_try, x)  # noqa: E731
+        return dict(c=keep(c_try, c), w=keep(w_try, w), top=keep(top, s["top"]),
+                    a=keep(a, s["a"]), b=keep(b, s["b"]), da=da, db=db, dw=dw,
+                    halvings=jnp.where(take, 0, s["halvings"] + 1), it=s["it"] + 1,
+                    done=take & (top <= tolerance))
 
     top, a, b = evaluate(c_pred, w_pred)
-    init = dict(c=c_pred, w=w_pred, top=top, a=a, b=b, it=jnp.ones((), jnp.int32),
+    init = dict(c=c_pred, w=w_pred, top=top, a=a, b=b, da=jnp.zeros_like(a),
+                db=jnp.zeros_like(b), dw=jnp.zeros_like(w_pred),
+                halvings=jnp.zeros((), jnp.int32), it=jnp.ones((), jnp.int32),
                 done=top <= tolerance)
     out = jax.lax.while_loop(cond, body, init)
     ok = out["done"] & jnp.all(jnp.isfinite(out["c"])) & jnp.isfinite(out["w"])
@@ -334,10 +356,12 @@ def frequency_response(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
     - `max_turn`: the largest angle (rad, in (0, π/2)) between consecutive tangents; a longer
       turn rejects the step, which is retried at half the length (resolves peaks a converging
       corrector alone would step over).
-    - `max_points`: the point budget (≥ 2); `target_iterations` the corrector iterations the
-      step control aims at (step × clip(target/iterations, 0.5, 2)); `max_iterations` a
-      corrector's budget, after which the step is halved and the point retried (below
-      `min_step`: stop "corrector failure").
+    - `max_points`: the point budget (≥ 2); `target_iterations` the corrector evaluations the
+      step control aims at (step × clip(target/evaluations, 0.5, 2)); `max_iterations` a
+      corrector's budget of evaluations (a halved Newton step counts as one), after which the
+      step is halved and the point retried (below `min_step`: stop "corrector failure"). At
+      the default (converged) laws use about `max_iterations=30, target_iterations=10`
+      (docs/harmonic_balance.md).
     - `stability`: compute the Floquet multipliers of every point (Hill's method).
 
     **Returns:** a `FrequencyResponse`; its `stop` says why it ended ("range reached", "point
