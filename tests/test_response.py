@@ -229,6 +229,23 @@ def test_stable_points_match_time_integration_and_an_unstable_one_drifts(folding
     assert d[-1] < 10 * d[0] + 1e-12
 
 
+def test_curve_of_a_sharper_gap_law_does_not_step_over_the_overhang():
+    """The folding disk with a 3.3× sharper gap law (softplus width 3e-7 m): its overhang
+    folds at ≈ 1059.0 and ≈ 1164.2 Hz (M = 256: exactly these two folds, 85 points). An
+    undamped corrector jumped from the lower branch straight onto the upper one, far from
+    its predictor, and the curve stepped over the whole overhang: 11 points, no fold, "range
+    reached" (79f43d5). Damped, every fold found lies at one of the two ends (at this test's
+    M = 64 the upper end wiggles: several sign changes of the tangent within 1 Hz)."""
+    disk = bladejax.Disk(**{**FOLD, "gap_law": bladejax.UnilateralSpring(smoothing=3e-7)})
+    curve = bladejax.frequency_response(disk, seed=0, frequency_range=(1200.0, 1000.0),
+                                        solver=FOLD_HB, max_points=300, stability=False)
+    assert curve.stop == "range reached"
+    folds = curve.frequency_hz[curve.fold]
+    lower = (folds > 1058.5) & (folds < 1059.5)
+    upper = (folds > 1163.0) & (folds < 1164.7)
+    assert lower.sum() == 1 and upper.any() and np.all(lower | upper), folds
+
+
 @pytest.mark.slow
 def test_damped_corrector_takes_full_steps_at_the_converged_laws():
     """At the default (converged) contact laws the undamped Newton step from the first

@@ -193,7 +193,10 @@ def _correct_one(sweep: Sweep, hb: HarmonicBalance, c_pred, w_pred, t_c, t_w, c_
     # converged laws (the tenon's tanh of 2e-5 m/s) the full step from a predictor more than
     # ~0.03 Hz away overshoots into residuals of 1e2–1e7·f0 and diverges (12 blades, H = 10,
     # M = 4096); halved, it converged from predictors ~100× farther
-    # (docs/harmonic_balance.md). Where every full step lowers the residual nothing changes.
+    # (docs/harmonic_balance.md). It also keeps the corrector near its predictor: undamped, it
+    # jumped across a sharper gap law's overhang onto the far branch, and the curve missed
+    # both folds (tests/test_response.py). Where every full step lowers the residual nothing
+    # changes.
     def cond(s):
         return ~s["done"] & (s["it"] < max_iterations) & jnp.isfinite(s["top"])
 
