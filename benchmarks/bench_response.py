@@ -14,7 +14,8 @@ shared, so only rows of one run are compared.
         --samples 4096 --range 200,330 --max-points 60 --max-iterations 30 \
         --target-iterations 10 --no-hill --batches 1,4 --serial 4
 
-`--laws soft` is tests/helpers.SOFT (tenon slip velocity 1e-3 m/s, Jenkins exponent 50);
+`--laws soft` is tests/helpers.SOFT (tenon slip velocity 1e-3 m/s, Jenkins exponent 50;
+at `--samples 128` its residual is a staircase near 260 Hz, where the curve stops; 512 passes);
 `--laws default` the Disk() defaults (slip velocity 2e-5 m/s, Jenkins exponent 400), which
 need M = 4096 (docs/harmonic_balance.md) and a first point through the regularisation
 continuation (minutes per point on 2 shared cores); `--laws gaps` the folding case of
@@ -60,6 +61,8 @@ def main():
                    help="evaluations the step control aims at (10 at the default laws)")
     p.add_argument("--no-hill", action="store_true",
                    help="skip the row with the Hill stability of every point")
+    p.add_argument("--batches-only", action="store_true",
+                   help="skip the single-curve rows (and their compile) before the batches")
     args = p.parse_args()
     disk = bj.Disk(n_blades=args.blades, **LAWS[args.laws])
     crack = bj.Crack(blade=0, depth=1.3e-3, location=0.065) if args.crack else None
@@ -70,13 +73,14 @@ def main():
     span = tuple(float(v) for v in args.range.split(","))
     kwargs = dict(seed=0, frequency_range=span, solver=hb, max_iterations=args.max_iterations,
                   target_iterations=args.target_iterations)
+    single = () if args.batches_only else (False,) if args.no_hill else (True, False)
     t = time.perf_counter()
     bj.frequency_response(disk, crack, max_points=3, **kwargs)
     print(f"compile + 3 points: {time.perf_counter() - t:.1f} s (load {os.getloadavg()[0]:.1f})")
     print("| laws | blades | H | M | stability | points | stop | evaluations/point (after the "
           "first) | first point evaluations | s | points/s | folds | unstable | load |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for stability in (False,) if args.no_hill else (True, False):
+    for stability in single:
         t = time.perf_counter()
         r = bj.frequency_response(disk, crack, max_points=args.max_points, stability=stability,
                                   **kwargs)
