@@ -12,6 +12,7 @@ unstable middle branch, fold, the upper branch. H = 5, M = 64.
 """
 
 import dataclasses
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -263,6 +264,20 @@ def test_damped_corrector_takes_full_steps_at_the_converged_laws():
     assert curve.arclength[1] == pytest.approx(0.05, rel=1e-12)
     assert np.all(curve.residual <= hb.tolerance)
     assert curve.frequency_hz[1] > 203.0 and np.all(np.diff(curve.frequency) > 0)
+
+
+def test_stability_with_friction_warns_and_without_does_not():
+    """Hill's multipliers were measured wrong with friction (docs/harmonic_balance.md): a
+    curve asked for its stability on a disk with tenon friction warns before it solves; the
+    gap-law disks the stability was checked on do not warn."""
+    disk = bladejax.Disk(**{**FOLD, "tenon_friction": 0.5})
+    kw = dict(frequency_range=(1200.0, 1190.0), solver=FOLD_HB, max_points=2)
+    with pytest.warns(UserWarning, match="validated on the gap laws alone"):
+        bladejax.frequency_response(disk, **kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        bladejax.frequency_response(bladejax.Disk(**FOLD), stability=True, **kw)
+        bladejax.frequency_response(disk, stability=False, **kw)
 
 
 def test_bad_input_is_refused_with_value_and_range():

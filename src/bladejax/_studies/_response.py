@@ -26,6 +26,7 @@ Jacobian; the first-order form keeps the slider's memory as a state instead of m
 
 import dataclasses
 import math
+import warnings
 
 import equinox as eqx
 import jax
@@ -49,6 +50,13 @@ STOPS = ("range reached", "point budget", "corrector failure", "first point not 
 #: slider is neutral (multiplier 1 to rounding), which must not read as unstable.
 STABILITY_MARGIN = 1e-6
 #: The corrector halves a Newton step that raises max|R| at most this many times.
+#: What `stability=True` warns of on a disk with tenon friction or a shroud spring.
+HILL_WITH_FRICTION = (
+    "frequency_response: Hill's Floquet multipliers (stability=True) are validated on the gap "
+    "laws alone, and with friction they were wrong: on the Table 1 disk at the SOFT laws "
+    "(tenon_friction > 0, shroud_stiffness > 0; H = 5, M = 512) Hill gave 1.2-1.6 (unstable) "
+    "where the monodromy matrix of one period gives at most 0.93 (docs/harmonic_balance.md). "
+    "Treat `stable` and `multipliers` as unchecked here, or pass stability=False.")
 BACKTRACKS = 6
 
 
@@ -365,7 +373,9 @@ def frequency_response(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
       step is halved and the point retried (below `min_step`: stop "corrector failure"). At
       the default (converged) laws use about `max_iterations=30, target_iterations=10`
       (docs/harmonic_balance.md).
-    - `stability`: compute the Floquet multipliers of every point (Hill's method).
+    - `stability`: compute the Floquet multipliers of every point (Hill's method). Checked
+      against the monodromy matrix on the gap laws only; with tenon friction or a shroud
+      spring it warns (`HILL_WITH_FRICTION`), as Hill was measured wrong there.
 
     **Returns:** a `FrequencyResponse`; its `stop` says why it ended ("range reached", "point
     budget", "corrector failure", "first point not converged", "left the range"). Nothing is
@@ -428,6 +438,9 @@ def frequency_responses(disk: Disk, cases, *,
     integer("target_iterations", target_iterations, low=1, high=max_iterations)
     fits_in_memory("frequency_response", hb.working_bytes(disk.n_blades),
                    f"a harmonic balance of {disk.n_blades} blades, {hb.harmonics} harmonics")
+    if stability and (np.any(np.asarray(disk.tenon_friction) > 0)
+                      or np.any(np.asarray(disk.shroud_stiffness) > 0)):
+        warnings.warn(HILL_WITH_FRICTION, stacklevel=3)
 
     dtype = jnp.result_type(float)
     per_rev = 2.0 * math.pi * disk.engine_order / 60.0
