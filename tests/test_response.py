@@ -249,10 +249,10 @@ def test_curve_of_a_sharper_gap_law_does_not_step_over_the_overhang():
 
 @pytest.mark.slow
 def test_damped_corrector_takes_full_steps_at_the_converged_laws():
-    """At the default (converged) contact laws the undamped Newton step from the first
-    tangent predictor (3.8 Hz ahead) overshoots and diverges, so the step control halved it
-    (arclength 0.025, measured on 79f43d5); the damped corrector converges from the full
-    step. Each point is a root (max|R|/f0 below the tolerance) on the hyperplane of its
+    """At the default (converged) contact laws the undamped Newton from the first tangent
+    predictor (3.8 Hz ahead) did not converge within 30 evaluations, so the step control
+    halved the step (arclength 0.025, measured on 79f43d5); the damped corrector converges
+    from the full step. Each point is a root (max|R|/f0 below the tolerance) on the hyperplane of its
     predictor, and the first step is the full `step`. 3 blades, H = 10, M = 4096 (the
     default sampling): ~40–80 s, mostly the first point's regularisation continuation."""
     disk = bladejax.Disk(n_blades=3)

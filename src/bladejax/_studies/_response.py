@@ -198,9 +198,10 @@ def _correct_one(sweep: Sweep, hb: HarmonicBalance, c_pred, w_pred, t_c, t_w, c_
     # A damped Newton: a step that raises max|R| is halved (at most `BACKTRACKS` times) and
     # tried again from the same point. Each try is one loop iteration with one evaluation,
     # so the program holds a single copy of the evaluation and every try is counted. At the
-    # converged laws (the tenon's tanh of 2e-5 m/s) the full step from a predictor more than
-    # ~0.03 Hz away overshoots into residuals of 1e2–1e7·f0 and diverges (12 blades, H = 10,
-    # M = 4096); halved, it converged from predictors ~100× farther
+    # converged laws (the tenon's tanh of 2e-5 m/s) the full step from a predictor a few Hz
+    # away converges slowly or not at all: 12 blades, H = 10, M = 4096, 30 evaluations for
+    # the first 3.8 Hz step against 16 damped, and 40 points reached 212.3 Hz undamped
+    # against 222.4 Hz damped from 200 Hz; on 3 blades the undamped step failed and was halved
     # (docs/harmonic_balance.md). It also keeps the corrector near its predictor: undamped, it
     # jumped across a sharper gap law's overhang onto the far branch, and the curve missed
     # both folds (tests/test_response.py). Where every full step lowers the residual nothing
