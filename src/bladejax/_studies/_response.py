@@ -11,9 +11,10 @@ frequency ω (rad/s). It is traced by pseudo-arclength continuation in scaled co
 solved by bordering with two cyclic block solves of the structured Jacobian J
 (`_harmonic._residual_and_jacobian`; R_ω = ∂R/∂ω by one jvp), so it passes folds (J singular
 only at the fold itself, the bordered matrix not). The Newton step is damped: one that raises
-max|R| is halved and tried again. The step length follows the corrector's evaluation count. Each point is solved at the disk's own laws from the previous point's
-predictor: no continuation in the regularisation per point (only the first point, a plain
-`solve_periodic`, has one).
+max|R| is halved and tried again. The step length follows the corrector's evaluation count.
+Each point is solved at the disk's own laws from the previous point's predictor: no
+continuation in the regularisation per point (only the first point, a plain `solve_periodic`,
+has one).
 
 Stability by Hill's method: the first-order linearisation ż = A(t) z of `equations_of_motion`
 about the periodic state (all five state rows, the shroud sliders included) in the same Fourier
@@ -50,6 +51,7 @@ STOPS = ("range reached", "point budget", "corrector failure", "first point not 
 #: slider is neutral (multiplier 1 to rounding), which must not read as unstable.
 STABILITY_MARGIN = 1e-6
 #: The corrector halves a Newton step that raises max|R| at most this many times.
+BACKTRACKS = 6
 #: What `stability=True` warns of on a disk with tenon friction or a shroud spring.
 HILL_WITH_FRICTION = (
     "frequency_response: Hill's Floquet multipliers (stability=True) are validated on the gap "
@@ -57,7 +59,6 @@ HILL_WITH_FRICTION = (
     "(tenon_friction > 0, shroud_stiffness > 0; H = 5, M = 512) Hill gave 1.2-1.6 (unstable) "
     "where the monodromy matrix of one period gives at most 0.93 (docs/harmonic_balance.md). "
     "Treat `stable` and `multipliers` as unchecked here, or pass stability=False.")
-BACKTRACKS = 6
 
 
 class Sweep(eqx.Module):
@@ -456,10 +457,9 @@ def frequency_responses(disk: Disk, cases, *,
     # (a compile costs ~20 s at the test sizes), and one curve alone runs the program of a
     # pair, so it equals the same curve in a batch bit for bit. The padding repeats the
     # first curve and is dropped.
-    width = max(2, 1 << (len(cases) - 1).bit_length())
-    cracks += [cracks[0]] * (width - len(cases))
-    seeds += [seeds[0]] * (width - len(cases))
-    lanes = width
+    lanes = max(2, 1 << (len(cases) - 1).bit_length())
+    cracks += [cracks[0]] * (lanes - len(cases))
+    seeds += [seeds[0]] * (lanes - len(cases))
 
     def lane_sweep(crack, seed):
         return Sweep(disk=traced_disk(disk),
