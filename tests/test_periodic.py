@@ -145,9 +145,10 @@ def test_off_its_orbit_is_refused_and_no_steady_state_is_flagged():
         codes[name] = int(result.status)
         assert np.all(np.isfinite(np.asarray(result.harmonics))), name
         assert float(result.steadiness) > 0.5e-3, name  # the state's distance r/(1 − ρ̂)
-    # ρ̂ at the last iteration: 1.06 and 9.0 in this process (one device), 0.80 and 23.9 on two
-    # devices (an AMD EPYC VM, 2026-12-25); 0.88 and 3.2 on an Intel VM (2026-12-20). The
-    # line between them is `_periodic.EXPANDING` (1.5); at 1.0 the first case read 8 here.
+    # ρ̂ at the last iteration: 0.83 and 9.0 in this process (one device), 2.41 and 23.9 in a
+    # process on two devices (an AMD EPYC VM, 2026-12-25); 0.88 and 3.2 on an Intel VM
+    # (2026-12-20). The line between them is `_periodic.EXPANDING` (3); at 1.5 the first case
+    # read 8 on two devices, a false "no steady state".
     assert codes == {"periodic": bj.Status.NOT_CERTIFIED, "non-periodic": bj.Status.GROWING}
 
 

@@ -44,7 +44,7 @@ Per case (one lane of a vmapped batch, each with its own mask):
 5. Growth (`Status.GROWING`): in a plain period the features moved by more than their
    allowance and by more than twice as much as in the first plain period, or the residual
    rose above ten stop tolerances: the orbit found does not hold (no steady state, an
-   unstable orbit). Out of budget with the measured ρ̂ ≥ `EXPANDING` (1.5: the map expands)
+   unstable orbit). Out of budget with the measured ρ̂ ≥ `EXPANDING` (3: the map expands)
    is the same status. Otherwise a case
    out of budget, or with ρ̂ ≥ 1 at the check, is `Status.NOT_CERTIFIED`. Growth slower than
    the features' noise within the check (an unstable orbit found far below the allowance) is
@@ -83,9 +83,12 @@ NOISE_REACH = 30.0
 #: The measured ρ̂ from which a case out of budget is taken to have no attracting orbit
 #: (`Status.GROWING`). Not 1: ρ̂ is a secant estimate from iterates still 5–50 % off the
 #: orbit there, and on the memoryless shroud law's periodic case (1.3 mm / 65 mm, 12
-#: periods) it read 0.80–1.28 by machine and device count; its non-periodic case (1.8 mm /
-#: 80 mm) read 2.2–9.0 (2026-12-25).
-EXPANDING = 1.5
+#: periods) it read 0.80–2.41 by machine and device count (2.41 in a process on two devices
+#: of the AMD EPYC VM, 0.83 on one); its non-periodic case (1.8 mm / 80 mm) read 2.2–23.9
+#: (2026-12-20 to 2026-12-25). A false `GROWING` says "no steady state" of a case that has
+#: one, so the line is drawn above every periodic reading: a non-periodic case below it is
+#: `Status.NOT_CERTIFIED`, flagged all the same.
+EXPANDING = 3.0
 
 
 def window_numbers(window):
