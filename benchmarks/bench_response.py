@@ -1,6 +1,7 @@
 """Residual evaluations per point and points per second of `frequency_response` (issue 26).
 
-First one curve (`frequency_response`), with and without the Hill stability of every point;
+First one curve (`frequency_response`), with and without the stability of every point (Hill's
+method on the gap laws, the monodromy matrix with friction: `attrs["stability"]`);
 then `--batches` curves at once (`frequency_responses`: mistuning seeds 0 … B−1, every step
 one vmapped corrector call over the curves), against the same B curves traced one after
 another with `frequency_response` (the alternative a user has), for B of `--serial` or fewer.
@@ -12,7 +13,7 @@ shared, so only rows of one run are compared.
         --samples 128 --range 250,320 [--crack] [--max-points 150] [--batches 1,16,64]
     python benchmarks/bench_response.py --laws default --blades 12 --harmonics 10 \
         --samples 4096 --range 200,330 --max-points 60 --max-iterations 30 \
-        --target-iterations 10 --no-hill --batches 1,4 --serial 4
+        --target-iterations 10 --no-stability --batches 1,4 --serial 4
 
 `--laws soft` is tests/helpers.SOFT (tenon slip velocity 1e-3 m/s, Jenkins exponent 50;
 at `--samples 128` its residual is a staircase near 260 Hz, where the curve stops; 512 passes);
@@ -59,8 +60,8 @@ def main():
                    help="corrector evaluations per attempt (30 at the default laws)")
     p.add_argument("--target-iterations", type=int, default=4,
                    help="evaluations the step control aims at (10 at the default laws)")
-    p.add_argument("--no-hill", action="store_true",
-                   help="skip the row with the Hill stability of every point")
+    p.add_argument("--no-stability", action="store_true",
+                   help="skip the row with the stability of every point")
     p.add_argument("--batches-only", action="store_true",
                    help="skip the single-curve rows (and their compile) before the batches")
     args = p.parse_args()
@@ -73,7 +74,7 @@ def main():
     span = tuple(float(v) for v in args.range.split(","))
     kwargs = dict(seed=0, frequency_range=span, solver=hb, max_iterations=args.max_iterations,
                   target_iterations=args.target_iterations)
-    single = () if args.batches_only else (False,) if args.no_hill else (True, False)
+    single = () if args.batches_only else (False,) if args.no_stability else (True, False)
     t = time.perf_counter()
     bj.frequency_response(disk, crack, max_points=3, **kwargs)
     print(f"compile + 3 points: {time.perf_counter() - t:.1f} s (load {os.getloadavg()[0]:.1f})")
@@ -86,7 +87,7 @@ def main():
                                   **kwargs)
         s = time.perf_counter() - t
         print(f"| {args.laws} | {args.blades} | {args.harmonics} | {args.samples} | "
-              f"{stability} | {r.n_points} | {r.stop} | {r.evaluations[1:].mean():.2f} | "
+              f"{r.attrs['stability']} | {r.n_points} | {r.stop} | {r.evaluations[1:].mean():.2f} | "
               f"{int(r.evaluations[0])} | {s:.1f} | {r.n_points / s:.2f} | "
               f"{np.round(r.frequency_hz[r.fold], 2).tolist()} | "
               f"{int((~r.stable).sum()) if stability else '-'} | {os.getloadavg()[0]:.1f} |")

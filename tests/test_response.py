@@ -21,7 +21,9 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 import bladejax
+from bladejax._engine._solve import traced_disk
 from bladejax._solvers import _harmonic
+from bladejax._studies import _response
 from bladejax._solvers._fourier import derivative, project, synthesize
 from helpers import LINEAR, linear_steady_state
 
@@ -68,7 +70,22 @@ def _monodromy(system, y0, period):
     return jax.jacfwd(one)(y0.ravel())
 
 
+@jax.jit
+def _monodromy_rk4(system, y0, period):  # the stiff tenon: 8000 steps (h ≈ 1e-7 s at 1.2 kHz)
+    one = lambda y: _rk4(system, y.reshape(y0.shape), period, 8000, 1)[-1].ravel()  # noqa
+    return jax.jacfwd(one)(y0.ravel())
+
+
 _flow = jax.jit(_rk4, static_argnums=(3, 4))
+
+
+def _sweep_of(disk):
+    """The frequency sweep of `disk` intact, seed 0, as `frequency_response` builds it."""
+    dtype = jnp.result_type(float)
+    return _response.Sweep(disk=traced_disk(disk),
+                           crack=bladejax.Crack(blade=jnp.asarray(0), depth=jnp.asarray(0.0, dtype),
+                                                location=jnp.asarray(0.0, dtype)),
+                           seed=jnp.asarray(0), follows_speed=jnp.asarray(False))
 
 
 def _on_branch(disk, curve, p):
@@ -266,18 +283,57 @@ def test_damped_corrector_takes_full_steps_at_the_converged_laws():
     assert curve.frequency_hz[1] > 203.0 and np.all(np.diff(curve.frequency) > 0)
 
 
-def test_stability_with_friction_warns_and_without_does_not():
-    """Hill's multipliers were measured wrong with friction (docs/harmonic_balance.md): a
-    curve asked for its stability on a disk with tenon friction warns before it solves; the
-    gap-law disks the stability was checked on do not warn."""
-    disk = bladejax.Disk(**{**FOLD, "tenon_friction": 0.5})
+def _matched(a, b):
+    """The largest distance between the multipliers `a` and `b` paired one to one."""
+    cost = np.abs(np.asarray(a)[:, None] - np.asarray(b)[None, :])
+    rows, cols = linear_sum_assignment(cost)
+    return cost[rows, cols].max()
+
+
+def test_monodromy_multipliers_match_rk4_and_hill_on_the_folding_curve(folding):
+    """The library's monodromy matrix (`jax.jacfwd` through one period of its IMEX
+    integration, steps held) at the six points of the folding curve: its multipliers equal
+    the RK4 monodromy's to 5e-4 (measured 5.4e-5 next to the upper fold, where a real
+    multiplier is near +1; ≤ 7.2e-7 elsewhere), and its stability verdict is Hill's, the
+    unstable middle branch included."""
+    disk, curve = folding
+    sweep = _sweep_of(disk)
+    for name, p in _picks(curve).items():
+        system, y0 = _on_branch(disk, curve, p)
+        mono, activity, ok = _response._monodromy_matrix(
+            sweep, FOLD_HB, jnp.asarray(curve.coefficients[p]), jnp.asarray(curve.frequency[p]))
+        assert bool(ok), name
+        got = _response.monodromy_multipliers(mono, activity)
+        ref = np.linalg.eigvals(np.asarray(_monodromy(system, y0, 2 * np.pi / curve.frequency[p])))
+        assert _matched(got, ref) <= 5e-4, (name, _matched(got, ref))
+        assert (np.abs(got).max() <= 1 + _response.STABILITY_MARGIN) == curve.stable[p], name
+
+
+def test_stability_with_friction_is_the_monodromy_matrix():
+    """With tenon friction (the folding disk with μ = 0.01 at the default slip velocity: the
+    tenons slip, ~0.01 m/s; Hill was measured wrong with friction, docs/harmonic_balance.md)
+    `stability=True` takes the monodromy matrix, without a warning; its multipliers equal a
+    RK4 monodromy's (8000 steps a period; 32000 agree to 1e-7) to 1e-4 (measured 2.0e-5;
+    Hill's are 0.12 off here). Forcing Hill there warns; the gap-law disk takes Hill without
+    a warning."""
+    disk = bladejax.Disk(**{**FOLD, "tenon_friction": 0.01})
     kw = dict(frequency_range=(1200.0, 1190.0), solver=FOLD_HB, max_points=2)
-    with pytest.warns(UserWarning, match="validated on the gap laws alone"):
-        bladejax.frequency_response(disk, **kw)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        bladejax.frequency_response(bladejax.Disk(**FOLD), stability=True, **kw)
+        curve = bladejax.frequency_response(disk, **kw)
+        hill = bladejax.frequency_response(bladejax.Disk(**FOLD), stability=True, **kw)
         bladejax.frequency_response(disk, stability=False, **kw)
+    assert curve.attrs["stability"] == "monodromy" and hill.attrs["stability"] == "hill"
+    for p in range(curve.n_points):
+        system, y0 = _on_branch(disk, curve, p)
+        ref = np.linalg.eigvals(np.asarray(_monodromy_rk4(system, y0,
+                                                          2 * np.pi / curve.frequency[p])))
+        assert _matched(curve.multipliers[p], ref) <= 1e-4, (p, _matched(curve.multipliers[p], ref))
+    assert np.all(curve.stable)
+    with pytest.warns(UserWarning, match="validated on the gap laws alone"):
+        bladejax.frequency_response(disk, stability="hill", **kw)
+    with pytest.raises(ValueError, match=r"stability = 'floquet': allowed True, False"):
+        bladejax.frequency_response(disk, stability="floquet", **kw)
 
 
 def test_bad_input_is_refused_with_value_and_range():

@@ -306,6 +306,10 @@ class _TwoTolerances(dfx.AbstractAdaptiveStepSizeController):
     transient_atol: ArrayLike
     t_switch: ArrayLike
     transient_dtmax: ArrayLike
+    # Forward-mode derivatives at the step sequence taken (`integrate_stats(tangents=True)`):
+    # the step times carry no tangent, so a jvp is the derivative of the discrete map with its
+    # steps held, not of the step-size control's decisions.
+    hold_steps: bool = eqx.field(default=False, static=True)
 
     @property
     def rtol(self):
@@ -334,9 +338,12 @@ class _TwoTolerances(dfx.AbstractAdaptiveStepSizeController):
         # `step_ts` strictly after `t_from`.
         return jnp.where(self.t_switch > t_from, jnp.minimum(self.t_switch, t1), t1)
 
+    def _held(self, tree):
+        return jax.lax.stop_gradient(tree) if self.hold_steps else tree
+
     def init(self, terms, t0, t1, y0, dt0, args, func, error_order):
         t1, state = self._at(t0).init(terms, t0, t1, y0, dt0, args, func, error_order)
-        return self._clip(t0, t1), state
+        return self._held((self._clip(t0, t1), state))
 
     def adapt_step_size(self, t0, t1, y0, y1_candidate, args, y_error, error_order,
                         controller_state):
@@ -347,7 +354,8 @@ class _TwoTolerances(dfx.AbstractAdaptiveStepSizeController):
         after = _nextafter(next_t0)
         bumped = jnp.where(after == self.t_switch, _nextafter(after), next_t0)
         bumped = jnp.where(next_t0 == self.t_switch, after, bumped)
-        return keep, next_t0, self._clip(bumped, next_t1), made_jump, state, result
+        next_t0, next_t1, state = self._held((next_t0, self._clip(bumped, next_t1), state))
+        return keep, next_t0, next_t1, made_jump, state, result
 
 
 # The defaults of `IMEX` and of the functions below, in one place, so they cannot drift apart.
@@ -361,8 +369,10 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
                     pcoeff: float = 0.4,
                     icoeff: float = 0.3, safety: float = 0.9, factormin: float = 0.2,
                     factormax: float = 10.0, transient_end=None, transient_rtol=None,
-                    transient_atol=None) -> Solution:
-    """`integrate` with its statistics (see there); returns a `Solution`."""
+                    transient_atol=None, tangents: bool = False) -> Solution:
+    """`integrate` with its statistics (see there); returns a `Solution`. `tangents=True`
+    makes it forward-mode differentiable (`jax.jvp`, `jax.jacfwd`: diffrax's `ForwardMode`)
+    with the step sequence held: the derivative of the discrete map at the steps taken."""
     y0 = jnp.asarray(y0)
     dtype = y0.dtype
     t0 = jnp.asarray(t0, dtype)
@@ -391,7 +401,8 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
         force_dtmin=False, norm=_rms)
     controller = _TwoTolerances(
         pid, jnp.broadcast_to(jnp.asarray(transient_rtol, dtype), y0.shape),
-        jnp.broadcast_to(jnp.asarray(transient_atol, dtype), y0.shape), t_switch, largest)
+        jnp.broadcast_to(jnp.asarray(transient_atol, dtype), y0.shape), t_switch, largest,
+        hold_steps=tangents)
     # Both the step control and the Newton's convergence test use the tolerances of the part
     # (transient or window) a step starts in.
     terms = dfx.MultiTerm(dfx.ODETerm(lambda t, y, s: explicit_rhs(t, y, s, implicit_slider)),
@@ -403,7 +414,8 @@ def integrate_stats(system: BladedDiskSystem, y0, t0, t_end, save_ts, *, rtol, a
         saveat=dfx.SaveAt(subs=[dfx.SubSaveAt(ts=save_ts, fn=lambda t, y, s: y[rows]),
                                 dfx.SubSaveAt(t1=True)]),
         stepsize_controller=controller,
-        max_steps=max_steps, throw=False)
+        max_steps=max_steps, throw=False,
+        **(dict(adjoint=dfx.ForwardMode()) if tangents else {}))
     ys, y_final = sol.ys[0], sol.ys[1][-1]
     # A last step that only closes a round-off sliver before t_end is below dtmin too (steps
     # capped at a whole number of sample spacings can sum to t_end − 1e-17: the linear disk's

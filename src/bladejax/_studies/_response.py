@@ -23,6 +23,13 @@ basis, (H_A − I ⊗ D) Q = λ Q, with H_A the Toeplitz ("multiply by A(t), pro
 centred nearest to zero are kept (the usual Hill filter), and the Floquet multipliers are
 exp(λT). (Eliminating the velocity and slider rows at λ = 0 gives back the harmonic balance
 Jacobian; the first-order form keeps the slider's memory as a state instead of marching it.)
+
+Stability by the monodromy matrix (the default with tenon friction or a shroud spring, where
+Hill's multipliers were measured wrong): ∂Φ/∂y(0) of one period of the library's IMEX
+integration started on the point's orbit, by `jax.jacfwd` through the solve with its step
+sequence held (`integrate_stats(tangents=True)`), at rtol `MONODROMY_RTOL`; its eigenvalues are
+the multipliers. It costs one period with 5N tangents per point (57,810 steps for 12 blades at
+the default laws and 200 Hz).
 """
 
 import dataclasses
@@ -42,6 +49,7 @@ from .._solvers._fourier import (derivative, derivative_matrix, n_coefficients, 
                                  synthesize)
 from .._solvers._harmonic import (HarmonicBalance, _block_solve, _march, _residual_and_jacobian,
                         residual, solve_periodic)
+from .._solvers._integrators import integrate_stats
 from .._status import Status
 from .._validate import fits_in_memory, instance, integer, real
 
@@ -52,13 +60,25 @@ STOPS = ("range reached", "point budget", "corrector failure", "first point not 
 STABILITY_MARGIN = 1e-6
 #: The corrector halves a Newton step that raises max|R| at most this many times.
 BACKTRACKS = 6
-#: What `stability=True` warns of on a disk with tenon friction or a shroud spring.
+#: What `stability="hill"` warns of on a disk with tenon friction or a shroud spring.
 HILL_WITH_FRICTION = (
-    "frequency_response: Hill's Floquet multipliers (stability=True) are validated on the gap "
-    "laws alone, and with friction they were wrong: on the Table 1 disk at the SOFT laws "
+    "frequency_response: Hill's Floquet multipliers (stability='hill') are validated on the "
+    "gap laws alone, and with friction they were wrong: on the Table 1 disk at the SOFT laws "
     "(tenon_friction > 0, shroud_stiffness > 0; H = 5, M = 512) Hill gave 1.2-1.6 (unstable) "
     "where the monodromy matrix of one period gives at most 0.93 (docs/harmonic_balance.md). "
-    "Treat `stable` and `multipliers` as unchecked here, or pass stability=False.")
+    "Treat `stable` and `multipliers` as unchecked here, or pass stability=True (the "
+    "monodromy matrix on this disk).")
+#: The monodromy matrix's integration tolerance (atol 1e-3 of it, m and m/s). Near a fold a
+#: real multiplier near +1 is the sensitive one: at the folding curve's upper fold
+#: (tests/test_response.py) the multipliers are off the RK4 monodromy's by 2.1e-2, 7.7e-3,
+#: 1.5e-3, 5.4e-5 and 1.8e-6 at rtol 1e-5 … 1e-9 (1.0023, unstable, at 1e-6 where RK4 gives
+#: 0.9943). At the default laws (12 blades, 200 Hz) rtol 1e-5 … 1e-9 give the same six
+#: largest |μ| to 1e-5, as do central differences of the period map at rtol 1e-10; at rtol
+#: 3e-4 a spurious 1.45–1.98 appears (benchmarks/LOG.md, 2026-12-25).
+MONODROMY_RTOL = 1e-8
+#: Its step budget per period (57,810 steps at rtol 1e-8 in that case).
+MONODROMY_MAX_STEPS = 2_000_000
+STABILITY_METHODS = (True, False, "hill", "monodromy")
 
 
 class Sweep(eqx.Module):
@@ -252,27 +272,62 @@ _first_points = eqx.filter_jit(eqx.filter_vmap(
 # Stability: Hill's method
 
 
-@eqx.filter_jit
-def _hill_matrix(sweep: Sweep, hb: HarmonicBalance, c, omega):
-    """The first-order Hill matrix H_A − I⊗D (5N·K square, 1/s) about the periodic state, and
-    max|A| over the period of every state's row and column (to drop inert states)."""
+def _orbit(sweep: Sweep, hb: HarmonicBalance, c, omega):
+    """The system at ω, the sample times t_j = jT/M (s) and the periodic state there (M, 5, N):
+    x and ẋ from the coefficients, the slider state w by the harmonic balance's own march."""
     system = sweep.at(omega)
     m = hb.samples_per_period
-    n, k = c.shape[1], c.shape[2]
-    h = (k - 1) // 2
     ts = 2.0 * jnp.pi * jnp.arange(m) / m / omega
     w = _march(system, c[1] - jnp.roll(c[1], -1, axis=0), hb)
     x = synthesize(c, m)
     v = synthesize(derivative(c, omega), m)
-    ys = jnp.concatenate([x, v, w[:, None, :]], axis=1)  # (M, 5, N)
+    return system, ts, jnp.concatenate([x, v, w[:, None, :]], axis=1)
+
+
+def _linearisation(system, ts, ys):
+    """A(t_j) = ∂f/∂y of `equations_of_motion` at the samples, (M, 5N, 5N) (1/s), and max|A|
+    over the period of every state's row and column (0: an inert state)."""
+    m, n = ys.shape[0], ys.shape[2]
     jac = jax.vmap(jax.jacfwd(lambda t, y: equations_of_motion(t, y, system), argnums=1))(ts, ys)
     jac = jac.reshape(m, 5 * n, 5 * n)
+    activity = jnp.maximum(jnp.max(jnp.abs(jac), axis=(0, 1)), jnp.max(jnp.abs(jac), axis=(0, 2)))
+    return jac, activity
+
+
+@eqx.filter_jit
+def _hill_matrix(sweep: Sweep, hb: HarmonicBalance, c, omega):
+    """The first-order Hill matrix H_A − I⊗D (5N·K square, 1/s) about the periodic state, and
+    max|A| over the period of every state's row and column (to drop inert states)."""
+    n, k = c.shape[1], c.shape[2]
+    h = (k - 1) // 2
+    system, ts, ys = _orbit(sweep, hb, c, omega)
+    jac, activity = _linearisation(system, ts, ys)
     blocks = product_block(jac, h)  # (5N, 5N, K, K)
     big = jnp.transpose(blocks, (0, 2, 1, 3)).reshape(5 * n * k, 5 * n * k)
     dmat = derivative_matrix(h, omega)
     big = big - jnp.kron(jnp.eye(5 * n, dtype=c.dtype), dmat)
-    activity = jnp.maximum(jnp.max(jnp.abs(jac), axis=(0, 1)), jnp.max(jnp.abs(jac), axis=(0, 2)))
     return big, activity
+
+
+@eqx.filter_jit
+def _monodromy_matrix(sweep: Sweep, hb: HarmonicBalance, c, omega, rtol=MONODROMY_RTOL):
+    """∂Φ/∂y(0) (5N square) of one period of the IMEX integration from the point's state at
+    t = 0 (`jax.jacfwd` with the steps held, rtol `MONODROMY_RTOL`), the states' activity as
+    `_hill_matrix`'s, and whether the integration succeeded."""
+    system, ts, ys = _orbit(sweep, hb, c, omega)
+    _, activity = _linearisation(system, ts, ys)
+    y0 = ys[0]
+    period = 2.0 * jnp.pi / omega
+
+    def one_period(y):
+        sol = integrate_stats(system, y.reshape(y0.shape), 0.0, period,
+                              jnp.zeros(1, y0.dtype), rtol=rtol,
+                              atol=1e-3 * rtol, max_steps=MONODROMY_MAX_STEPS,
+                              tangents=True)
+        return sol.y_final.ravel(), sol.status
+
+    mono, status = jax.jacfwd(one_period, has_aux=True)(y0.ravel())
+    return mono, activity, status == Status.OK
 
 
 def _harmonic_centre(vectors: np.ndarray, n_states: int, k: int) -> np.ndarray:
@@ -289,6 +344,7 @@ def _harmonic_centre(vectors: np.ndarray, n_states: int, k: int) -> np.ndarray:
 
 
 _eig = jax.jit(jnp.linalg.eig)
+_eigvals = jax.jit(jnp.linalg.eigvals)
 
 
 def floquet_multipliers(matrix: np.ndarray, activity: np.ndarray, n_blades: int, k: int,
@@ -312,6 +368,26 @@ def floquet_multipliers(matrix: np.ndarray, activity: np.ndarray, n_blades: int,
     mult = mult[np.argsort(-np.abs(mult), kind="stable")]
     # inert states last: their multiplier 1 says nothing about the orbit's stability
     return np.concatenate([mult, np.ones(n_states - int(active.sum()), complex)])
+
+
+def monodromy_multipliers(matrix: np.ndarray, activity: np.ndarray) -> np.ndarray:
+    """Floquet multipliers (complex, 5N, largest modulus first) from the monodromy matrix: the
+    eigenvalues of its active states' block, the inert states (`floquet_multipliers`) as 1
+    after them."""
+    matrix = np.asarray(matrix)
+    active = np.flatnonzero(np.asarray(activity) > 0)
+    mult = np.asarray(_eigvals(matrix[np.ix_(active, active)]))
+    mult = mult[np.argsort(-np.abs(mult), kind="stable")]
+    return np.concatenate([mult, np.ones(matrix.shape[0] - active.size, complex)])
+
+
+def _stability_method(stability, disk: Disk):
+    """None, "hill" or "monodromy": `stability` as given, True resolved by the disk's laws."""
+    if stability is True:
+        friction = (np.any(np.asarray(disk.tenon_friction) > 0)
+                    or np.any(np.asarray(disk.shroud_stiffness) > 0))
+        return "monodromy" if friction else "hill"
+    return stability or None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -350,7 +426,7 @@ def frequency_response(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
                        min_step: float = 1e-4, max_step: float = 2.0, max_turn: float = 0.3,
                        max_points: int = 200,
                        target_iterations: int = 4, max_iterations: int = 10,
-                       stability: bool = True) -> FrequencyResponse:
+                       stability: bool | str = True) -> FrequencyResponse:
     """The forced-response curve of one disk through an excitation-frequency or speed range by
     pseudo-arclength continuation of the harmonic balance (MODEL.md §6; module docstring).
 
@@ -375,9 +451,12 @@ def frequency_response(disk: Disk, crack: Crack | None = None, *, seed: int = 0,
       step is halved and the point retried (below `min_step`: stop "corrector failure"). At
       the default (converged) laws use about `max_iterations=30, target_iterations=10`
       (docs/harmonic_balance.md).
-    - `stability`: compute the Floquet multipliers of every point (Hill's method). Checked
-      against the monodromy matrix on the gap laws only; with tenon friction or a shroud
-      spring it warns (`HILL_WITH_FRICTION`), as Hill was measured wrong there.
+    - `stability`: the Floquet multipliers of every point. True: Hill's method on a disk
+      without tenon friction and shroud spring (the gap laws, where it was checked against
+      the monodromy matrix), the monodromy matrix of one period of the time integration
+      otherwise (Hill was measured wrong there; module docstring). "hill" or "monodromy"
+      forces one ("hill" on a disk with friction warns, `HILL_WITH_FRICTION`); False none
+      (multipliers NaN). The method used is in the result's `attrs["stability"]`.
 
     **Returns:** a `FrequencyResponse`; its `stop` says why it ended ("range reached", "point
     budget", "corrector failure", "first point not converged", "left the range"). Nothing is
@@ -397,7 +476,7 @@ def frequency_responses(disk: Disk, cases, *,
                         min_step: float = 1e-4, max_step: float = 2.0, max_turn: float = 0.3,
                         max_points: int = 200, target_iterations: int = 4,
                         max_iterations: int = 10,
-                        stability: bool = True) -> tuple[FrequencyResponse, ...]:
+                        stability: bool | str = True) -> tuple[FrequencyResponse, ...]:
     """The forced-response curves of several disks of one design, traced at once: `cases` is
     a sequence of (crack or None, seed) pairs, one curve each, in that order. The other
     arguments are `frequency_response`'s (which is this with one case).
@@ -440,8 +519,13 @@ def frequency_responses(disk: Disk, cases, *,
     integer("target_iterations", target_iterations, low=1, high=max_iterations)
     fits_in_memory("frequency_response", hb.working_bytes(disk.n_blades),
                    f"a harmonic balance of {disk.n_blades} blades, {hb.harmonics} harmonics")
-    if stability and (np.any(np.asarray(disk.tenon_friction) > 0)
-                      or np.any(np.asarray(disk.shroud_stiffness) > 0)):
+    if not any(stability is v or (isinstance(v, str) and stability == v)
+               for v in STABILITY_METHODS):
+        raise ValueError(f"stability = {stability!r}: allowed True, False, 'hill' or "
+                         "'monodromy'.")
+    method = _stability_method(stability, disk)
+    if method == "hill" and (np.any(np.asarray(disk.tenon_friction) > 0)
+                             or np.any(np.asarray(disk.shroud_stiffness) > 0)):
         warnings.warn(HILL_WITH_FRICTION, stacklevel=3)
 
     dtype = jnp.result_type(float)
@@ -544,12 +628,13 @@ def frequency_responses(disk: Disk, cases, *,
             ds[i] = min(max_step, ds[i] * min(2.0, max(0.5, target_iterations / int(it[i]))))
     return tuple(
         _curve(disk, jax.tree.map(lambda x: x[i], sweep), hb, points[i], tangents[i], stop[i],
-               kind, stability, cracks[i], seeds[i])
+               kind, method, cracks[i], seeds[i])
         for i in range(len(cases)))
 
 
-def _curve(disk, sweep, hb, points, tangents, stop, kind, stability, crack, seed):
-    """One traced curve's `FrequencyResponse`: its stability (Hill) and derived outputs."""
+def _curve(disk, sweep, hb, points, tangents, stop, kind, method, crack, seed):
+    """One traced curve's `FrequencyResponse`: its stability (`method`: None, "hill" or
+    "monodromy") and derived outputs."""
     dtype = jnp.result_type(float)
     n, k = disk.n_blades, n_coefficients(hb.harmonics)
     coefficients = np.stack([p[0] for p in points])
@@ -557,12 +642,17 @@ def _curve(disk, sweep, hb, points, tangents, stop, kind, stability, crack, seed
     t_w = np.array([t[1] for t in tangents])
     fold = np.concatenate([[False], np.sign(t_w[1:]) != np.sign(t_w[:-1])])
     mult = np.full((len(points), 5 * n), np.nan + 0j)
-    if stability and stop != "first point not converged":
+    if method is not None and stop != "first point not converged":
         for p in range(len(points)):
-            big, activity = _hill_matrix(sweep, hb, jnp.asarray(coefficients[p]),
-                                         jnp.asarray(omega[p], dtype))
-            mult[p] = floquet_multipliers(np.asarray(big), np.asarray(activity), n, k,
-                                          2 * np.pi / omega[p])
+            c, w = jnp.asarray(coefficients[p]), jnp.asarray(omega[p], dtype)
+            if method == "hill":
+                big, activity = _hill_matrix(sweep, hb, c, w)
+                mult[p] = floquet_multipliers(np.asarray(big), np.asarray(activity), n, k,
+                                              2 * np.pi / omega[p])
+            else:  # a failed integration leaves the point's multipliers NaN (not stable)
+                mono, activity, ok = _monodromy_matrix(sweep, hb, c, w)
+                if bool(ok):
+                    mult[p] = monodromy_multipliers(mono, activity)
     radius = np.abs(mult[:, 0])
     stable = radius <= 1 + STABILITY_MARGIN
     bif = np.array([0] + [_classify(mult[p - 1], mult[p], bool(fold[p]))
@@ -574,6 +664,7 @@ def _curve(disk, sweep, hb, points, tangents, stop, kind, stability, crack, seed
     amplitude = 0.5 * (orbit.max(axis=1) - orbit.min(axis=1))
     rpm = np.array([float(sweep.rpm(jnp.asarray(w, dtype))) for w in omega])
     attrs = {"harmonics": h, "samples_per_period": hb.samples_per_period, "seed": int(seed),
+             "stability": method or "none",
              "crack.blade": int(crack.blade), "crack.depth": float(crack.depth),
              "crack.location": float(crack.location), "n_blades": n,
              "engine_order": disk.engine_order}
@@ -594,7 +685,8 @@ def summary(curve: FrequencyResponse, label: str = "curve") -> str:
              f"{curve.evaluations[1:].mean() if curve.n_points > 1 else float('nan'):.2f} "
              f"residual evaluations per point after the first ({int(curve.evaluations[0])}); "
              f"folds at {np.round(curve.frequency_hz[curve.fold], 3).tolist()} Hz; "
-             f"{int((~curve.stable).sum())} unstable points",
+             f"{int((~curve.stable).sum())} unstable points (stability: "
+             f"{curve.attrs.get('stability', 'none')})",
              f"{'blade':>5} {'peak mm':>9} {'at Hz':>10}"]
     for b, p in enumerate(peak):
         lines.append(f"{b + 1:5d} {curve.amplitude[p, b] * 1e3:9.4f} {curve.frequency_hz[p]:10.3f}")
