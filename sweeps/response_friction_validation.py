@@ -2,7 +2,7 @@
 started on the branch (issue 26, item 7), and their stability (the monodromy matrix).
 
 For each disk: a curve of `--points` points (the SOFT laws of tests/helpers.py, H =
-`--harmonics` (5), M = 512, stability by the monodromy matrix), then at `--checks` points spread along it a plain
+`--harmonics` (5), M = `--samples` (512), stability by the monodromy matrix), then at `--checks` points spread along it a plain
 IMEX integration (rtol 1e-7) of `--periods` periods from the point's own state (x, ẋ from the
 coefficients, the slider by the harmonic balance's march): the 1x of every trunk over its last
 period against the curve's (complex), in units of the accuracy allowance (0.1 % of |X|), and
@@ -10,7 +10,7 @@ how the state's change from one period to the next decays (its ratio per period 
 ten periods, against the largest |μ| of the point).
 
     PYTHONPATH=src python sweeps/response_friction_validation.py [--disk table1|steel24]
-        [--harmonics 5] [--points 40] [--checks 3] [--periods 40]
+        [--harmonics 5] [--samples 512] [--points 40] [--checks 3] [--periods 40]
 """
 
 import argparse
@@ -49,11 +49,13 @@ def main():
     p.add_argument("--checks", type=int, default=3)
     p.add_argument("--periods", type=int, default=40)
     p.add_argument("--harmonics", type=int, default=5)
+    p.add_argument("--samples", type=int, default=512, help="AFT samples per period M")
     p.add_argument("--range", default="250,320", help="excitation Hz, start,end")
     args = p.parse_args()
     disk = bj.Disk(**DISKS[args.disk])
     seed = SEEDS[args.disk]
-    hb = bj.HarmonicBalance(harmonics=args.harmonics, samples_per_period=512, slider_substeps=4,
+    hb = bj.HarmonicBalance(harmonics=args.harmonics, samples_per_period=args.samples,
+                            slider_substeps=4,
                             continuation=(5.0, 1.58), truncation_check=False)
     span = tuple(float(v) for v in args.range.split(","))
     t = time.perf_counter()
