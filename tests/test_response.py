@@ -336,6 +336,42 @@ def test_stability_with_friction_is_the_monodromy_matrix():
         bladejax.frequency_response(disk, stability="floquet", **kw)
 
 
+@pytest.mark.slow
+def test_friction_curve_points_match_time_integration():
+    """The Table 1 disk with friction (4 blades at the SOFT laws of tests/helpers.py, H = 10,
+    M = 512; stability by the monodromy matrix): at two points of its curve from 250 Hz
+    (~5 and ~6 mm) a RK4 integration (4000 steps a period) from the point's own state gives,
+    over its 40th period, every trunk's complex 1x within the accuracy criterion (0.1 % of
+    |X|) of the curve's (measured 0.33 at 251.6 Hz and 0.52 at 257.7 Hz; the IMEX at rtol 1e-7
+    of `sweeps/response_friction_validation.py` gives the same); both points are stable and
+    the state's change per period falls more than 10× over the 40 periods (measured 42× and
+    340×; a largest |μ| of ≈ 0.92: 0.92^40 ≈ 0.04). ~1 min."""
+    from helpers import SOFT
+
+    disk = bladejax.Disk(n_blades=4, **SOFT)
+    hb = bladejax.HarmonicBalance(harmonics=10, samples_per_period=512, slider_substeps=4,
+                                  continuation=(5.0, 1.58), truncation_check=False)
+    curve = bladejax.frequency_response(disk, seed=0, frequency_range=(250.0, 320.0),
+                                        solver=hb, max_points=20)
+    assert curve.attrs["stability"] == "monodromy"
+    steps, periods = 4000, 40
+    for p in (1, curve.n_points - 1):
+        assert curve.stable[p], p
+        system = dataclasses.replace(bladejax.assemble(disk, None, 0),
+                                     frequency=jnp.asarray(curve.frequency[p]))
+        c = jnp.asarray(curve.coefficients[p])
+        x, v = synthesize(c, 64)[0], synthesize(derivative(c, system.frequency), 64)[0]
+        w = _harmonic._march(system, c[1] - jnp.roll(c[1], -1, axis=0), hb)[0]
+        y0 = jnp.concatenate([x, v, w[None]], axis=0)
+        ys = np.asarray(_flow(system, y0, 2 * np.pi / curve.frequency[p], steps, periods))
+        last = ys[(periods - 1) * steps - 1:periods * steps - 1, 1]
+        k = np.asarray(project(jnp.asarray(last), 1))
+        err = np.abs(k[:, 1] - 1j * k[:, 2] - curve.blade_1x[p]) / (1e-3 * np.abs(curve.blade_1x[p]))
+        assert err.max() <= 1.0, (p, err.max())
+        change = np.abs(np.diff(ys[steps - 1::steps, :2], axis=0)).max(axis=(1, 2))
+        assert change[-1] < 0.1 * change[0], (p, change[0], change[-1])
+
+
 def test_bad_input_is_refused_with_value_and_range():
     """Both ranges or none, a degenerate range, a step outside its bounds, a bad solver: a
     ValueError/TypeError naming the value and what is allowed, before anything is solved."""
