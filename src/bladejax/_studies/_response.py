@@ -269,7 +269,7 @@ _first_points = eqx.filter_jit(eqx.filter_vmap(
 
 
 # ---------------------------------------------------------------------------------------------
-# Stability: Hill's method
+# Stability: Hill's method, and the monodromy matrix of the time integration
 
 
 def _orbit(sweep: Sweep, hb: HarmonicBalance, c, omega):
