@@ -26,7 +26,6 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import bladejax as bj  # noqa: E402
-from bladejax._engine._solve import traced_disk  # noqa: E402
 from bladejax._solvers._fourier import project  # noqa: E402
 from bladejax._solvers._integrators import integrate_stats  # noqa: E402
 from bladejax._studies import _response  # noqa: E402
@@ -52,6 +51,8 @@ def main():
     p.add_argument("--samples", type=int, default=512, help="AFT samples per period M")
     p.add_argument("--range", default="250,320", help="excitation Hz, start,end")
     args = p.parse_args()
+    if args.periods < 3:
+        p.error(f"--periods {args.periods}: allowed 3 or more (the decay needs two changes)")
     disk = bj.Disk(**DISKS[args.disk])
     seed = SEEDS[args.disk]
     hb = bj.HarmonicBalance(harmonics=args.harmonics, samples_per_period=args.samples,
@@ -66,12 +67,8 @@ def main():
           f" largest |mu| {np.abs(curve.multipliers[:, 0]).min():.4f}-"
           f"{np.abs(curve.multipliers[:, 0]).max():.4f}, {int((~curve.stable).sum())} unstable",
           flush=True)
-    dtype = jnp.result_type(float)
-    sweep = _response.Sweep(
-        disk=traced_disk(disk),
-        crack=bj.Crack(blade=jnp.asarray(0), depth=jnp.asarray(0.0, dtype),
-                       location=jnp.asarray(0.0, dtype)),
-        seed=jnp.asarray(seed), follows_speed=jnp.asarray(False))
+    sweep = _response._lane_sweep(disk, bj.Crack(blade=0, depth=0.0, location=0.0), seed,
+                                  follows_speed=False)
     periods, spp = args.periods, 256
 
     @jax.jit
@@ -97,14 +94,16 @@ def main():
         err_largest = np.abs(one_x - got).max() / (1e-3 * np.abs(got).max())
         ends = ys[spp - 1::spp, :2]  # the state at every period's end
         change = np.abs(np.diff(ends, axis=0)).max(axis=(1, 2))
+        n_decay = min(10, change.size - 1)  # the periods the decay ratio is taken over
         print(f"  point {p:3d} {curve.frequency_hz[p]:8.3f} Hz stable {bool(curve.stable[p])}"
               f" |mu| {np.abs(curve.multipliers[p, 0]):.4f}: {periods} periods, status "
               f"{int(status)}, {int(steps)} steps; 1x of the last period against the curve's: "
               f"max {err.max():.3f} allowances (blade {int(err.argmax())}; "
               f"{err_largest:.3f} of the largest blade's), largest |1x| "
               f"{np.abs(got).max() * 1e3:.4f} mm; change per period {change[0]:.2e} m (first) "
-              f"→ {change[-1]:.2e} (last), ratio of the last ten "
-              f"{(change[-1] / change[-11]) ** 0.1:.3f}; {time.perf_counter() - t:.1f} s",
+              f"→ {change[-1]:.2e} (last), ratio per period over the last {n_decay} "
+              f"{(change[-1] / change[-1 - n_decay]) ** (1 / n_decay):.3f}; "
+              f"{time.perf_counter() - t:.1f} s",
               flush=True)
 
 

@@ -21,7 +21,6 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 import bladejax
-from bladejax._engine._solve import traced_disk
 from bladejax._solvers import _harmonic
 from bladejax._studies import _response
 from bladejax._solvers._fourier import derivative, project, synthesize
@@ -79,16 +78,7 @@ def _monodromy_rk4(system, y0, period):  # the stiff tenon: 8000 steps (h ≈ 1e
 _flow = jax.jit(_rk4, static_argnums=(3, 4))
 
 
-def _sweep_of(disk):
-    """The frequency sweep of `disk` intact, seed 0, as `frequency_response` builds it."""
-    dtype = jnp.result_type(float)
-    return _response.Sweep(disk=traced_disk(disk),
-                           crack=bladejax.Crack(blade=jnp.asarray(0), depth=jnp.asarray(0.0, dtype),
-                                                location=jnp.asarray(0.0, dtype)),
-                           seed=jnp.asarray(0), follows_speed=jnp.asarray(False))
-
-
-def _on_branch(disk, curve, p):
+def _on_branch(disk, curve, p, hb=FOLD_HB):
     """The system at point p and the state y(0) of its periodic solution: x and ẋ from the
     coefficients, the slider state from the harmonic balance's march."""
     system = dataclasses.replace(bladejax.assemble(disk, None, 0),
@@ -96,7 +86,7 @@ def _on_branch(disk, curve, p):
     c = jnp.asarray(curve.coefficients[p])
     x = synthesize(c, 64)[0]
     v = synthesize(derivative(c, system.frequency), 64)[0]
-    w = _harmonic._march(system, c[1] - jnp.roll(c[1], -1, axis=0), FOLD_HB)[0]
+    w = _harmonic._march(system, c[1] - jnp.roll(c[1], -1, axis=0), hb)[0]
     return system, jnp.concatenate([x, v, w[None]], axis=0)
 
 
@@ -297,7 +287,8 @@ def test_monodromy_multipliers_match_rk4_and_hill_on_the_folding_curve(folding):
     multiplier is near +1; ≤ 7.2e-7 elsewhere), and its stability verdict is Hill's, the
     unstable middle branch included."""
     disk, curve = folding
-    sweep = _sweep_of(disk)
+    sweep = _response._lane_sweep(disk, bladejax.Crack(blade=0, depth=0.0, location=0.0), 0,
+                                  follows_speed=False)  # the intact disk's frequency sweep
     for name, p in _picks(curve).items():
         system, y0 = _on_branch(disk, curve, p)
         mono, activity, ok = _response._monodromy_matrix(
@@ -357,12 +348,7 @@ def test_friction_curve_points_match_time_integration():
     steps, periods = 4000, 40
     for p in (1, curve.n_points - 1):
         assert curve.stable[p], p
-        system = dataclasses.replace(bladejax.assemble(disk, None, 0),
-                                     frequency=jnp.asarray(curve.frequency[p]))
-        c = jnp.asarray(curve.coefficients[p])
-        x, v = synthesize(c, 64)[0], synthesize(derivative(c, system.frequency), 64)[0]
-        w = _harmonic._march(system, c[1] - jnp.roll(c[1], -1, axis=0), hb)[0]
-        y0 = jnp.concatenate([x, v, w[None]], axis=0)
+        system, y0 = _on_branch(disk, curve, p, hb)
         ys = np.asarray(_flow(system, y0, 2 * np.pi / curve.frequency[p], steps, periods))
         last = ys[(periods - 1) * steps - 1:periods * steps - 1, 1]
         k = np.asarray(project(jnp.asarray(last), 1))

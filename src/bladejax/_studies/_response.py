@@ -78,7 +78,6 @@ HILL_WITH_FRICTION = (
 MONODROMY_RTOL = 1e-8
 #: Its step budget per period (57,810 steps at rtol 1e-8 in that case).
 MONODROMY_MAX_STEPS = 2_000_000
-STABILITY_METHODS = (True, False, "hill", "monodromy")
 
 
 class Sweep(eqx.Module):
@@ -103,6 +102,22 @@ class Sweep(eqx.Module):
         disk = eqx.tree_at(lambda d: d.rpm, self.disk, self.rpm(omega))
         system = _assemble(disk, self.crack, self.seed)
         return eqx.tree_at(lambda s: s.frequency, system, jnp.asarray(omega))
+
+
+def _lane_sweep(disk: Disk, crack: Crack, seed: int, follows_speed: bool) -> Sweep:
+    """The `Sweep` of one curve: the disk's values, the crack and the seed as arrays."""
+    dtype = jnp.result_type(float)
+    return Sweep(disk=traced_disk(disk),
+                 crack=Crack(blade=jnp.asarray(crack.blade),
+                             depth=jnp.asarray(crack.depth, dtype),
+                             location=jnp.asarray(crack.location, dtype)),
+                 seed=jnp.asarray(seed), follows_speed=jnp.asarray(follows_speed))
+
+
+def _has_friction(disk: Disk) -> bool:
+    """Tenon friction or a shroud spring: where Hill's multipliers were measured wrong."""
+    return bool(np.any(np.asarray(disk.tenon_friction) > 0)
+                or np.any(np.asarray(disk.shroud_stiffness) > 0))
 
 
 class FrequencyResponse(eqx.Module):
@@ -384,9 +399,7 @@ def monodromy_multipliers(matrix: np.ndarray, activity: np.ndarray) -> np.ndarra
 def _stability_method(stability, disk: Disk):
     """None, "hill" or "monodromy": `stability` as given, True resolved by the disk's laws."""
     if stability is True:
-        friction = (np.any(np.asarray(disk.tenon_friction) > 0)
-                    or np.any(np.asarray(disk.shroud_stiffness) > 0))
-        return "monodromy" if friction else "hill"
+        return "monodromy" if _has_friction(disk) else "hill"
     return stability or None
 
 
@@ -519,13 +532,11 @@ def frequency_responses(disk: Disk, cases, *,
     integer("target_iterations", target_iterations, low=1, high=max_iterations)
     fits_in_memory("frequency_response", hb.working_bytes(disk.n_blades),
                    f"a harmonic balance of {disk.n_blades} blades, {hb.harmonics} harmonics")
-    if not any(stability is v or (isinstance(v, str) and stability == v)
-               for v in STABILITY_METHODS):
+    if not (isinstance(stability, bool) or stability in ("hill", "monodromy")):
         raise ValueError(f"stability = {stability!r}: allowed True, False, 'hill' or "
                          "'monodromy'.")
     method = _stability_method(stability, disk)
-    if method == "hill" and (np.any(np.asarray(disk.tenon_friction) > 0)
-                             or np.any(np.asarray(disk.shroud_stiffness) > 0)):
+    if method == "hill" and _has_friction(disk):
         warnings.warn(HILL_WITH_FRICTION, stacklevel=3)
 
     dtype = jnp.result_type(float)
@@ -545,15 +556,9 @@ def frequency_responses(disk: Disk, cases, *,
     cracks += [cracks[0]] * (lanes - len(cases))
     seeds += [seeds[0]] * (lanes - len(cases))
 
-    def lane_sweep(crack, seed):
-        return Sweep(disk=traced_disk(disk),
-                     crack=Crack(blade=jnp.asarray(crack.blade),
-                                 depth=jnp.asarray(crack.depth, dtype),
-                                 location=jnp.asarray(crack.location, dtype)),
-                     seed=jnp.asarray(seed), follows_speed=jnp.asarray(rpm_range is not None))
-
-    sweep = jax.tree.map(lambda *xs: jnp.stack(xs), *[lane_sweep(c, q) for c, q in
-                                                       zip(cracks, seeds)])
+    sweep = jax.tree.map(lambda *xs: jnp.stack(xs),
+                         *[_lane_sweep(disk, c, q, rpm_range is not None)
+                           for c, q in zip(cracks, seeds)])
     sign = 1.0 if w_end > w_start else -1.0
     w_ref = abs(w_end - w_start)
     n, k = disk.n_blades, n_coefficients(hb.harmonics)
